@@ -1,0 +1,9 @@
+"""jaxocp: time-optimal trajectories for robot arms by LGL pseudospectral collocation over MuJoCo MJX dynamics."""
+
+import jaxocp._setup  # noqa: F401  (float64, XLA flags, compile cache, quiet imports: before anything else)
+from jaxocp.dynamics import Dynamics, Params, from_mjcf, r3m2_reference
+from jaxocp.errors import JaxocpInputError
+from jaxocp.lgl import LGL
+
+__all__ = ["LGL", "Dynamics", "JaxocpInputError", "Params", "from_mjcf", "r3m2_reference"]
+__version__ = "0.1.0"

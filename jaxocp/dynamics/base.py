@@ -1,0 +1,136 @@
+"""The dynamics interface every right-hand side implements: xdot = f(x, u, params).
+
+x = (q, qd) with q in rad and qd in rad/s (shape (2 nq,)), u = actuator controls in the model's units (V or A,
+shape (nu,)), params = :class:`Params` (traced: changing them never recompiles). ``rhs`` is a pure JAX function,
+jit-, vmap- and grad-able; :meth:`Dynamics.evaluate` is the validated, eager entry point for users.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxocp.errors import JaxocpInputError
+
+Array = jax.Array
+
+
+class Params(NamedTuple):
+    """Traced parameters of a robot model."""
+
+    load_kg: Array | float = 0.0
+    """Payload mass at the model's load point (kg)."""
+
+
+def as_params(load_kg: float | Array = 0.0) -> Params:
+    return Params(load_kg=jnp.asarray(load_kg, dtype=jnp.float64))
+
+
+RHS = Callable[[Array, Array, Params], Array]
+Torque = Callable[[Array, Array, Params], Array]
+
+
+@dataclass(frozen=True, eq=False)
+class Dynamics:
+    """A robot's forward dynamics with the static data a problem needs.
+
+    Attributes:
+      name: model name.
+      nq: number of joints (hinge or slide); the state has 2 nq entries.
+      nu: number of actuators (controls).
+      rhs: pure function (x (2nq,), u (nu,), Params) -> xdot (2nq,) = (qd, qdd) in rad/s, rad/s^2.
+      joint_torque: pure function (x, u, Params) -> actuator joint torques (nq,) in N m.
+      joint_names, actuator_names: names in model order.
+      q_range: (nq, 2) joint position limits in rad, or None.
+      qd_max: (nq,) joint speed limits in rad/s, or None.
+      ctrl_range: (nu, 2) control limits in the control's units, or None.
+      has_payload: whether ``Params.load_kg`` acts on the model.
+      mjcf_path: the MJCF file the model came from, if any (used for MuJoCo open-loop checks).
+      kind: a short label of the implementation ("mjx", "reference", "fmu").
+    """
+
+    name: str
+    nq: int
+    nu: int
+    rhs: RHS
+    joint_torque: Torque
+    joint_names: tuple[str, ...]
+    actuator_names: tuple[str, ...]
+    q_range: np.ndarray | None = None
+    qd_max: np.ndarray | None = None
+    ctrl_range: np.ndarray | None = None
+    has_payload: bool = True
+    mjcf_path: Path | None = None
+    kind: str = "mjx"
+    _jitted: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def nx(self) -> int:
+        return 2 * self.nq
+
+    def _cached_jit(self, key: str, make: Callable) -> Callable:
+        if key not in self._jitted:
+            self._jitted[key] = jax.jit(make())
+        return self._jitted[key]
+
+    def node_jacobians(self, X: Array, U: Array, load_kg: Array) -> tuple[Array, Array, Array]:
+        """f (n, nx), df/dx (n, nx, nx) and df/du (n, nx, nu) at n nodes (jit-compiled once per shape)."""
+
+        def make():
+            def one(x, u, load):
+                p = Params(load)
+                jx, ju = jax.jacfwd(self.rhs, argnums=(0, 1))(x, u, p)
+                return self.rhs(x, u, p), jx, ju
+
+            return jax.vmap(one, in_axes=(0, 0, None))
+
+        return self._cached_jit("node_jacobians", make)(X, U, load_kg)
+
+    def node_hessians(self, X: Array, U: Array, mu: Array, load_kg: Array) -> tuple[Array, Array]:
+        """Gradient (n, nx+nu) and Hessian (n, nx+nu, nx+nu) of mu_k . f(x_k, u_k) over w_k = (x_k, u_k)."""
+        nx = self.nx
+
+        def make():
+            def one(x, u, m, load):
+                def g(w):
+                    return jnp.dot(m, self.rhs(w[:nx], w[nx:], Params(load)))
+
+                w = jnp.concatenate([x, u])
+                return jax.grad(g)(w), jax.hessian(g)(w)
+
+            return jax.vmap(one, in_axes=(0, 0, 0, None))
+
+        return self._cached_jit("node_hessians", make)(X, U, mu, load_kg)
+
+    def check_inputs(self, x: np.ndarray, u: np.ndarray, load_kg: float) -> None:
+        """Raise :class:`JaxocpInputError` for wrong shapes or non-finite x, u or load (batch dims allowed)."""
+        for label, arr, size in (("x", x, self.nx), ("u", u, self.nu)):
+            if arr.shape[-1:] != (size,):
+                raise JaxocpInputError(f"{label} must have last dimension {size} for {self.name}, got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                bad = np.argwhere(~np.isfinite(arr))[0].tolist()
+                raise JaxocpInputError(f"{label} has a non-finite value at index {bad}; all values must be finite")
+        load = np.asarray(load_kg, dtype=np.float64)
+        if not np.all(np.isfinite(load)) or np.any(load < 0):
+            raise JaxocpInputError(f"load_kg must be finite and >= 0 kg, got {load_kg}")
+        if np.any(load != 0) and not self.has_payload:
+            raise JaxocpInputError(f"{self.name} has no payload body, so load_kg must be 0, got {load_kg}")
+
+    def evaluate(self, x: np.ndarray, u: np.ndarray, load_kg: float = 0.0) -> np.ndarray:
+        """Validated xdot for a state x (..., 2nq) and control u (..., nu); leading batch dims broadcast."""
+        x = np.asarray(x, dtype=np.float64)
+        u = np.asarray(u, dtype=np.float64)
+        self.check_inputs(x, u, load_kg)
+        batch = np.broadcast_shapes(x.shape[:-1], u.shape[:-1], np.shape(load_kg))
+        xb = np.broadcast_to(x, batch + (self.nx,)).reshape(-1, self.nx)
+        ub = np.broadcast_to(u, batch + (self.nu,)).reshape(-1, self.nu)
+        lb = np.broadcast_to(np.asarray(load_kg, dtype=np.float64), batch).reshape(-1)
+        batched = self._cached_jit("batched", lambda: jax.vmap(lambda x, u, m: self.rhs(x, u, Params(m))))
+        out = batched(xb, ub, lb)
+        return np.asarray(out).reshape(batch + (self.nx,))

@@ -1,0 +1,274 @@
+"""LGL pseudospectral transcription of the minimum-time problem (paper Eqs. 15-26) as pure functions.
+
+Decision vector z (all entries scaled to O(1)):
+
+    z = [ t_f / tf_scale,  X_1..X_{n-2} / x_scale  (interior states, (n-2) x nx),  U_0..U_{n-1} / u_scale ]
+
+The boundary states X_0 = x0 and X_{n-1} = xf are fixed, so the boundary conditions are eliminated
+rather than posed as constraints. Constraints: the n x nx collocation defects
+
+    c_kj = [ (D X)_kj - (t_f / 2) f_j(X_k, U_k, load) ] / x_scale_j = 0,
+
+and box bounds on z. Scaling follows the measured solver notes: states by their bounds, controls by their
+limits, t_f by ``tf_scale``. Everything that varies between tasks (x0, xf, load) is a traced :class:`Task`;
+shapes, D and the scales are static, so sweeps over tasks never recompile.
+
+Derivatives are exact and structured: the defect Jacobian is the constant D-part plus per-node blocks of
+df/d(x, u) and a t_f column; the Lagrangian Hessian is block diagonal per node plus t_f cross terms. Blocks
+come from ``vmap`` over nodes of ``jacfwd``/``hessian`` of the RHS; the sparsity pattern drops entries that
+are structurally zero in df/d(x, u) (probed at random points).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxocp.dynamics.base import RHS, Array, Dynamics, Params
+from jaxocp.lgl import LGL
+from jaxocp.problem import TimeOptimalProblem
+
+
+class Task(NamedTuple):
+    """Traced task data: start and goal states (nx,) in rad, rad/s and the payload mass (kg)."""
+
+    x0: Array
+    xf: Array
+    load_kg: Array
+
+
+def task_of(problem: TimeOptimalProblem) -> Task:
+    return Task(jnp.asarray(problem.x0), jnp.asarray(problem.xf), jnp.asarray(problem.load_kg, jnp.float64))
+
+
+def _probe_patterns(dyn: Dynamics, n: int, x_scale: np.ndarray, u_scale: np.ndarray):
+    """Structural nonzeros of df/dx (nx, nx), df/du (nx, nu) and of the Hessian of mu . f over w = (x, u).
+
+    Probed at n random nodes with the same compiled node functions the solvers use (so it costs no extra
+    compile); an entry is kept if it is nonzero at any of them.
+    """
+    rng = np.random.default_rng(12345)
+    nx, nu = dyn.nx, dyn.nu
+    X = jnp.asarray(rng.uniform(-0.9, 0.9, (n, nx)) * x_scale)
+    U = jnp.asarray(rng.uniform(-0.9, 0.9, (n, nu)) * u_scale)
+    mu = jnp.asarray(rng.normal(size=(n, nx)))
+    load = jnp.float64(rng.uniform(0.5, 10.0))
+    _, JX, JU = dyn.node_jacobians(X, U, load)
+    _, H = dyn.node_hessians(X, U, mu, load)
+    return (np.asarray(JX) != 0).any(0), (np.asarray(JU) != 0).any(0), (np.asarray(H) != 0).any(0)
+
+
+@dataclass(frozen=True, eq=False)
+class Transcription:
+    """Static structure of the NLP for one problem: sizes, LGL data, scales, bounds and sparsity."""
+
+    problem: TimeOptimalProblem
+    lgl: LGL
+    x_scale: np.ndarray
+    u_scale: np.ndarray
+    tf_scale: float
+    z_lower: np.ndarray
+    z_upper: np.ndarray
+    jac_rows: np.ndarray
+    jac_cols: np.ndarray
+    hess_rows: np.ndarray
+    hess_cols: np.ndarray
+    _jac_index: dict
+    _hess_index: dict
+
+    @property
+    def n(self) -> int:
+        return self.lgl.n
+
+    @property
+    def nx(self) -> int:
+        return self.problem.dynamics.nx
+
+    @property
+    def nu(self) -> int:
+        return self.problem.dynamics.nu
+
+    @property
+    def nz(self) -> int:
+        return 1 + (self.n - 2) * self.nx + self.n * self.nu
+
+    @property
+    def ncon(self) -> int:
+        return self.n * self.nx
+
+    @property
+    def rhs(self) -> RHS:
+        return self.problem.dynamics.rhs
+
+    # ---- layout ---------------------------------------------------------------------------------------------
+    def x_col(self, i, l):
+        """Column of scaled interior state X[i, l] (1 <= i <= n-2)."""
+        return 1 + (np.asarray(i) - 1) * self.nx + np.asarray(l)
+
+    def u_col(self, k, l):
+        return 1 + (self.n - 2) * self.nx + np.asarray(k) * self.nu + np.asarray(l)
+
+    def unpack(self, z: Array, task: Task) -> tuple[Array, Array, Array]:
+        """z -> (t_f in s, X (n, nx) in rad, rad/s, U (n, nu) in control units)."""
+        n, nx, nu = self.n, self.nx, self.nu
+        tf = z[0] * self.tf_scale
+        xi = z[1 : 1 + (n - 2) * nx].reshape(n - 2, nx) * self.x_scale
+        X = jnp.concatenate([task.x0[None], xi, task.xf[None]], axis=0)
+        U = z[1 + (n - 2) * nx :].reshape(n, nu) * self.u_scale
+        return tf, X, U
+
+    def pack(self, tf: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """(t_f, X (n, nx), U (n, nu)) -> z (numpy); the boundary rows of X are dropped."""
+        X = np.asarray(X, dtype=np.float64)
+        U = np.asarray(U, dtype=np.float64)
+        return np.concatenate(
+            [[tf / self.tf_scale], (X[1:-1] / self.x_scale).ravel(), (U / self.u_scale).ravel()]
+        )
+
+    # ---- functions of z --------------------------------------------------------------------------------------
+    def node_rhs(self, X: Array, U: Array, load_kg: Array) -> Array:
+        """f at every node, (n, nx)."""
+        p = Params(load_kg)
+        return jax.vmap(lambda x, u: self.rhs(x, u, p))(X, U)
+
+    def raw_defects(self, z: Array, task: Task) -> Array:
+        """D X - (t_f/2) f(X, U), (n, nx), unscaled (rad, rad/s per unit of tau)."""
+        tf, X, U = self.unpack(z, task)
+        return jnp.asarray(self.lgl.D) @ X - 0.5 * tf * self.node_rhs(X, U, task.load_kg)
+
+    def constraints(self, z: Array, task: Task) -> Array:
+        """Scaled defects, flattened row-major (n * nx,)."""
+        return (self.raw_defects(z, task) / self.x_scale).ravel()
+
+    def objective(self, z: Array) -> Array:
+        """t_f in s."""
+        return z[0] * self.tf_scale
+
+    def objective_grad(self) -> np.ndarray:
+        g = np.zeros(self.nz)
+        g[0] = self.tf_scale
+        return g
+
+    def jacobian_from_nodes(self, tf: Array, F: Array, JX: Array, JU: Array) -> Array:
+        """Jacobian values at (jac_rows, jac_cols) from node values f, df/dx, df/du (raw units)."""
+        idx = self._jac_index
+        xs, us = self.x_scale, self.u_scale
+        v_tf = (-0.5 * self.tf_scale * F / xs).ravel()
+        v_d = jnp.asarray(idx["d_vals"])
+        jx = -0.5 * tf * JX[1:-1] * xs[None, None, :] / xs[None, :, None]
+        jx = jx + jnp.asarray(np.diag(self.lgl.D)[1:-1])[:, None, None] * jnp.eye(self.nx)
+        v_x = jx[:, idx["x_j"], idx["x_l"]].ravel()
+        ju = -0.5 * tf * JU * us[None, None, :] / xs[None, :, None]
+        v_u = ju[:, idx["u_j"], idx["u_l"]].ravel()
+        return jnp.concatenate([v_tf, v_d, v_x, v_u])
+
+    def jacobian_values(self, z: Array, task: Task) -> Array:
+        """Values of the constraint Jacobian at (jac_rows, jac_cols)."""
+        tf, X, U = self.unpack(z, task)
+        F, JX, JU = self.problem.dynamics.node_jacobians(X, U, task.load_kg)
+        return self.jacobian_from_nodes(tf, F, JX, JU)
+
+    def multipliers_raw(self, lam: Array) -> Array:
+        """Constraint multipliers (n * nx,) -> multipliers of the raw defects (n, nx)."""
+        return lam.reshape(self.n, self.nx) / self.x_scale
+
+    def hessian_from_nodes(self, tf: Array, G: Array, H: Array) -> Array:
+        """Lagrangian Hessian values (lower triangle) from per-node gradients/Hessians of mu_k . f_k."""
+        s = jnp.asarray(np.concatenate([self.x_scale, self.u_scale]))
+        H = -0.5 * tf * H * s[None, :, None] * s[None, None, :]
+        G = -0.5 * self.tf_scale * G * s[None, :]
+        idx = self._hess_index
+        bnd = jnp.array([0, self.n - 1])
+        v_int = H[1:-1][:, idx["int_a"], idx["int_b"]].ravel()
+        v_bnd = H[bnd][:, idx["bnd_a"], idx["bnd_b"]].ravel()
+        g_int = G[1:-1][:, idx["tf_int"]].ravel()
+        g_bnd = G[bnd][:, idx["tf_bnd"]].ravel()
+        return jnp.concatenate([v_int, v_bnd, g_int, g_bnd])
+
+    def hessian_values(self, z: Array, lam: Array, task: Task) -> Array:
+        """Values of the Lagrangian Hessian sum_i lam_i c_i(z) (lower triangle) at (hess_rows, hess_cols)."""
+        tf, X, U = self.unpack(z, task)
+        G, H = self.problem.dynamics.node_hessians(X, U, self.multipliers_raw(lam), task.load_kg)
+        return self.hessian_from_nodes(tf, G, H)
+
+    def initial_guess(self) -> np.ndarray:
+        """Paper Eqs. (42)-(44): states linear in the node index from x0 to xf, zero controls, t_f guess."""
+        prob = self.problem
+        s = np.linspace(0.0, 1.0, self.n)[:, None]
+        X = prob.x0[None] + s * (prob.xf - prob.x0)[None]
+        U = np.zeros((self.n, self.nu))
+        return self.pack(prob.tf_initial, X, U)
+
+
+def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
+    """Static NLP structure for ``problem`` (probes the RHS sparsity once; no large compile)."""
+    lgl = LGL.create(problem.nodes)
+    dyn = problem.dynamics
+    n, nx, nu = lgl.n, dyn.nx, dyn.nu
+    x_scale, u_scale = problem.x_max.copy(), problem.u_max.copy()
+    px, pu, ph = _probe_patterns(dyn, n, x_scale, u_scale)
+    px |= np.eye(nx, dtype=bool)  # the D diagonal lands on the node block
+
+    lo = np.concatenate(
+        [[problem.tf_bounds[0] / tf_scale], -np.ones((n - 2) * nx), -np.ones(n * nu)]
+    )
+    hi = -lo
+    hi[0] = problem.tf_bounds[1] / tf_scale
+
+    # Jacobian pattern: tf column | D off-diagonal | node x blocks (interior) | node u blocks.
+    tr = Transcription(problem, lgl, x_scale, u_scale, tf_scale, lo, hi, None, None, None, None, {}, {})
+    rows, cols = [np.arange(n * nx)], [np.zeros(n * nx, int)]
+    k, i, j = np.meshgrid(np.arange(n), np.arange(1, n - 1), np.arange(nx), indexing="ij")
+    off = k != i
+    rows.append((k * nx + j)[off])
+    cols.append(tr.x_col(i, j)[off])
+    d_vals = lgl.D[k[off], i[off]]
+    x_j, x_l = np.nonzero(px)
+    kk = np.arange(1, n - 1)[:, None]
+    rows.append((kk * nx + x_j[None]).ravel())
+    cols.append(tr.x_col(kk, x_l[None]).ravel())
+    u_j, u_l = np.nonzero(pu)
+    kk = np.arange(n)[:, None]
+    rows.append((kk * nx + u_j[None]).ravel())
+    cols.append(tr.u_col(kk, u_l[None]).ravel())
+
+    # Hessian pattern (lower triangle, row >= col): node blocks over free (x, u), then t_f cross terms.
+    ph = ph | ph.T
+    a, b = np.nonzero(np.tril(ph))
+    free_int = np.ones(nx + nu, bool)
+    free_bnd = np.r_[np.zeros(nx, bool), np.ones(nu, bool)]
+    keep_b = free_bnd[a] & free_bnd[b]
+    tf_dep = np.r_[px.any(axis=0), pu.any(axis=0)]  # variables that enter f at all
+    tf_int = np.nonzero(tf_dep & free_int)[0]
+    tf_bnd = np.nonzero(tf_dep & free_bnd)[0]
+
+    def col_of(k, w):
+        k, w = np.asarray(k), np.asarray(w)
+        return np.where(w < nx, tr.x_col(np.maximum(k, 1), np.minimum(w, nx - 1)), tr.u_col(k, w - nx))
+
+    hr, hc = [], []
+    kk = np.arange(1, n - 1)[:, None]
+    ra, cb = col_of(kk, a[None]), col_of(kk, b[None])
+    hr.append(np.maximum(ra, cb).ravel())
+    hc.append(np.minimum(ra, cb).ravel())
+    kb = np.array([0, n - 1])[:, None]
+    ra, cb = col_of(kb, a[keep_b][None]), col_of(kb, b[keep_b][None])
+    hr.append(np.maximum(ra, cb).ravel())
+    hc.append(np.minimum(ra, cb).ravel())
+    hr.append(col_of(kk, tf_int[None]).ravel())
+    hc.append(np.zeros(hr[-1].size, int))
+    hr.append(col_of(kb, tf_bnd[None]).ravel())
+    hc.append(np.zeros(hr[-1].size, int))
+
+    jac_index = {"d_vals": d_vals, "x_j": x_j, "x_l": x_l, "u_j": u_j, "u_l": u_l}
+    hess_index = {"int_a": a, "int_b": b, "bnd_a": a[keep_b], "bnd_b": b[keep_b], "tf_int": tf_int,
+                  "tf_bnd": tf_bnd}
+    return Transcription(
+        problem, lgl, x_scale, u_scale, tf_scale, lo, hi,
+        np.concatenate(rows), np.concatenate(cols), np.concatenate(hr), np.concatenate(hc),
+        jac_index, hess_index,
+    )
