@@ -4,6 +4,22 @@ import jaxocp._setup  # noqa: F401  (float64, XLA flags, compile cache, quiet im
 from jaxocp.dynamics import Dynamics, Params, from_mjcf, r3m2_reference
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import LGL
+from jaxocp.problem import TimeOptimalProblem
+from jaxocp.robots import preset
+from jaxocp.solution import Solution, Verification
+from jaxocp.solvers import solve
 
-__all__ = ["LGL", "Dynamics", "JaxocpInputError", "Params", "from_mjcf", "r3m2_reference"]
+__all__ = [
+    "LGL",
+    "Dynamics",
+    "JaxocpInputError",
+    "Params",
+    "Solution",
+    "TimeOptimalProblem",
+    "Verification",
+    "from_mjcf",
+    "preset",
+    "r3m2_reference",
+    "solve",
+]
 __version__ = "0.1.0"

@@ -24,11 +24,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxocp.dynamics.base import RHS, Array, Dynamics, Params
+from jaxocp.dynamics.base import RHS, Array, Dynamics
 from jaxocp.lgl import LGL
 from jaxocp.problem import TimeOptimalProblem
 
@@ -125,20 +124,13 @@ class Transcription:
         """(t_f, X (n, nx), U (n, nu)) -> z (numpy); the boundary rows of X are dropped."""
         X = np.asarray(X, dtype=np.float64)
         U = np.asarray(U, dtype=np.float64)
-        return np.concatenate(
-            [[tf / self.tf_scale], (X[1:-1] / self.x_scale).ravel(), (U / self.u_scale).ravel()]
-        )
+        return np.concatenate([[tf / self.tf_scale], (X[1:-1] / self.x_scale).ravel(), (U / self.u_scale).ravel()])
 
     # ---- functions of z --------------------------------------------------------------------------------------
-    def node_rhs(self, X: Array, U: Array, load_kg: Array) -> Array:
-        """f at every node, (n, nx)."""
-        p = Params(load_kg)
-        return jax.vmap(lambda x, u: self.rhs(x, u, p))(X, U)
-
     def raw_defects(self, z: Array, task: Task) -> Array:
         """D X - (t_f/2) f(X, U), (n, nx), unscaled (rad, rad/s per unit of tau)."""
         tf, X, U = self.unpack(z, task)
-        return jnp.asarray(self.lgl.D) @ X - 0.5 * tf * self.node_rhs(X, U, task.load_kg)
+        return jnp.asarray(self.lgl.D) @ X - 0.5 * tf * self.problem.dynamics.node_rhs(X, U, task.load_kg)
 
     def constraints(self, z: Array, task: Task) -> Array:
         """Scaled defects, flattened row-major (n * nx,)."""
@@ -213,9 +205,7 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     px, pu, ph = _probe_patterns(dyn, n, x_scale, u_scale)
     px |= np.eye(nx, dtype=bool)  # the D diagonal lands on the node block
 
-    lo = np.concatenate(
-        [[problem.tf_bounds[0] / tf_scale], -np.ones((n - 2) * nx), -np.ones(n * nu)]
-    )
+    lo = np.concatenate([[problem.tf_bounds[0] / tf_scale], -np.ones((n - 2) * nx), -np.ones(n * nu)])
     hi = -lo
     hi[0] = problem.tf_bounds[1] / tf_scale
 
@@ -265,10 +255,19 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     hc.append(np.zeros(hr[-1].size, int))
 
     jac_index = {"d_vals": d_vals, "x_j": x_j, "x_l": x_l, "u_j": u_j, "u_l": u_l}
-    hess_index = {"int_a": a, "int_b": b, "bnd_a": a[keep_b], "bnd_b": b[keep_b], "tf_int": tf_int,
-                  "tf_bnd": tf_bnd}
+    hess_index = {"int_a": a, "int_b": b, "bnd_a": a[keep_b], "bnd_b": b[keep_b], "tf_int": tf_int, "tf_bnd": tf_bnd}
     return Transcription(
-        problem, lgl, x_scale, u_scale, tf_scale, lo, hi,
-        np.concatenate(rows), np.concatenate(cols), np.concatenate(hr), np.concatenate(hc),
-        jac_index, hess_index,
+        problem,
+        lgl,
+        x_scale,
+        u_scale,
+        tf_scale,
+        lo,
+        hi,
+        np.concatenate(rows),
+        np.concatenate(cols),
+        np.concatenate(hr),
+        np.concatenate(hc),
+        jac_index,
+        hess_index,
     )

@@ -79,6 +79,16 @@ class Dynamics:
             self._jitted[key] = jax.jit(make())
         return self._jitted[key]
 
+    def node_rhs(self, X: Array, U: Array, load_kg: Array) -> Array:
+        """f at n nodes: X (n, nx), U (n, nu) -> (n, nx) (jit-compiled once per shape)."""
+        make = lambda: jax.vmap(lambda x, u, load: self.rhs(x, u, Params(load)), in_axes=(0, 0, None))  # noqa: E731
+        return self._cached_jit("node_rhs", make)(X, U, load_kg)
+
+    def node_torques(self, X: Array, U: Array, load_kg: Array) -> Array:
+        """Joint torques (n, nq) in N m at n nodes."""
+        make = lambda: jax.vmap(lambda x, u, load: self.joint_torque(x, u, Params(load)), in_axes=(0, 0, None))  # noqa: E731
+        return self._cached_jit("node_torques", make)(X, U, load_kg)
+
     def node_jacobians(self, X: Array, U: Array, load_kg: Array) -> tuple[Array, Array, Array]:
         """f (n, nx), df/dx (n, nx, nx) and df/du (n, nx, nu) at n nodes (jit-compiled once per shape)."""
 

@@ -17,3 +17,49 @@ def mjcf_path(name: str) -> Path:
         available = sorted(p.stem for p in MJCF_DIR.glob("*.xml"))
         raise JaxocpInputError(f"no shipped MJCF model {name!r} in {MJCF_DIR}; available: {available}")
     return path
+
+
+def _r3m2(nodes: int, load_kg: float, dynamics: str, **overrides):
+    from jaxocp.dynamics import from_mjcf, r3m2_reference
+    from jaxocp.problem import TimeOptimalProblem
+
+    path = mjcf_path("manutec_r3m2")
+    dyn = _dynamics_cache(
+        ("r3m2", dynamics), lambda: from_mjcf(path) if dynamics == "mjx" else r3m2_reference(mjcf_path=path)
+    )
+    task = {"q0": [0.0, -1.5, 0.0], "qf": [1.0, -1.95, 1.0]}
+    task.update({k: v for k, v in overrides.items() if v is not None})
+    return TimeOptimalProblem(dynamics=dyn, nodes=nodes, load_kg=load_kg, name="r3m2", **task)
+
+
+_DYNAMICS: dict = {}
+
+
+def _dynamics_cache(key, make):
+    """One Dynamics object per (robot, kind) per process, so compiled node functions are reused."""
+    if key not in _DYNAMICS:
+        _DYNAMICS[key] = make()
+    return _DYNAMICS[key]
+
+
+PRESETS = {
+    "r3m2": (_r3m2, ("mjx", "ref"), "Manutec r3, 3 axes (R3M2), paper Table 1: von Stryk's minimum-time task"),
+}
+
+
+def preset(robot: str, nodes: int = 20, load_kg: float = 0.0, dynamics: str = "mjx", **overrides):
+    """The paper's problem for ``robot`` as a :class:`~jaxocp.problem.TimeOptimalProblem`.
+
+    Args:
+      robot: one of :data:`PRESETS` ("r3m2").
+      nodes: number of LGL points.
+      load_kg: payload mass (kg).
+      dynamics: "mjx" (MuJoCo MJX on the shipped MJCF) or "ref" (closed form, where the robot has one).
+      overrides: q0, qf, qd0, qdf, q_max, qd_max, u_max, tf_bounds, tf_guess (None keeps the preset's).
+    """
+    if robot not in PRESETS:
+        raise JaxocpInputError(f"unknown robot {robot!r}; available: {sorted(PRESETS)}")
+    make, kinds, _ = PRESETS[robot]
+    if dynamics not in kinds:
+        raise JaxocpInputError(f"dynamics for {robot} must be one of {list(kinds)}, got {dynamics!r}")
+    return make(nodes, load_kg, dynamics, **overrides)

@@ -1,0 +1,99 @@
+"""Command line: ``jaxocp solve ROBOT ...`` (progress on stderr; ``--json`` puts one JSON object on stdout)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from jaxocp.errors import JaxocpInputError
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    import jaxocp
+    from jaxocp.plotting import plot_solutions
+
+    t0 = time.perf_counter()
+    problem = jaxocp.preset(
+        args.robot, nodes=args.nodes, load_kg=args.load, dynamics=args.dynamics, q0=args.q0, qf=args.qf
+    )
+    _log(
+        f"jaxocp: {args.robot} ({problem.dynamics.kind}), {problem.nodes} LGL nodes, load {problem.load_kg} kg, "
+        f"solver {args.solver}; compiling derivatives (cached after the first run)..."
+    )
+    sol = jaxocp.solve(problem, solver=args.solver)
+    _log(
+        f"jaxocp: {sol.status}: t_f = {sol.tf:.6f} s, {sol.iterations} iterations, solve {sol.wall_s:.3f} s "
+        f"(compile {sol.compile_s:.1f} s), max defect {sol.max_defect:.2e}, "
+        f"max bound violation {sol.max_bound_violation:.2e}, total {time.perf_counter() - t0:.1f} s"
+    )
+    if sol.open_loop:
+        _log(
+            f"jaxocp: open-loop MuJoCo RK4 terminal error: q {sol.open_loop['max_terminal_q_error_rad']:.2e} rad, "
+            f"qd {sol.open_loop['max_terminal_qd_error_rad_s']:.2e} rad/s"
+        )
+    record = sol.to_dict()
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        stem = f"{args.robot}_{problem.nodes}n_{problem.load_kg:g}kg_{args.solver}"
+        (out / f"{stem}.json").write_text(json.dumps(record, indent=1))
+        plot_solutions(
+            [sol],
+            [f"{args.solver} t_f={sol.tf:.5f} s"],
+            out / f"{stem}.png",
+            title=f"{args.robot}, {problem.nodes} nodes, {problem.load_kg:g} kg",
+        )
+        _log(f"jaxocp: wrote {out / stem}.json and .png")
+    if args.json:
+        print(json.dumps(record))
+    return 0 if sol.converged else 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from jaxocp.robots import PRESETS
+    from jaxocp.solvers import SOLVERS
+
+    parser = argparse.ArgumentParser(
+        prog="jaxocp",
+        description="Time-optimal robot arm trajectories (LGL pseudospectral collocation over MuJoCo MJX dynamics).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("solve", help="solve a robot's minimum-time point-to-point problem")
+    s.add_argument("robot", help=f"robot preset: {', '.join(sorted(PRESETS))}")
+    s.add_argument("--nodes", type=int, default=20, help="number of LGL points (default 20)")
+    s.add_argument("--load", type=float, default=0.0, help="payload mass in kg (default 0)")
+    s.add_argument("--q0", type=_floats, default=None, help="start joint positions in rad, comma-separated")
+    s.add_argument("--qf", type=_floats, default=None, help="goal joint positions in rad, comma-separated")
+    s.add_argument("--solver", default="ipopt", choices=SOLVERS, help="NLP solver (default ipopt)")
+    s.add_argument("--dynamics", default="mjx", help="mjx (MJCF in MuJoCo MJX, default) or ref (closed form)")
+    s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
+    s.add_argument("--out", default=None, help="folder for the JSON result and a plot")
+    s.set_defaults(func=_cmd_solve)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except JaxocpInputError as exc:
+        print(f"jaxocp: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

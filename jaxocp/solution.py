@@ -1,0 +1,218 @@
+"""Solutions with their own verification: defects, bound violations, status, and an open-loop MuJoCo check."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import jax.numpy as jnp
+import numpy as np
+
+from jaxocp.lgl import interpolate
+from jaxocp.transcription import Task, Transcription
+
+DEFECT_TOL = 1e-8
+BOUND_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Verification:
+    """What a solution achieved, measured on the unscaled NLP.
+
+    Attributes:
+      max_defect: max |D X - (t_f/2) f(X, U)| over nodes and states (rad or rad/s per unit of tau).
+      max_bound_violation: max violation of |q| <= q_max (rad), |qd| <= qd_max (rad/s), |u| <= u_max and the
+        t_f bounds (s), 0 when all hold.
+      boundary_error: max |X_0 - x0|, |X_N - xf| (0 by construction: the boundary states are fixed).
+    """
+
+    max_defect: float
+    max_bound_violation: float
+    boundary_error: float = 0.0
+
+    def meets(self, defect_tol: float = DEFECT_TOL, bound_tol: float = BOUND_TOL) -> bool:
+        return bool(self.max_defect <= defect_tol and self.max_bound_violation <= bound_tol)
+
+
+def verify(tr: Transcription, z: np.ndarray, task: Task) -> Verification:
+    """Evaluate the raw defects and bound violations of z (an eager, exact check)."""
+    prob = tr.problem
+    tf, X, U = (np.asarray(a) for a in tr.unpack(jnp.asarray(z), task))
+    F = np.asarray(prob.dynamics.node_rhs(jnp.asarray(X), jnp.asarray(U), task.load_kg))
+    defect = float(np.max(np.abs(tr.lgl.D @ X - 0.5 * float(tf) * F)))
+    viol = max(
+        float(np.max(np.abs(X) - prob.x_max[None])),
+        float(np.max(np.abs(U) - prob.u_max[None])),
+        prob.tf_bounds[0] - float(tf),
+        float(tf) - prob.tf_bounds[1],
+        0.0,
+    )
+    bnd = float(max(np.max(np.abs(X[0] - np.asarray(task.x0))), np.max(np.abs(X[-1] - np.asarray(task.xf)))))
+    return Verification(max_defect=defect, max_bound_violation=viol, boundary_error=bnd)
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """A minimum-time trajectory and what it achieved.
+
+    Attributes:
+      status: "converged" only when the solver met its tolerances and the verification holds;
+        otherwise "max_iterations", "infeasible", "tolerance_not_met" or "failed: ...".
+      tf: final time (s). t: node times (n,) in s. q (n, nq) rad, qd (n, nq) rad/s, u (n, nu) control units,
+        tau (n, nq) joint torques in N m.
+      verification: raw defect and bound violations of the returned point.
+      iterations, wall_s (solve after compile), compile_s, solver: how it was obtained.
+      open_loop: terminal error of the controls integrated open loop in MuJoCo (see :func:`open_loop_check`).
+    """
+
+    problem: object
+    solver: str
+    status: str
+    tf: float
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    u: np.ndarray
+    tau: np.ndarray
+    verification: Verification
+    iterations: int
+    wall_s: float
+    compile_s: float
+    z: np.ndarray = field(repr=False)
+    multipliers: np.ndarray | None = field(default=None, repr=False)
+    open_loop: dict | None = None
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    @property
+    def max_defect(self) -> float:
+        return self.verification.max_defect
+
+    @property
+    def max_bound_violation(self) -> float:
+        return self.verification.max_bound_violation
+
+    def interpolate(self, t_s) -> dict[str, np.ndarray]:
+        """q, qd, u at times t_s (s) in [0, t_f] by Lagrange interpolation of the node values."""
+        t_s = np.atleast_1d(np.asarray(t_s, dtype=np.float64))
+        tau = 2.0 * t_s / self.tf - 1.0
+        nodes = 2.0 * self.t / self.tf - 1.0
+        return {k: interpolate(nodes, getattr(self, k), tau) for k in ("q", "qd", "u")}
+
+    def to_dict(self, arrays: bool = True) -> dict:
+        """JSON-ready summary (arrays as nested lists)."""
+        prob = self.problem
+        out = {
+            "robot": prob.name,
+            "model": prob.dynamics.name,
+            "dynamics": prob.dynamics.kind,
+            "nodes": prob.nodes,
+            "load": prob.load_kg,
+            "q0": prob.q0.tolist(),
+            "qf": prob.qf.tolist(),
+            "solver": self.solver,
+            "tf": self.tf,
+            "status": self.status,
+            "converged": self.converged,
+            "max_defect": self.max_defect,
+            "max_bound_violation": self.max_bound_violation,
+            "iterations": self.iterations,
+            "wall_s": self.wall_s,
+            "compile_s": self.compile_s,
+            "timings": self.timings,
+            "open_loop": self.open_loop,
+        }
+        if arrays:
+            out.update(
+                t=self.t.tolist(), q=self.q.tolist(), qd=self.qd.tolist(), u=self.u.tolist(), tau=self.tau.tolist()
+            )
+        return out
+
+
+def make_solution(
+    tr: Transcription,
+    z: np.ndarray,
+    task: Task,
+    *,
+    solver: str,
+    solver_ok: bool,
+    solver_status: str,
+    iterations: int,
+    wall_s: float,
+    compile_s: float,
+    multipliers: np.ndarray | None = None,
+    timings: dict | None = None,
+    open_loop: bool = True,
+) -> Solution:
+    """Unpack z, verify it and decide the status honestly: "converged" needs the solver's word and the check."""
+    prob = tr.problem
+    tf, X, U = (np.asarray(a) for a in tr.unpack(jnp.asarray(z), task))
+    check = verify(tr, z, task)
+    if solver_ok and check.meets():
+        status = "converged"
+    elif solver_ok:
+        status = "tolerance_not_met"
+    else:
+        status = solver_status
+    nq = prob.dynamics.nq
+    tau = np.asarray(prob.dynamics.node_torques(jnp.asarray(X), jnp.asarray(U), task.load_kg))
+    sol = Solution(
+        problem=prob,
+        solver=solver,
+        status=status,
+        tf=float(tf),
+        t=tr.lgl.times(float(tf)),
+        q=X[:, :nq],
+        qd=X[:, nq:],
+        u=U,
+        tau=tau,
+        verification=check,
+        iterations=int(iterations),
+        wall_s=float(wall_s),
+        compile_s=float(compile_s),
+        z=np.asarray(z),
+        multipliers=multipliers,
+        timings=timings or {},
+    )
+    if open_loop and prob.dynamics.mjcf_path is not None:
+        object.__setattr__(sol, "open_loop", open_loop_check(sol))
+    return sol
+
+
+def open_loop_check(sol: Solution, steps: int = 4000) -> dict:
+    """Integrate the interpolated controls open loop with MuJoCo's RK4 from x0 and report the terminal error.
+
+    The controls are held constant over each of ``steps`` RK4 steps of t_f / steps s (MuJoCo's own
+    integrator on the MJCF model, the payload mass set to the problem's load). Open-loop errors grow with
+    the system's instability; they measure how well the collocation polynomial represents the dynamics.
+    """
+    import mujoco
+
+    from jaxocp.dynamics.mjx import load_mjmodel
+
+    prob = sol.problem
+    model = load_mjmodel(prob.dynamics.mjcf_path)
+    pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "payload")
+    if pid >= 0:
+        model.body_mass[pid] = prob.load_kg
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    model.opt.timestep = sol.tf / steps
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = prob.q0, prob.qd0
+    t_mid = (np.arange(steps) + 0.5) * model.opt.timestep
+    u = sol.interpolate(t_mid)["u"]
+    for k in range(steps):
+        data.ctrl[:] = u[k]
+        mujoco.mj_step(model, data)
+    q_err = np.abs(data.qpos - prob.qf)
+    qd_err = np.abs(data.qvel - prob.qdf)
+    return {
+        "integrator": "mujoco RK4",
+        "steps": steps,
+        "terminal_q_error_rad": q_err.tolist(),
+        "terminal_qd_error_rad_s": qd_err.tolist(),
+        "max_terminal_q_error_rad": float(q_err.max()),
+        "max_terminal_qd_error_rad_s": float(qd_err.max()),
+    }

@@ -1,0 +1,61 @@
+"""Solvers for the transcribed minimum-time NLP, behind one entry point :func:`solve`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from jaxocp.errors import JaxocpInputError
+from jaxocp.lgl import interpolate
+from jaxocp.problem import TimeOptimalProblem
+from jaxocp.solution import Solution
+from jaxocp.transcription import Transcription, build
+
+SOLVERS = ("ipopt",)
+
+
+def warm_start_point(tr: Transcription, previous: Solution) -> np.ndarray:
+    """z for ``tr`` from an earlier solution: its t_f, and its q, qd, u interpolated to the new LGL nodes.
+
+    The boundary states always come from ``tr``'s problem, so a solution of a nearby task also serves.
+    """
+    tau_old = 2.0 * previous.t / previous.tf - 1.0
+    x_old = np.concatenate([previous.q, previous.qd], axis=1)
+    X = interpolate(tau_old, x_old, tr.lgl.tau)
+    U = interpolate(tau_old, previous.u, tr.lgl.tau)
+    prob = tr.problem
+    X = np.clip(X, -prob.x_max, prob.x_max)
+    U = np.clip(U, -prob.u_max, prob.u_max)
+    X[0], X[-1] = prob.x0, prob.xf
+    return tr.pack(float(np.clip(previous.tf, *prob.tf_bounds)), X, U)
+
+
+def solve(
+    problem: TimeOptimalProblem,
+    solver: str = "ipopt",
+    warm_start: Solution | None = None,
+    options=None,
+    open_loop: bool = True,
+) -> Solution:
+    """Solve a minimum-time problem.
+
+    Args:
+      problem: the task and model.
+      solver: "ipopt" (reference: IPOPT with exact sparse JAX derivatives).
+      warm_start: an earlier :class:`Solution` (any node count, any solver) to start from; with the same node
+        count its multipliers are reused as well.
+      options: solver options (``IpoptOptions`` for IPOPT).
+      open_loop: also integrate the controls open loop in MuJoCo and report the terminal error.
+    """
+    if solver not in SOLVERS:
+        raise JaxocpInputError(f"unknown solver {solver!r}; available: {list(SOLVERS)}")
+    if not isinstance(problem, TimeOptimalProblem):
+        raise JaxocpInputError(f"problem must be a TimeOptimalProblem, got {type(problem).__name__}")
+    tr = build(problem)
+    z0, lam0 = None, None
+    if warm_start is not None:
+        z0 = warm_start_point(tr, warm_start)
+        same = warm_start.problem.nodes == problem.nodes and warm_start.multipliers is not None
+        lam0 = warm_start.multipliers if same and warm_start.multipliers.shape == (tr.ncon,) else None
+    from jaxocp.solvers.ipopt import solve_ipopt
+
+    return solve_ipopt(tr, z0=z0, options=options, lam0=lam0, open_loop=open_loop)

@@ -1,0 +1,175 @@
+"""IPOPT (through cyipopt) on the LGL transcription, with exact sparse first and second derivatives from JAX.
+
+The reference solver: IPOPT's primal-dual interior point with a filter line search, MUMPS for the sparse KKT
+systems. Jacobian and Lagrangian Hessian come from :mod:`jaxocp.transcription` in triplet form (per-node
+blocks by vmap, constant D part, t_f column), so no dense NLP Jacobian is ever built.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxocp.errors import JaxocpInputError
+from jaxocp.solution import Solution, make_solution
+from jaxocp.transcription import Task, Transcription, task_of
+
+_SUCCESS = {0: "converged", 1: "acceptable"}
+_STATUS = {
+    -1: "max_iterations",
+    -2: "infeasible",  # restoration failed
+    2: "infeasible",
+    -4: "max_cpu_time",
+    -3: "failed: error in step computation",
+}
+
+
+@dataclass(frozen=True)
+class IpoptOptions:
+    """IPOPT settings (see IPOPT's option reference); ``extra`` passes any other option by name."""
+
+    tol: float = 1e-10
+    constr_viol_tol: float = 1e-10
+    max_iter: int = 3000
+    mu_strategy: str = "adaptive"
+    print_level: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class _Callbacks:
+    """The cyipopt problem object: numpy in, numpy out, jitted JAX inside, with time accounting."""
+
+    def __init__(self, tr: Transcription, task: Task):
+        self.tr, self.task = tr, task
+        dyn = tr.problem.dynamics
+        self._unpack = jax.jit(lambda z: tr.unpack(z, task))
+        self._con = jax.jit(lambda z: tr.constraints(z, task))
+        self._jac = jax.jit(tr.jacobian_from_nodes)
+        self._hess = jax.jit(tr.hessian_from_nodes)
+        self._mu = jax.jit(tr.multipliers_raw)
+        self._node_jac, self._node_hess = dyn.node_jacobians, dyn.node_hessians
+        self.grad = tr.objective_grad()
+        self.eval_s = 0.0
+        self.iterations = 0
+
+    def objective(self, z):
+        return float(z[0] * self.tr.tf_scale)
+
+    def gradient(self, z):
+        return self.grad
+
+    def constraints(self, z):
+        t0 = time.perf_counter()
+        out = np.asarray(self._con(jnp.asarray(z)))
+        self.eval_s += time.perf_counter() - t0
+        return out
+
+    def jacobianstructure(self):
+        return self.tr.jac_rows, self.tr.jac_cols
+
+    def jacobian(self, z):
+        t0 = time.perf_counter()
+        tf, X, U = self._unpack(jnp.asarray(z))
+        F, JX, JU = self._node_jac(X, U, self.task.load_kg)
+        out = np.asarray(self._jac(tf, F, JX, JU))
+        self.eval_s += time.perf_counter() - t0
+        return out
+
+    def hessianstructure(self):
+        return self.tr.hess_rows, self.tr.hess_cols
+
+    def hessian(self, z, lagrange, obj_factor):
+        t0 = time.perf_counter()
+        tf, X, U = self._unpack(jnp.asarray(z))
+        G, H = self._node_hess(X, U, self._mu(jnp.asarray(lagrange)), self.task.load_kg)
+        out = np.asarray(self._hess(tf, G, H))
+        self.eval_s += time.perf_counter() - t0
+        return out
+
+    def intermediate(self, alg_mod, iter_count, *args):
+        self.iterations = int(iter_count)
+        return True
+
+
+def solve_ipopt(
+    tr: Transcription,
+    z0: np.ndarray | None = None,
+    options: IpoptOptions | None = None,
+    lam0: np.ndarray | None = None,
+    open_loop: bool = True,
+) -> Solution:
+    """Solve the transcribed NLP with IPOPT from z0 (default: the paper's initial guess).
+
+    ``lam0`` warm-starts the constraint multipliers (IPOPT's warm_start_init_point).
+    """
+    try:
+        import cyipopt
+    except ImportError as exc:  # pragma: no cover - dependency is declared
+        raise JaxocpInputError("IPOPT needs the 'cyipopt' module (pip install cyipopt-wheels)") from exc
+    options = options or IpoptOptions()
+    task = task_of(tr.problem)
+    z0 = tr.initial_guess() if z0 is None else np.asarray(z0, dtype=np.float64)
+    if z0.shape != (tr.nz,) or not np.all(np.isfinite(z0)):
+        raise JaxocpInputError(f"initial guess z0 must be a finite vector of length {tr.nz}")
+    z0 = np.clip(z0, tr.z_lower, tr.z_upper)
+    cb = _Callbacks(tr, task)
+
+    t0 = time.perf_counter()  # compile (or load from the persistent cache) every callback once
+    cb.constraints(z0)
+    cb.jacobian(z0)
+    cb.hessian(z0, np.ones(tr.ncon), 1.0)
+    compile_s = time.perf_counter() - t0
+    cb.eval_s = 0.0
+
+    nlp = cyipopt.Problem(
+        n=tr.nz, m=tr.ncon, problem_obj=cb, lb=tr.z_lower, ub=tr.z_upper, cl=np.zeros(tr.ncon), cu=np.zeros(tr.ncon)
+    )
+    opts = {
+        "tol": options.tol,
+        "constr_viol_tol": options.constr_viol_tol,
+        "max_iter": options.max_iter,
+        "mu_strategy": options.mu_strategy,
+        "print_level": options.print_level,
+        "sb": "yes",
+        "honor_original_bounds": "yes",
+        **options.extra,
+    }
+    if lam0 is not None:
+        opts.update(
+            warm_start_init_point="yes", warm_start_bound_push=1e-9, warm_start_mult_bound_push=1e-9, mu_init=1e-6
+        )
+    for key, value in opts.items():
+        nlp.add_option(key, value)
+    t0 = time.perf_counter()
+    kwargs = {} if lam0 is None else {"lagrange": np.asarray(lam0, dtype=np.float64)}
+    z, info = nlp.solve(z0, **kwargs)
+    wall_s = time.perf_counter() - t0
+    code = int(info["status"])
+    ok = code in _SUCCESS
+    status = _SUCCESS.get(code) or _STATUS.get(code, f"failed: ipopt status {code} ({info['status_msg']!r})")
+    timings = {
+        "derivative_eval_s": cb.eval_s,
+        "ipopt_internal_s": wall_s - cb.eval_s,
+        "ipopt_status": code,
+        "ipopt_message": info["status_msg"].decode()
+        if isinstance(info["status_msg"], bytes)
+        else str(info["status_msg"]),
+    }
+    return make_solution(
+        tr,
+        z,
+        task,
+        solver="ipopt",
+        solver_ok=ok and code == 0,
+        solver_status=status,
+        iterations=cb.iterations,
+        wall_s=wall_s,
+        compile_s=compile_s,
+        multipliers=np.asarray(info["mult_g"]),
+        timings=timings,
+        open_loop=open_loop,
+    )

@@ -1,0 +1,61 @@
+"""The command line: JSON on stdout, progress on stderr, clear errors without tracebacks."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "jaxocp.cli", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_solve_json(tmp_path):
+    res = run_cli("solve", "r3m2", "--dynamics", "ref", "--nodes", "20", "--json", "--out", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["status"] == "converged" and abs(out["tf"] - 0.49806) < 1e-5
+    assert out["nodes"] == 20 and out["load"] == 0.0 and len(out["t"]) == 20 and len(out["u"][0]) == 3
+    assert out["max_defect"] <= 1e-8 and out["max_bound_violation"] <= 1e-9
+    assert "converged" in res.stderr
+    assert (tmp_path / "r3m2_20n_0kg_ipopt.png").stat().st_size > 1000
+
+
+def test_overrides_reach_the_problem():
+    res = run_cli(
+        "solve",
+        "r3m2",
+        "--dynamics",
+        "ref",
+        "--nodes",
+        "8",
+        "--load",
+        "5",
+        "--q0",
+        "0,-1,0",
+        "--qf",
+        "0.5,-1.2,0.4",
+        "--json",
+    )
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["q0"] == [0.0, -1.0, 0.0] and out["qf"] == [0.5, -1.2, 0.4] and out["load"] == 5.0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("solve", "r3m9"), "unknown robot 'r3m9'"),
+        (("solve", "r3m2", "--nodes", "2"), "nodes must be in [3, 400]"),
+        (("solve", "r3m2", "--q0", "0,3,0"), "q0[1] (q2) = 3 is outside the bounds [-2.01, 2.01]"),
+        (("solve", "r3m2", "--qf", "0,1"), "qf must have 3 entries"),
+        (("solve", "r3m2", "--load", "-2"), "load_kg must be a finite number >= 0"),
+    ],
+)
+def test_bad_input_errors(args, message):
+    res = run_cli(*args, timeout=120)
+    assert res.returncode == 1
+    assert message in res.stderr and "Traceback" not in res.stderr

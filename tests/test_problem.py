@@ -1,0 +1,59 @@
+"""Problem validation: every bad input is named before anything compiles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jaxocp import TimeOptimalProblem, preset
+from jaxocp.errors import JaxocpInputError
+
+
+def test_preset_r3m2_matches_table_1(r3m2_ref):
+    p = preset("r3m2", dynamics="ref")
+    np.testing.assert_array_equal(p.q0, [0.0, -1.5, 0.0])
+    np.testing.assert_array_equal(p.qf, [1.0, -1.95, 1.0])
+    np.testing.assert_array_equal(p.q_max, [2.97, 2.01, 2.86])
+    np.testing.assert_array_equal(p.qd_max, [3.0, 1.5, 5.2])
+    np.testing.assert_array_equal(p.u_max, [7.5, 7.5, 7.5])
+    np.testing.assert_array_equal(p.qd0, 0.0)
+    assert p.nodes == 20 and p.load_kg == 0.0
+    assert p.tf_speed_bound == pytest.approx(1.0 / 3.0)
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"nodes": 2}, r"nodes must be in \[3, 400\]"),
+        ({"nodes": 3.5}, "nodes must be an integer"),
+        ({"q0": [0.0, -2.5, 0.0]}, r"q0\[1\] \(q2\) = -2.5 is outside the bounds \[-2.01, 2.01\]"),
+        ({"qf": [3.0, 0.0, 0.0]}, r"qf\[0\] \(q1\)"),
+        ({"qd0": [0.0, 2.0, 0.0]}, r"qd0\[1\].*qd_max"),
+        ({"q0": [0.0, 0.0]}, "q0 must have 3 entries"),
+        ({"qf": [0.0, np.nan, 0.0]}, "qf must be finite"),
+        ({"u_max": [7.5, 0.0, 7.5]}, "u_max must be > 0"),
+        ({"qd_max": [1.0, -1.0, 1.0]}, "qd_max must be > 0"),
+        ({"load_kg": -1.0}, "load_kg must be a finite number >= 0"),
+        ({"load_kg": np.inf}, "load_kg"),
+        ({"tf_bounds": (1.0, 0.5)}, "tf_bounds"),
+        ({"tf_guess": 500.0}, "tf_guess must be in tf_bounds"),
+    ],
+)
+def test_bad_problem_fields(changes, match):
+    base = preset("r3m2", dynamics="ref")
+    with pytest.raises(JaxocpInputError, match=match):
+        base.replace(**changes)
+
+
+def test_unknown_robot_and_dynamics():
+    with pytest.raises(JaxocpInputError, match="unknown robot 'r9'; available"):
+        preset("r9")
+    with pytest.raises(JaxocpInputError, match="dynamics for r3m2 must be one of"):
+        preset("r3m2", dynamics="fmu-typo")
+
+
+def test_from_mjcf_takes_bounds_from_the_model(r3m2_xml):
+    p = TimeOptimalProblem.from_mjcf(r3m2_xml, q0=[0, -1.5, 0], qf=[1, -1.95, 1], nodes=7)
+    np.testing.assert_array_equal(p.q_max, [2.97, 2.01, 2.86])
+    np.testing.assert_array_equal(p.qd_max, [3.0, 1.5, 5.2])
+    np.testing.assert_array_equal(p.u_max, 7.5)
