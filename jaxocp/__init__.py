@@ -7,7 +7,7 @@ from jaxocp.lgl import LGL
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.robots import preset
 from jaxocp.solution import Solution, Verification
-from jaxocp.solvers import solve
+from jaxocp.solvers import solve, solve_batch
 
 __all__ = [
     "LGL",
@@ -21,5 +21,6 @@ __all__ = [
     "preset",
     "r3m2_reference",
     "solve",
+    "solve_batch",
 ]
 __version__ = "0.1.0"

@@ -187,9 +187,12 @@ class Transcription:
         G, H = self.problem.dynamics.node_hessians(X, U, self.multipliers_raw(lam), task.load_kg)
         return self.hessian_from_nodes(tf, G, H)
 
-    def initial_guess(self) -> np.ndarray:
-        """Paper Eqs. (42)-(44): states linear in the node index from x0 to xf, zero controls, t_f guess."""
-        prob = self.problem
+    def initial_guess(self, problem: TimeOptimalProblem | None = None) -> np.ndarray:
+        """Paper Eqs. (42)-(44): states linear in the node index from x0 to xf, zero controls, t_f guess.
+
+        ``problem`` (default: this transcription's) may be any task of the same structure.
+        """
+        prob = problem or self.problem
         s = np.linspace(0.0, 1.0, self.n)[:, None]
         X = prob.x0[None] + s * (prob.xf - prob.x0)[None]
         U = np.zeros((self.n, self.nu))

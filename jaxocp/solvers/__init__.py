@@ -10,7 +10,7 @@ from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution
 from jaxocp.transcription import Transcription, build
 
-SOLVERS = ("ipopt",)
+SOLVERS = ("ipopt", "ipm")
 
 
 def warm_start_point(tr: Transcription, previous: Solution) -> np.ndarray:
@@ -40,10 +40,11 @@ def solve(
 
     Args:
       problem: the task and model.
-      solver: "ipopt" (reference: IPOPT with exact sparse JAX derivatives).
+      solver: "ipopt" (reference: IPOPT with exact sparse JAX derivatives) or "ipm" (the JAX primal-dual
+        interior point: one jit-compiled function, vmappable; see :func:`solve_batch`).
       warm_start: an earlier :class:`Solution` (any node count, any solver) to start from; with the same node
         count its multipliers are reused as well.
-      options: solver options (``IpoptOptions`` for IPOPT).
+      options: solver options (``IpoptOptions`` for IPOPT, ``IPMOptions`` for ipm).
       open_loop: also integrate the controls open loop in MuJoCo and report the terminal error.
     """
     if solver not in SOLVERS:
@@ -56,6 +57,17 @@ def solve(
         z0 = warm_start_point(tr, warm_start)
         same = warm_start.problem.nodes == problem.nodes and warm_start.multipliers is not None
         lam0 = warm_start.multipliers if same and warm_start.multipliers.shape == (tr.ncon,) else None
+    if solver == "ipm":
+        from jaxocp.solvers.ipm import solve_ipm
+
+        return solve_ipm(tr, z0=z0, lam0=lam0, options=options, open_loop=open_loop)
     from jaxocp.solvers.ipopt import solve_ipopt
 
     return solve_ipopt(tr, z0=z0, options=options, lam0=lam0, open_loop=open_loop)
+
+
+def solve_batch(problems: list[TimeOptimalProblem], options=None) -> list[Solution]:
+    """Solve many tasks of one robot structure (same model, nodes, bounds) in one vmapped ipm call."""
+    from jaxocp.solvers.ipm import solve_ipm_batch
+
+    return solve_ipm_batch(list(problems), options=options)

@@ -1,0 +1,100 @@
+"""Batched ipm throughput: B seeded random R3M2 tasks (start, goal, load) solved in one vmapped call.
+
+Usage: python bench/bench_ipm_batch.py [--sizes 1 64 1024 8192] [--nodes 20] [--dynamics mjx|ref]
+                                       [--out bench/results/ipm_batch.json]
+For each batch size: compile time, wall time after compile, solves per second, converged fraction,
+iterations (the batch runs until its slowest member stops), and t_f of the Table 1 task (member 0) next to a
+single solve on the same device.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
+from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions, _compiled
+from jaxocp.transcription import build, task_of
+
+Q_MAX = np.array([2.97, 2.01, 2.86])
+
+
+def tasks(count: int, nodes: int, dynamics: str, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    out = [jaxocp.preset("r3m2", nodes=nodes, dynamics=dynamics)]
+    while len(out) < count:
+        q0, qf = (rng.uniform(-0.7, 0.7, 3) * Q_MAX for _ in range(2))
+        out.append(
+            jaxocp.preset("r3m2", nodes=nodes, dynamics=dynamics, load_kg=float(rng.uniform(0, 15)), q0=q0, qf=qf)
+        )
+    return out[:count]
+
+
+def run(size: int, nodes: int, dynamics: str, options: IPMOptions) -> dict:
+    problems = tasks(size, nodes, dynamics)
+    tr = build(problems[0])
+    batch = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
+    z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
+    lam0 = jnp.zeros((size, tr.ncon))
+    fn = _compiled(tr, options, batched=True)
+    t0 = time.perf_counter()
+    exe = fn.lower(batch, z0, lam0).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(exe(batch, z0, lam0))  # warm-up (allocations)
+    t0 = time.perf_counter()
+    res = jax.block_until_ready(exe(batch, z0, lam0))
+    wall_s = time.perf_counter() - t0
+    codes = np.asarray(res.code)
+    its = np.asarray(res.iterations)
+    tf = np.asarray(res.z[:, 0]) * tr.tf_scale
+    return {
+        "batch": size,
+        "compile_s": compile_s,
+        "wall_s": wall_s,
+        "solves_per_s": size / wall_s,
+        "us_per_solve": 1e6 * wall_s / size,
+        "converged_fraction": float(np.mean(codes == 0)),
+        "status_counts": {STATUS_CODES[int(c)]: int(np.sum(codes == c)) for c in np.unique(codes)},
+        "iterations_max": int(its.max()),
+        "iterations_median": float(np.median(its)),
+        "tf_table1_member0": float(tf[0]),
+        "tf_min": float(tf.min()),
+        "tf_max": float(tf.max()),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 8192])
+    ap.add_argument("--nodes", type=int, default=20)
+    ap.add_argument("--dynamics", default="mjx")
+    ap.add_argument("--out", default="bench/results/ipm_batch.json")
+    args = ap.parse_args()
+    options = IPMOptions()
+    result = {
+        "device": str(jax.devices()[0]),
+        "device_kind": jax.devices()[0].device_kind,
+        "jax": jax.__version__,
+        "nodes": args.nodes,
+        "dynamics": args.dynamics,
+        "options": options._asdict(),
+        "runs": [],
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    for size in args.sizes:
+        r = run(size, args.nodes, args.dynamics, options)
+        result["runs"].append(r)
+        print(json.dumps(r), flush=True)
+        out.write_text(json.dumps(result, indent=1))
+    print("wrote", out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,428 @@
+"""A primal-dual interior-point method in JAX for the transcribed minimum-time NLP (jit + vmap).
+
+    min f(z)  s.t.  c(z) = 0,  l <= z <= u        (every variable is boxed in this NLP)
+
+IPOPT's design, simplified to fixed shapes so that one compiled solve vmaps over tasks:
+* log barrier on the box bounds, bound multipliers zl, zu, monotone (Fiacco-McCormick) barrier updates
+  mu <- max(mu_min, min(kappa mu, mu^theta)) once the barrier problem is solved to kappa_eps mu;
+* Newton steps on the primal-dual system with the exact Lagrangian Hessian W (per-node blocks from the
+  transcription, scattered dense), with
+  delta_w from IPOPT's inertia-correction schedule until the KKT matrix has the inertia of a local minimiser,
+  tested and solved by a Cholesky factorisation of H + J^T J / delta_c (JAX has no symmetric indefinite
+  factorisation), with iterative refinement to the exact Newton step;
+* fraction-to-the-boundary rule tau = max(tau_min, 1 - mu) for primal and dual steps;
+* IPOPT's filter line search on (|c|_1, barrier objective) with the switching condition, Armijo f-type
+  steps and a second-order correction against the Maratos effect (a fixed-size filter, reset when mu changes;
+  no restoration phase: a failed search takes its smallest trial step).
+Dense linear algebra per problem is right at these sizes (a few hundred to ~2000 unknowns) and batches well
+on a GPU. The loop has a fixed iteration budget and reports an honest status; finished batch members stop
+changing (``vmap`` of ``lax.while_loop`` selects their old state).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxocp.errors import JaxocpInputError
+from jaxocp.problem import TimeOptimalProblem
+from jaxocp.solution import Solution, make_solution
+from jaxocp.transcription import Task, Transcription, build, task_of
+
+Array = jax.Array
+
+STATUS_CODES = {0: "converged", 1: "max_iterations", 2: "failed: line search", 3: "failed: non-finite"}
+
+
+class IPMOptions(NamedTuple):
+    """Options (dimensionless unless noted); defaults follow IPOPT where it has the same option."""
+
+    max_iter: int = 300
+    tol: float = 1e-9  # scaled KKT error for convergence
+    constr_tol: float = 1e-11  # max |c| of the scaled defects at convergence
+    mu_init: float = 0.1
+    mu_min: float = 1e-12
+    kappa_mu: float = 0.2
+    theta_mu: float = 1.5
+    kappa_eps: float = 10.0
+    tau_min: float = 0.99
+    bound_push: float = 1e-2
+    delta_c: float = 1e-7  # dual regularisation used for the inertia test (the step is refined to delta_c = 0)
+    max_backtracks: int = 40
+    armijo: float = 1e-8
+    filter_size: int = 64
+
+
+class IPMState(NamedTuple):
+    z: Array
+    lam: Array
+    zl: Array
+    zu: Array
+    mu: Array
+    delta_w: Array
+    it: Array
+    err: Array
+    code: Array  # -1 running, else STATUS_CODES
+    filt: Array  # (F, 2) filter entries (theta, phi); +inf = empty
+    theta_init: Array
+
+
+class IPMResult(NamedTuple):
+    z: Array
+    lam: Array
+    iterations: Array
+    code: Array
+    kkt_error: Array
+    mu: Array
+
+
+def _dense_jacobian(tr: Transcription, z: Array, task: Task) -> Array:
+    vals = tr.jacobian_values(z, task)
+    return jnp.zeros((tr.ncon, tr.nz)).at[tr.jac_rows, tr.jac_cols].add(vals)
+
+
+def _dense_hessian(tr: Transcription, z: Array, lam: Array, task: Task) -> Array:
+    vals = tr.hessian_values(z, lam, task)
+    low = jnp.zeros((tr.nz, tr.nz)).at[tr.hess_rows, tr.hess_cols].add(vals)
+    return low + low.T - jnp.diag(jnp.diag(low))
+
+
+def make_ipm(tr: Transcription, options: IPMOptions | None = None):
+    """Return ``solve(task, z0, lam0) -> IPMResult``, a pure function to jit and vmap."""
+    o = options or IPMOptions()
+    lo, hi = jnp.asarray(tr.z_lower), jnp.asarray(tr.z_upper)
+    g = jnp.asarray(tr.objective_grad())
+    nz, m = tr.nz, tr.ncon
+
+    def barrier(z, mu):
+        return jnp.dot(g, z) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
+
+    def kkt_error(z, lam, zl, zu, c, J, mu):
+        rd = g + J.T @ lam - zl + zu
+        s_max = 100.0
+        sd = jnp.maximum(s_max, (jnp.sum(jnp.abs(lam)) + jnp.sum(zl) + jnp.sum(zu)) / (m + 2 * nz)) / s_max
+        sc = jnp.maximum(s_max, (jnp.sum(zl) + jnp.sum(zu)) / (2 * nz)) / s_max
+        comp = jnp.maximum(jnp.max(jnp.abs((z - lo) * zl - mu)), jnp.max(jnp.abs((hi - z) * zu - mu)))
+        return jnp.maximum(jnp.maximum(jnp.max(jnp.abs(rd)) / sd, jnp.max(jnp.abs(c))), comp / sc)
+
+    def newton(W, sigma, J, rz, c, delta_prev):
+        """Primal-dual Newton step with IPOPT's inertia correction, by Cholesky factorisations only.
+
+        With a small dual regularisation delta_c > 0 the KKT matrix K = [[H, J^T], [J, -delta_c I]],
+        H = W + Sigma + delta_w I, has the inertia (nz, m, 0) of a local minimiser exactly when
+        M = H + J^T J / delta_c is positive definite (Haynsworth), so one Cholesky of M both tests the inertia
+        and solves K; delta_w follows IPOPT's schedule until it succeeds. Two steps of iterative refinement
+        against the unregularised K recover the exact Newton step.
+        Returns (dz, dlam, solve_K(rhs), delta_w).
+        """
+        JtJ = (J.T @ J) / o.delta_c
+        base = W + jnp.diag(sigma) + JtJ
+
+        def attempt(d):
+            L = jnp.linalg.cholesky(base + d * jnp.eye(nz))
+            return L, jnp.all(jnp.isfinite(L))
+
+        L0, ok0 = attempt(0.0)
+        d_first = jnp.where(delta_prev > 0, jnp.maximum(1e-20, delta_prev / 3.0), 1e-4)
+
+        def cond(s):
+            return (~s[1]) & (s[3] < 40)
+
+        def body(s):
+            _, _, d, k = s
+            L, ok = attempt(d)
+            return L, ok, jnp.where(ok, d, jnp.where(delta_prev > 0, 8.0 * d, 100.0 * d)), k + 1
+
+        L, _, d, k = jax.lax.while_loop(cond, body, (L0, ok0, d_first, 0))
+        delta_w = jnp.where(k == 0, 0.0, d)
+        H = W + jnp.diag(sigma) + delta_w * jnp.eye(nz)
+
+        def solve_reg(rhs):
+            r1, r2 = rhs[:nz], rhs[nz:]
+            dz = jax.scipy.linalg.cho_solve((L, True), r1 + J.T @ r2 / o.delta_c)
+            return jnp.concatenate([dz, (J @ dz - r2) / o.delta_c])
+
+        def ksolve(rhs):
+            sol = solve_reg(rhs)
+            for _ in range(2):  # iterative refinement towards [[H, J^T], [J, 0]]
+                res = rhs - jnp.concatenate([H @ sol[:nz] + J.T @ sol[nz:], J @ sol[:nz]])
+                sol = sol + solve_reg(res)
+            return sol
+
+        sol = ksolve(-jnp.concatenate([rz, c]))
+        return sol[:nz], sol[nz:], ksolve, delta_w
+
+    def step(state: IPMState, task: Task) -> IPMState:
+        z, lam, zl, zu, mu = state.z, state.lam, state.zl, state.zu, state.mu
+        c = tr.constraints(z, task)
+        J = _dense_jacobian(tr, z, task)
+        err0 = kkt_error(z, lam, zl, zu, c, J, 0.0)
+        err_mu = kkt_error(z, lam, zl, zu, c, J, mu)
+
+        # barrier update (possibly several at once, as IPOPT does)
+        def mu_next(mu_):
+            return jnp.maximum(o.mu_min, jnp.minimum(o.kappa_mu * mu_, mu_**o.theta_mu))
+
+        def dec_cond(s):
+            mu_, k = s
+            return (kkt_error(z, lam, zl, zu, c, J, mu_) <= o.kappa_eps * mu_) & (mu_ > o.mu_min) & (k < 5)
+
+        mu_old = mu
+        mu, _ = jax.lax.while_loop(dec_cond, lambda s: (mu_next(s[0]), s[1] + 1), (mu, 0))
+        mu_changed = mu != mu_old
+        del err_mu
+
+        dl, du = z - lo, hi - z
+        sigma = zl / dl + zu / du
+        W = _dense_hessian(tr, z, lam, task)
+        rz = g + J.T @ lam - mu / dl + mu / du
+        dz, dlam, ksolve, delta_w = newton(W, sigma, J, rz, c, state.delta_w)
+        dzl = mu / dl - zl - (zl / dl) * dz
+        dzu = mu / du - zu + (zu / du) * dz
+
+        tau = jnp.maximum(o.tau_min, 1.0 - mu)
+
+        def max_step(x, dx):
+            ratio = jnp.where(dx < 0, -tau * x / jnp.where(dx < 0, dx, -1.0), jnp.inf)
+            return jnp.minimum(1.0, jnp.min(ratio))
+
+        a_max = jnp.minimum(max_step(dl, dz), max_step(du, -dz))
+        a_dual = jnp.minimum(max_step(zl, dzl), max_step(zu, dzu))
+
+        # ---- filter line search (Waechter & Biegler 2006) on (theta = |c|_1, phi = barrier objective) ----
+        filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
+        theta0 = jnp.sum(jnp.abs(c))
+        phi0 = barrier(z, mu)
+        dphi = jnp.dot(g - mu / dl + mu / du, dz)
+        theta_max = 1e4 * jnp.maximum(1.0, state.theta_init)
+        theta_min = 1e-4 * jnp.maximum(1.0, state.theta_init)
+
+        def judge(zt, a):
+            ct = tr.constraints(zt, task)
+            theta_t, phi_t = jnp.sum(jnp.abs(ct)), barrier(zt, mu)
+            finite = jnp.isfinite(theta_t) & jnp.isfinite(phi_t)
+            in_filter = jnp.any((theta_t >= filt[:, 0]) & (phi_t >= filt[:, 1]))
+            switching = (dphi < 0) & (a * (-dphi) ** 2.3 > theta0**1.1) & (theta0 <= theta_min)
+            armijo = phi_t <= phi0 + o.armijo * a * dphi
+            suff = (theta_t <= (1 - 1e-5) * theta0) | (phi_t <= phi0 - 1e-8 * theta0)
+            ok = finite & (theta_t <= theta_max) & (~in_filter) & jnp.where(switching, armijo, suff)
+            return ok, switching & armijo, ct, theta_t
+
+        def ls_cond(s):
+            return (~s[2]) & (s[1] < o.max_backtracks)
+
+        def ls_body(s):
+            a, k, _, _, _ = s
+            zt = z + a * dz
+            ok, f_type, ct, theta_t = judge(zt, a)
+            # second-order correction on the first trial (Maratos effect)
+            d_soc = ksolve(-jnp.concatenate([jnp.zeros(nz), ct]))[:nz]
+            zs = zt + d_soc
+            inside = jnp.all(zs - lo >= (1 - tau) * dl) & jnp.all(hi - zs >= (1 - tau) * du)
+            ok_s, f_type_s, _, _ = judge(zs, a)
+            use_soc = (k == 0) & (~ok) & (theta_t >= theta0) & inside & ok_s
+            accepted = ok | use_soc
+            return (
+                jnp.where(accepted, a, 0.5 * a),
+                k + 1,
+                accepted,
+                jnp.where(use_soc, zs, zt),
+                jnp.where(use_soc, f_type_s, f_type),
+            )
+
+        a, _, accepted, z_new, f_type = jax.lax.while_loop(ls_cond, ls_body, (a_max, 0, False, z, False))
+        # no acceptable step (IPOPT would enter restoration): take the smallest trial step and go on
+        z_new = jnp.where(accepted, z_new, z + a * dz)
+        # augment the filter after steps that were not f-type
+        entry = jnp.array([(1 - 1e-5) * theta0, phi0 - 1e-8 * theta0])
+        slot = state.it % filt.shape[0]
+        filt = jnp.where(f_type & accepted, filt, filt.at[slot].set(entry))
+        lam_new = lam + a * dlam
+        zl_new = zl + a_dual * dzl
+        zu_new = zu + a_dual * dzu
+        # keep bound multipliers within a factor of mu / slack (IPOPT's kappa_sigma safeguard)
+        dl_n, du_n = z_new - lo, hi - z_new
+        k_s = 1e10
+        zl_new = jnp.clip(zl_new, mu / (k_s * dl_n), k_s * mu / dl_n)
+        zu_new = jnp.clip(zu_new, mu / (k_s * du_n), k_s * mu / du_n)
+
+        finite = jnp.all(jnp.isfinite(z_new)) & jnp.all(jnp.isfinite(lam_new))
+        code = jnp.where(finite, -1, 3)
+        return IPMState(
+            jnp.where(finite, z_new, z),
+            jnp.where(finite, lam_new, lam),
+            jnp.where(finite, zl_new, zl),
+            jnp.where(finite, zu_new, zu),
+            mu,
+            delta_w,
+            state.it + 1,
+            err0,
+            code,
+            filt,
+            state.theta_init,
+        )
+
+    def converged(state: IPMState, task: Task):
+        c = tr.constraints(state.z, task)
+        J = _dense_jacobian(tr, state.z, task)
+        err = kkt_error(state.z, state.lam, state.zl, state.zu, c, J, 0.0)
+        return (err <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol), err
+
+    def init(task: Task, z0: Array, lam0: Array) -> IPMState:
+        width = hi - lo
+        push = jnp.minimum(o.bound_push * jnp.maximum(1.0, jnp.abs(lo)), 0.5 * width)
+        push_u = jnp.minimum(o.bound_push * jnp.maximum(1.0, jnp.abs(hi)), 0.5 * width)
+        z = jnp.clip(z0, lo + push, hi - push_u)
+        theta_init = jnp.sum(jnp.abs(tr.constraints(z, task)))
+        return IPMState(
+            z,
+            lam0,
+            jnp.ones(nz),
+            jnp.ones(nz),
+            jnp.asarray(o.mu_init),
+            jnp.asarray(0.0),
+            jnp.asarray(0),
+            jnp.asarray(jnp.inf),
+            jnp.asarray(-1),
+            jnp.full((o.filter_size, 2), jnp.inf),
+            theta_init,
+        )
+
+    def solve(task: Task, z0: Array, lam0: Array) -> IPMResult:
+        s0 = init(task, z0, lam0)
+
+        def cond(s):
+            return (s.code < 0) & (s.it < o.max_iter)
+
+        def body(s):
+            done, err = converged(s, task)
+            s = s._replace(err=err, code=jnp.where(done, 0, s.code))
+            return jax.lax.cond(done, lambda s: s, lambda s: step(s, task), s)
+
+        s = jax.lax.while_loop(cond, body, s0)
+        done, err = converged(s, task)
+        code = jnp.where(done, 0, jnp.where(s.code < 0, 1, s.code))
+        return IPMResult(s.z, s.lam, s.it, code, err, s.mu)
+
+    solve.init, solve.step, solve.converged = init, step, converged  # for step-by-step inspection
+    return solve
+
+
+_COMPILED: dict = {}
+
+
+def _compiled(tr: Transcription, options: IPMOptions, batched: bool):
+    """One jit per (problem structure, options, batched) within a process; tasks are traced."""
+    prob = tr.problem
+    key = (id(prob.dynamics), prob.nodes, tuple(prob.x_max), tuple(prob.u_max), prob.tf_bounds, options, batched)
+    if key not in _COMPILED:
+        fn = make_ipm(tr, options)
+        _COMPILED[key] = jax.jit(jax.vmap(fn) if batched else fn)
+    return _COMPILED[key]
+
+
+def solve_ipm(
+    tr: Transcription,
+    z0: np.ndarray | None = None,
+    lam0: np.ndarray | None = None,
+    options: IPMOptions | None = None,
+    open_loop: bool = True,
+) -> Solution:
+    """Solve one problem with the JAX interior point (compiled once per structure, then reused)."""
+    options = options or IPMOptions()
+    task = task_of(tr.problem)
+    z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
+    lam0 = jnp.zeros(tr.ncon) if lam0 is None else jnp.asarray(lam0)
+    fn = _compiled(tr, options, batched=False)
+    t0 = time.perf_counter()
+    lowered = fn.lower(task, z0, lam0)
+    exe = lowered.compile()
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = jax.block_until_ready(exe(task, z0, lam0))
+    wall_s = time.perf_counter() - t0
+    code = int(res.code)
+    return make_solution(
+        tr,
+        np.asarray(res.z),
+        task,
+        solver="ipm",
+        solver_ok=code == 0,
+        solver_status=STATUS_CODES[code],
+        iterations=int(res.iterations),
+        wall_s=wall_s,
+        compile_s=compile_s,
+        multipliers=np.asarray(res.lam),
+        timings={"kkt_error": float(res.kkt_error), "final_mu": float(res.mu)},
+        open_loop=open_loop,
+    )
+
+
+def same_structure(a: TimeOptimalProblem, b: TimeOptimalProblem) -> bool:
+    """Whether two problems share one compiled solve (same model, nodes and bounds; tasks may differ)."""
+    return (
+        a.dynamics is b.dynamics
+        and a.nodes == b.nodes
+        and np.array_equal(a.x_max, b.x_max)
+        and np.array_equal(a.u_max, b.u_max)
+        and a.tf_bounds == b.tf_bounds
+    )
+
+
+def solve_ipm_batch(
+    problems: list[TimeOptimalProblem],
+    options: IPMOptions | None = None,
+    z0: np.ndarray | None = None,
+    open_loop: bool = False,
+) -> list[Solution]:
+    """Solve tasks of one structure (start, goal, load may differ) in one vmapped, compiled call.
+
+    ``wall_s`` of each solution is the wall time of the whole batch; ``compile_s`` likewise.
+    """
+    options = options or IPMOptions()
+    if not problems:
+        raise JaxocpInputError("problems must be a non-empty list")
+    first = problems[0]
+    for i, p in enumerate(problems):
+        if not same_structure(first, p):
+            raise JaxocpInputError(
+                f"problems[{i}] differs from problems[0] in model, nodes or bounds; a batch "
+                "shares them (only q0, qf, qd0, qdf, load_kg and tf_guess may vary)"
+            )
+    tr = build(first)
+    tasks = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
+    z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
+    lam0 = jnp.zeros((len(problems), tr.ncon))
+    fn = _compiled(tr, options, batched=True)
+    t0 = time.perf_counter()
+    exe = fn.lower(tasks, z0, lam0).compile()
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = jax.block_until_ready(exe(tasks, z0, lam0))
+    wall_s = time.perf_counter() - t0
+    out = []
+    for i, p in enumerate(problems):
+        tr_i = tr if i == 0 else dataclasses.replace(tr, problem=p)
+        code = int(res.code[i])
+        out.append(
+            make_solution(
+                tr_i,
+                np.asarray(res.z[i]),
+                task_of(p),
+                solver="ipm",
+                solver_ok=code == 0,
+                solver_status=STATUS_CODES[code],
+                iterations=int(res.iterations[i]),
+                wall_s=wall_s,
+                compile_s=compile_s,
+                multipliers=np.asarray(res.lam[i]),
+                timings={"kkt_error": float(res.kkt_error[i]), "batch_size": len(problems)},
+                open_loop=open_loop,
+            )
+        )
+    return out

@@ -1,0 +1,74 @@
+"""The JAX interior point against IPOPT: same t_f on R3M2 and on seeded random tasks; vmap == one by one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jaxocp import preset, solve, solve_batch
+from jaxocp.errors import JaxocpInputError
+
+Q_MAX = np.array([2.97, 2.01, 2.86])
+
+
+def random_tasks(count: int, seed: int = 4, nodes: int = 20):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(count):
+        q0, qf = (rng.uniform(-0.7, 0.7, 3) * Q_MAX for _ in range(2))
+        out.append(preset("r3m2", nodes=nodes, dynamics="ref", load_kg=float(rng.uniform(0, 15)), q0=q0, qf=qf))
+    return out
+
+
+@pytest.fixture(scope="module")
+def tasks():
+    return [preset("r3m2", nodes=20, dynamics="ref")] + random_tasks(8)
+
+
+@pytest.fixture(scope="module")
+def ipopt_solutions(tasks):
+    return [solve(p, solver="ipopt", open_loop=False) for p in tasks]
+
+
+@pytest.fixture(scope="module")
+def batch_solutions(tasks):
+    return solve_batch(tasks)
+
+
+def test_ipm_matches_ipopt_on_table1():
+    p = preset("r3m2", nodes=20, dynamics="ref")
+    ref = solve(p, solver="ipopt", open_loop=False)
+    sol = solve(p, solver="ipm")
+    assert sol.converged, sol.status
+    assert abs(sol.tf - ref.tf) <= 1e-6 * ref.tf
+    assert sol.max_defect <= 1e-8 and sol.max_bound_violation <= 1e-9
+    assert sol.iterations < 150
+
+
+def test_ipm_batch_matches_ipopt_on_random_tasks(ipopt_solutions, batch_solutions):
+    for ref, sol in zip(ipopt_solutions, batch_solutions, strict=True):
+        assert ref.converged
+        assert sol.converged, (sol.problem.q0, sol.problem.qf, sol.status)
+        assert abs(sol.tf - ref.tf) <= 1e-6 * ref.tf, (sol.tf, ref.tf)
+        assert sol.max_defect <= 1e-8 and sol.max_bound_violation <= 1e-9
+
+
+def test_vmapped_batch_equals_one_by_one(tasks, batch_solutions):
+    for p, batched in list(zip(tasks, batch_solutions, strict=True))[:3]:
+        single = solve(p, solver="ipm", open_loop=False)
+        assert abs(single.tf - batched.tf) <= 1e-9 * single.tf
+        assert single.iterations == batched.iterations
+
+
+def test_iteration_budget_is_honest():
+    from jaxocp.solvers.ipm import IPMOptions
+
+    sol = solve(preset("r3m2", nodes=20, dynamics="ref"), solver="ipm", options=IPMOptions(max_iter=5))
+    assert sol.status == "max_iterations" and not sol.converged
+
+
+def test_batch_rejects_mixed_structures():
+    a = preset("r3m2", nodes=20, dynamics="ref")
+    b = preset("r3m2", nodes=21, dynamics="ref")
+    with pytest.raises(JaxocpInputError, match=r"problems\[1\] differs"):
+        solve_batch([a, b])
