@@ -42,13 +42,14 @@ def run(size: int, nodes: int, dynamics: str, options: IPMOptions) -> dict:
     batch = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
     lam0 = jnp.zeros((size, tr.ncon))
+    mu0 = jnp.full(size, options.mu_init)
     fn = _compiled(tr, options, batched=True)
     t0 = time.perf_counter()
-    exe = fn.lower(batch, z0, lam0).compile()
+    exe = fn.lower(batch, z0, lam0, mu0).compile()
     compile_s = time.perf_counter() - t0
-    jax.block_until_ready(exe(batch, z0, lam0))  # warm-up (allocations)
+    jax.block_until_ready(exe(batch, z0, lam0, mu0))  # warm-up (allocations)
     t0 = time.perf_counter()
-    res = jax.block_until_ready(exe(batch, z0, lam0))
+    res = jax.block_until_ready(exe(batch, z0, lam0, mu0))
     wall_s = time.perf_counter() - t0
     codes = np.asarray(res.code)
     its = np.asarray(res.iterations)

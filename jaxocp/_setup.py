@@ -51,8 +51,9 @@ if _cache_dir and _cache_dir.lower() != "off":
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
-warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"jaxopt(\..*)?")
-warnings.filterwarnings("ignore", message=r".*jaxopt.*", category=DeprecationWarning)
+with warnings.catch_warnings():  # jaxopt warns once, on first import, that it is unmaintained
+    warnings.filterwarnings("ignore", message=r"(?i).*jaxopt.*", category=DeprecationWarning)
+    import jaxopt  # noqa: E402,F401
 
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx  # noqa: E402,F401  (MJX prints a note when the optional Warp backend is absent)

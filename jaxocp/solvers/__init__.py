@@ -10,7 +10,7 @@ from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution
 from jaxocp.transcription import Transcription, build
 
-SOLVERS = ("ipopt", "ipm")
+SOLVERS = ("ipopt", "ipm", "al")
 
 
 def warm_start_point(tr: Transcription, previous: Solution) -> np.ndarray:
@@ -41,10 +41,11 @@ def solve(
     Args:
       problem: the task and model.
       solver: "ipopt" (reference: IPOPT with exact sparse JAX derivatives) or "ipm" (the JAX primal-dual
-        interior point: one jit-compiled function, vmappable; see :func:`solve_batch`).
+        interior point: one jit-compiled function, vmappable; see :func:`solve_batch`) or "al" (augmented
+        Lagrangian + jaxopt L-BFGS-B: fast and approximate, stalls 0.5-2 % above the optimum; honest status).
       warm_start: an earlier :class:`Solution` (any node count, any solver) to start from; with the same node
         count its multipliers are reused as well.
-      options: solver options (``IpoptOptions`` for IPOPT, ``IPMOptions`` for ipm).
+      options: solver options (``IpoptOptions`` for IPOPT, ``IPMOptions`` for ipm, ``ALOptions`` for al).
       open_loop: also integrate the controls open loop in MuJoCo and report the terminal error.
     """
     if solver not in SOLVERS:
@@ -57,6 +58,10 @@ def solve(
         z0 = warm_start_point(tr, warm_start)
         same = warm_start.problem.nodes == problem.nodes and warm_start.multipliers is not None
         lam0 = warm_start.multipliers if same and warm_start.multipliers.shape == (tr.ncon,) else None
+    if solver == "al":
+        from jaxocp.solvers.al import solve_al
+
+        return solve_al(tr, z0=z0, options=options, open_loop=open_loop)
     if solver == "ipm":
         from jaxocp.solvers.ipm import solve_ipm
 

@@ -46,6 +46,7 @@ class IPMOptions(NamedTuple):
     tol: float = 1e-9  # scaled KKT error for convergence
     constr_tol: float = 1e-11  # max |c| of the scaled defects at convergence
     mu_init: float = 0.1
+    warm_mu: float = 1e-6  # initial barrier parameter of a warm start with multipliers
     mu_min: float = 1e-12
     kappa_mu: float = 0.2
     theta_mu: float = 1.5
@@ -93,7 +94,10 @@ def _dense_hessian(tr: Transcription, z: Array, lam: Array, task: Task) -> Array
 
 
 def make_ipm(tr: Transcription, options: IPMOptions | None = None):
-    """Return ``solve(task, z0, lam0) -> IPMResult``, a pure function to jit and vmap."""
+    """Return ``solve(task, z0, lam0, mu0) -> IPMResult``, a pure function to jit and vmap.
+
+    mu0 is the initial barrier parameter (``options.mu_init`` cold, smaller for a warm start).
+    """
     o = options or IPMOptions()
     lo, hi = jnp.asarray(tr.z_lower), jnp.asarray(tr.z_upper)
     g = jnp.asarray(tr.objective_grad())
@@ -273,18 +277,21 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         err = kkt_error(state.z, state.lam, state.zl, state.zu, c, J, 0.0)
         return (err <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol), err
 
-    def init(task: Task, z0: Array, lam0: Array) -> IPMState:
+    def init(task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMState:
+        """Start point; a warm start passes mu0 < mu_init: smaller bound push, centred bound multipliers."""
         width = hi - lo
-        push = jnp.minimum(o.bound_push * jnp.maximum(1.0, jnp.abs(lo)), 0.5 * width)
-        push_u = jnp.minimum(o.bound_push * jnp.maximum(1.0, jnp.abs(hi)), 0.5 * width)
+        warm = mu0 < o.mu_init
+        bp = o.bound_push * jnp.minimum(1.0, mu0 / o.mu_init)
+        push = jnp.minimum(bp * jnp.maximum(1.0, jnp.abs(lo)), 0.5 * width)
+        push_u = jnp.minimum(bp * jnp.maximum(1.0, jnp.abs(hi)), 0.5 * width)
         z = jnp.clip(z0, lo + push, hi - push_u)
         theta_init = jnp.sum(jnp.abs(tr.constraints(z, task)))
         return IPMState(
             z,
             lam0,
-            jnp.ones(nz),
-            jnp.ones(nz),
-            jnp.asarray(o.mu_init),
+            jnp.where(warm, mu0 / (z - lo), 1.0),
+            jnp.where(warm, mu0 / (hi - z), 1.0),
+            jnp.asarray(mu0, jnp.float64),
             jnp.asarray(0.0),
             jnp.asarray(0),
             jnp.asarray(jnp.inf),
@@ -293,8 +300,8 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             theta_init,
         )
 
-    def solve(task: Task, z0: Array, lam0: Array) -> IPMResult:
-        s0 = init(task, z0, lam0)
+    def solve(task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMResult:
+        s0 = init(task, z0, lam0, mu0)
 
         def cond(s):
             return (s.code < 0) & (s.it < o.max_iter)
@@ -333,18 +340,22 @@ def solve_ipm(
     options: IPMOptions | None = None,
     open_loop: bool = True,
 ) -> Solution:
-    """Solve one problem with the JAX interior point (compiled once per structure, then reused)."""
+    """Solve one problem with the JAX interior point (compiled once per structure, then reused).
+
+    With multipliers ``lam0`` (a warm start from a solution of the same node count) the barrier starts at
+    ``options.warm_mu``; otherwise at ``options.mu_init``.
+    """
     options = options or IPMOptions()
     task = task_of(tr.problem)
+    mu0 = jnp.float64(options.mu_init if lam0 is None else options.warm_mu)
     z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
     lam0 = jnp.zeros(tr.ncon) if lam0 is None else jnp.asarray(lam0)
     fn = _compiled(tr, options, batched=False)
     t0 = time.perf_counter()
-    lowered = fn.lower(task, z0, lam0)
-    exe = lowered.compile()
+    exe = fn.lower(task, z0, lam0, mu0).compile()
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    res = jax.block_until_ready(exe(task, z0, lam0))
+    res = jax.block_until_ready(exe(task, z0, lam0, mu0))
     wall_s = time.perf_counter() - t0
     code = int(res.code)
     return make_solution(
@@ -400,10 +411,11 @@ def solve_ipm_batch(
     lam0 = jnp.zeros((len(problems), tr.ncon))
     fn = _compiled(tr, options, batched=True)
     t0 = time.perf_counter()
-    exe = fn.lower(tasks, z0, lam0).compile()
+    mu0 = jnp.full(len(problems), options.mu_init)
+    exe = fn.lower(tasks, z0, lam0, mu0).compile()
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    res = jax.block_until_ready(exe(tasks, z0, lam0))
+    res = jax.block_until_ready(exe(tasks, z0, lam0, mu0))
     wall_s = time.perf_counter() - t0
     out = []
     for i, p in enumerate(problems):

@@ -1,0 +1,152 @@
+"""Augmented Lagrangian with jaxopt's L-BFGS-B inner solves: the fast approximate solver (jit + vmap).
+
+    min_z  t_f + lam . c(z) + (rho / 2) |c(z)|^2   over the box l <= z <= u,   then  lam <- lam + rho c(z)
+
+with the integral form of the defects that the solver notes found best conditioned: the n x nx defect block
+is premultiplied by the invertible Q = [v^T; B pinv(D)] (v: D's left null vector with |v|_1 = 1,
+B = [-1 | I]), so rows 1..N read X_k - X_0 - (t_f/2) (E f)_k with E = B pinv(D) and row 0 reads
+-(t_f/2) v^T f. The penalty is held fixed (1e2-1e3 worked best) and the multipliers do the work.
+
+Measured on this NLP (shared/reference/solver-notes.md and bench/): it stalls 0.5-2 % above the optimum.
+Its status says "converged" only when the raw defects meet the same tolerances as the other solvers;
+otherwise it returns its best point with "max_iterations" and the defect it could not close.
+Useful as a fast planner and as a warm start for ipm or IPOPT.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxocp._setup  # noqa: F401  (filters jaxopt's deprecation warning)
+from jaxocp.solution import DEFECT_TOL, Solution, make_solution
+from jaxocp.transcription import Task, Transcription, task_of
+
+Array = jax.Array
+
+
+class ALOptions(NamedTuple):
+    """Augmented-Lagrangian settings."""
+
+    rho: float = 300.0  # penalty on the scaled integral-form defects
+    outer_iter: int = 40
+    inner_iter: int = 400  # L-BFGS-B iterations per outer iteration
+    inner_tol: float = 1e-9
+    history_size: int = 10
+    defect_tol: float = DEFECT_TOL  # raw-defect tolerance for "converged"
+
+
+class ALResult(NamedTuple):
+    z: Array
+    lam: Array
+    outer: Array
+    inner_total: Array
+    max_raw_defect: Array
+    converged: Array
+
+
+def integral_form(D: np.ndarray) -> np.ndarray:
+    """Q (n x n) with Q @ (D X - (t_f/2) F) the integral-form defects (see module docstring)."""
+    n = D.shape[0]
+    U, S, Vt = np.linalg.svd(D)
+    v = U[:, -1] / np.sum(np.abs(U[:, -1]))  # left null vector: v^T D = 0
+    B = np.concatenate([-np.ones((n - 1, 1)), np.eye(n - 1)], axis=1)
+    return np.concatenate([v[None], B @ np.linalg.pinv(D)], axis=0)
+
+
+def make_al(tr: Transcription, options: ALOptions | None = None):
+    """Return ``solve(task, z0, lam0) -> ALResult``, pure (jit- and vmap-able)."""
+    import jaxopt
+
+    o = options or ALOptions()
+    Q = jnp.asarray(integral_form(tr.lgl.D))
+    lo, hi = jnp.asarray(tr.z_lower), jnp.asarray(tr.z_upper)
+
+    def cons(z, task):
+        return (Q @ tr.raw_defects(z, task) / tr.x_scale).ravel()
+
+    def lagrangian(z, lam, task):
+        c = cons(z, task)
+        return tr.objective(z) + jnp.dot(lam, c) + 0.5 * o.rho * jnp.dot(c, c)
+
+    inner = jaxopt.LBFGSB(
+        fun=lagrangian, maxiter=o.inner_iter, tol=o.inner_tol, history_size=o.history_size, implicit_diff=False
+    )
+
+    def raw_defect(z, task):
+        return jnp.max(jnp.abs(tr.raw_defects(z, task)))
+
+    def solve(task: Task, z0: Array, lam0: Array) -> ALResult:
+        z0 = jnp.clip(z0, lo, hi)
+
+        def cond(s):
+            _, _, k, _, err, _, _ = s
+            return (k < o.outer_iter) & (err > o.defect_tol)
+
+        def body(s):
+            z, lam, k, inner_total, _, best_z, best_err = s
+            z, st = inner.run(z, (lo, hi), lam, task)
+            lam = lam + o.rho * cons(z, task)
+            err = raw_defect(z, task)
+            better = err < best_err
+            return (
+                z,
+                lam,
+                k + 1,
+                inner_total + st.iter_num,
+                err,
+                jnp.where(better, z, best_z),
+                jnp.minimum(err, best_err),
+            )
+
+        err0 = raw_defect(z0, task)
+        z, lam, k, inner_total, err, best_z, best_err = jax.lax.while_loop(cond, body, (z0, lam0, 0, 0, err0, z0, err0))
+        return ALResult(best_z, lam, k, inner_total, best_err, best_err <= o.defect_tol)
+
+    return solve
+
+
+_COMPILED: dict = {}
+
+
+def solve_al(
+    tr: Transcription, z0: np.ndarray | None = None, options: ALOptions | None = None, open_loop: bool = True
+) -> Solution:
+    """Solve one problem with AL + L-BFGS-B; the status is honest about the gap it leaves."""
+    options = options or ALOptions()
+    prob = tr.problem
+    key = (id(prob.dynamics), prob.nodes, tuple(prob.x_max), tuple(prob.u_max), prob.tf_bounds, options)
+    if key not in _COMPILED:
+        _COMPILED[key] = jax.jit(make_al(tr, options))
+    fn = _COMPILED[key]
+    task = task_of(prob)
+    z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
+    lam0 = jnp.zeros(tr.ncon)
+    t0 = time.perf_counter()
+    exe = fn.lower(task, z0, lam0).compile()
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = jax.block_until_ready(exe(task, z0, lam0))
+    wall_s = time.perf_counter() - t0
+    ok = bool(res.converged)
+    return make_solution(
+        tr,
+        np.asarray(res.z),
+        task,
+        solver="al",
+        solver_ok=ok,
+        solver_status="max_iterations",
+        iterations=int(res.outer),
+        wall_s=wall_s,
+        compile_s=compile_s,
+        timings={
+            "inner_iterations": int(res.inner_total),
+            "max_raw_defect": float(res.max_raw_defect),
+            "rho": options.rho,
+        },
+        open_loop=open_loop,
+    )
