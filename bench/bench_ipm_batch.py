@@ -1,6 +1,7 @@
-"""Batched ipm throughput: B seeded random R3M2 tasks (start, goal, load) solved in one vmapped call.
+"""Batched ipm throughput: B seeded random tasks (start, goal, load) of one robot solved in one vmapped call.
 
-Usage: python bench/bench_ipm_batch.py [--sizes 1 64 1024 8192] [--nodes 20] [--dynamics mjx|ref]
+Usage: python bench/bench_ipm_batch.py [--robot r3m2|r3m1|rocr6] [--sizes 1 64 1024 8192] [--nodes 20]
+                                       [--dynamics mjx|ref]
                                        [--out bench/results/ipm_batch.json]
 For each batch size: compile time, wall time after compile, solves per second, converged fraction,
 iterations (the batch runs until its slowest member stops), and t_f of the Table 1 task (member 0) next to a
@@ -14,30 +15,29 @@ import json
 import time
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
 from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions, _compiled
 from jaxocp.transcription import build, task_of
 
-Q_MAX = np.array([2.97, 2.01, 2.86])
+import jax
+import jax.numpy as jnp
+import numpy as np
 
 
-def tasks(count: int, nodes: int, dynamics: str, seed: int = 0):
+def tasks(robot: str, count: int, nodes: int, dynamics: str, seed: int = 0):
+    """Member 0 is the paper's task; the others have random start, goal (within 70 % of q_max) and load."""
     rng = np.random.default_rng(seed)
-    out = [jaxocp.preset("r3m2", nodes=nodes, dynamics=dynamics)]
+    first = jaxocp.preset(robot, nodes=nodes, dynamics=dynamics)
+    out = [first]
     while len(out) < count:
-        q0, qf = (rng.uniform(-0.7, 0.7, 3) * Q_MAX for _ in range(2))
-        out.append(
-            jaxocp.preset("r3m2", nodes=nodes, dynamics=dynamics, load_kg=float(rng.uniform(0, 15)), q0=q0, qf=qf)
-        )
+        q0, qf = (rng.uniform(-0.7, 0.7, first.q_max.size) * first.q_max for _ in range(2))
+        load = float(rng.uniform(0, 15)) if first.dynamics.has_payload else 0.0
+        out.append(first.replace(q0=q0, qf=qf, load_kg=load))
     return out[:count]
 
 
-def run(size: int, nodes: int, dynamics: str, options: IPMOptions) -> dict:
-    problems = tasks(size, nodes, dynamics)
+def run(robot: str, size: int, nodes: int, dynamics: str, options: IPMOptions) -> dict:
+    problems = tasks(robot, size, nodes, dynamics)
     tr = build(problems[0])
     batch = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
@@ -55,6 +55,7 @@ def run(size: int, nodes: int, dynamics: str, options: IPMOptions) -> dict:
     its = np.asarray(res.iterations)
     tf = np.asarray(res.z[:, 0]) * tr.tf_scale
     return {
+        "robot": robot,
         "batch": size,
         "compile_s": compile_s,
         "wall_s": wall_s,
@@ -72,6 +73,7 @@ def run(size: int, nodes: int, dynamics: str, options: IPMOptions) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--robot", default="r3m2")
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 8192])
     ap.add_argument("--nodes", type=int, default=20)
     ap.add_argument("--dynamics", default="mjx")
@@ -82,6 +84,7 @@ def main() -> None:
         "device": str(jax.devices()[0]),
         "device_kind": jax.devices()[0].device_kind,
         "jax": jax.__version__,
+        "robot": args.robot,
         "nodes": args.nodes,
         "dynamics": args.dynamics,
         "options": options._asdict(),
@@ -90,7 +93,7 @@ def main() -> None:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for size in args.sizes:
-        r = run(size, args.nodes, args.dynamics, options)
+        r = run(args.robot, size, args.nodes, args.dynamics, options)
         result["runs"].append(r)
         print(json.dumps(r), flush=True)
         out.write_text(json.dumps(result, indent=1))

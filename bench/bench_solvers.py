@@ -13,9 +13,9 @@ import os
 import platform
 from pathlib import Path
 
-import jax
-
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
+
+import jax
 
 
 def main() -> None:

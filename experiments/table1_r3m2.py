@@ -13,10 +13,10 @@ import platform
 import time
 from pathlib import Path
 
-import jax
-
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
 from jaxocp.plotting import plot_solutions
+
+import jax
 
 # Paper Table 1 (Xiong et al. 2022): model -> nodes -> (CPU time s, t_f s); its FMU row is the analogue of MJX.
 PAPER = {"REF": {20: (2.221, 0.498), 100: (196.933, 0.495)}, "FMU": {20: (2.144, 0.498), 100: (125.136, 0.495)}}

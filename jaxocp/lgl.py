@@ -15,9 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numpy as np
-
 from jaxocp.errors import JaxocpInputError
+
+import numpy as np
 
 MIN_POINTS = 3
 

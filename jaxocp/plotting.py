@@ -5,9 +5,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 from jaxocp.solution import Solution
+
+import numpy as np
 
 
 def plot_solutions(

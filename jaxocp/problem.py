@@ -13,11 +13,11 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from jaxocp.dynamics.base import Dynamics
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import MIN_POINTS
+
+import numpy as np
 
 MAX_NODES = 400
 

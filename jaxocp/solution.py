@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import jax.numpy as jnp
-import numpy as np
-
 from jaxocp.lgl import interpolate
 from jaxocp.transcription import Task, Transcription
+
+import jax.numpy as jnp
+import numpy as np
 
 DEFECT_TOL = 1e-8
 BOUND_TOL = 1e-9
@@ -188,9 +188,9 @@ def open_loop_check(sol: Solution, steps: int = 4000) -> dict:
     integrator on the MJCF model, the payload mass set to the problem's load). Open-loop errors grow with
     the system's instability; they measure how well the collocation polynomial represents the dynamics.
     """
-    import mujoco
-
     from jaxocp.dynamics.mjx import load_mjmodel
+
+    import mujoco
 
     prob = sol.problem
     model = load_mjmodel(prob.dynamics.mjcf_path)

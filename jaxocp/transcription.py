@@ -24,12 +24,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import jax.numpy as jnp
-import numpy as np
-
 from jaxocp.dynamics.base import RHS, Array, Dynamics
 from jaxocp.lgl import LGL
 from jaxocp.problem import TimeOptimalProblem
+
+import jax.numpy as jnp
+import numpy as np
 
 
 class Task(NamedTuple):

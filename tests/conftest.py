@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 import jaxocp  # noqa: F401
 from jaxocp.robots import mjcf_path, preset
+
+import numpy as np
+import pytest
 
 R3M2_TEST_VECTORS = [
     # (q rad, qd rad/s, u V, load kg, qdd rad/s^2) from R3M2SI, shared/reference/manutec_r3.md

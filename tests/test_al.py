@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 from jaxocp import preset, solve
 from jaxocp.lgl import differentiation_matrix
 from jaxocp.solvers.al import integral_form
+
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope="module")

@@ -5,15 +5,15 @@ from __future__ import annotations
 import subprocess
 import sys
 
+from jaxocp.dynamics import Params, from_mjcf
+from jaxocp.dynamics.reference import R3M2_Q_MAX, R3M2_QD_MAX
+from jaxocp.errors import JaxocpInputError
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from conftest import R3M2_TEST_VECTORS, random_states
-
-from jaxocp.dynamics import Params, from_mjcf
-from jaxocp.dynamics.reference import R3M2_Q_MAX, R3M2_QD_MAX
-from jaxocp.errors import JaxocpInputError
 
 X_MAX = np.concatenate([R3M2_Q_MAX, R3M2_QD_MAX])
 U_MAX = np.full(3, 7.5)

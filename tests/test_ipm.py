@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 from jaxocp import preset, solve, solve_batch
 from jaxocp.errors import JaxocpInputError
+
+import numpy as np
+import pytest
 
 Q_MAX = np.array([2.97, 2.01, 2.86])
 

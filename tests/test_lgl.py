@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+from jaxocp import lgl
+from jaxocp.errors import JaxocpInputError
+
 import numpy as np
 import pytest
 from numpy.polynomial import legendre as leg
-
-from jaxocp import lgl
-from jaxocp.errors import JaxocpInputError
 
 SIZES = [3, 4, 5, 10, 20, 37, 64, 100, 150, 200]
 

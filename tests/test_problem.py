@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 from jaxocp import TimeOptimalProblem, preset
 from jaxocp.errors import JaxocpInputError
+
+import numpy as np
+import pytest
 
 
 def test_preset_r3m2_matches_table_1(r3m2_ref):

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+from jaxocp import lgl, preset
+from jaxocp.transcription import build, task_of
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-from jaxocp import lgl, preset
-from jaxocp.transcription import build, task_of
 
 
 def _dense(rows, cols, vals, shape):

@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
+from jaxocp.errors import JaxocpInputError
+
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-from jaxocp.errors import JaxocpInputError
 
 Array = jax.Array
 

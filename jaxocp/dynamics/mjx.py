@@ -11,13 +11,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import jax.numpy as jnp
-import mujoco
-import numpy as np
-
 import jaxocp._setup  # noqa: F401  (x64, XLA flags, quiet MJX import)
 from jaxocp.dynamics.base import Array, Dynamics, Params
 from jaxocp.errors import JaxocpInputError
+
+import jax.numpy as jnp
+import mujoco
+import numpy as np
 
 mjx = jaxocp._setup.mjx
 from mujoco.mjx._src import forward as _mjx_forward  # noqa: E402

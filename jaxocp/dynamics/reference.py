@@ -7,10 +7,10 @@ independent of the MJCF, so it checks the MJX model.
 
 from __future__ import annotations
 
+from jaxocp.dynamics.base import Array, Dynamics, Params
+
 import jax.numpy as jnp
 import numpy as np
-
-from jaxocp.dynamics.base import Array, Dynamics, Params
 
 R3M2_LC = np.array([-126.0, 252.0, 72.0])  # N m / V
 R3M2_Q_MAX = np.array([2.97, 2.01, 2.86])  # rad

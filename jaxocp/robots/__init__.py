@@ -32,6 +32,19 @@ def _r3m2(nodes: int, load_kg: float, dynamics: str, **overrides):
     return TimeOptimalProblem(dynamics=dyn, nodes=nodes, load_kg=load_kg, name="r3m2", **task)
 
 
+def _six_axis(model: str, name: str, q0, qf):
+    def make(nodes: int, load_kg: float, dynamics: str, **overrides):
+        from jaxocp.dynamics import from_mjcf
+        from jaxocp.problem import TimeOptimalProblem
+
+        dyn = _dynamics_cache((model, dynamics), lambda: from_mjcf(mjcf_path(model)))
+        task = {"q0": q0, "qf": qf}
+        task.update({k: v for k, v in overrides.items() if v is not None})
+        return TimeOptimalProblem(dynamics=dyn, nodes=nodes, load_kg=load_kg, name=name, **task)
+
+    return make
+
+
 _DYNAMICS: dict = {}
 
 
@@ -42,8 +55,22 @@ def _dynamics_cache(key, make):
     return _DYNAMICS[key]
 
 
+R3M1_TASK = ([0.0, -1.5, 0.0, 0.0, 0.0, 0.0], [1.0, -1.95, 1.0, 0.5, 1.0, 0.5])  # paper Table A2
+ROCR6_TASK = ([0.0] * 6, [1.07, 0.26, 0.52, 0.78, 1.57, 0.0])  # paper Table A4
+
 PRESETS = {
     "r3m2": (_r3m2, ("mjx", "ref"), "Manutec r3, 3 axes (R3M2), paper Table 1: von Stryk's minimum-time task"),
+    "r3m1": (
+        _six_axis("manutec_r3m1_msl", "r3m1", *R3M1_TASK),
+        ("mjx",),
+        "Manutec r3, 6 axes (R3M1), paper Table 2 / A2, MSL RobotR3 geometry (default: matches Table 2)",
+    ),
+    "r3m1-r3": (
+        _six_axis("manutec_r3m1_r3", "r3m1-r3", *R3M1_TASK),
+        ("mjx",),
+        "Manutec r3, 6 axes, Otter's original r3 geometry (the other candidate; t_f 5-7 % above Table 2)",
+    ),
+    "rocr6": (_six_axis("rocr6", "rocr6", *ROCR6_TASK), ("mjx",), "ROCR6, paper Tables 3, A3, A4 (currents in A)"),
 }
 
 

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import interpolate
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution
 from jaxocp.transcription import Transcription, build
+
+import numpy as np
 
 SOLVERS = ("ipopt", "ipm", "al")
 

@@ -18,13 +18,13 @@ from __future__ import annotations
 import time
 from typing import NamedTuple
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-
 import jaxocp._setup  # noqa: F401  (filters jaxopt's deprecation warning)
 from jaxocp.solution import DEFECT_TOL, Solution, make_solution
 from jaxocp.transcription import Task, Transcription, task_of
+
+import jax
+import jax.numpy as jnp
+import numpy as np
 
 Array = jax.Array
 

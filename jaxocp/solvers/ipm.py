@@ -25,14 +25,14 @@ import dataclasses
 import time
 from typing import NamedTuple
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution, make_solution
 from jaxocp.transcription import Task, Transcription, build, task_of
+
+import jax
+import jax.numpy as jnp
+import numpy as np
 
 Array = jax.Array
 

@@ -10,13 +10,13 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-
 from jaxocp.errors import JaxocpInputError
 from jaxocp.solution import Solution, make_solution
 from jaxocp.transcription import Task, Transcription, task_of
+
+import jax
+import jax.numpy as jnp
+import numpy as np
 
 _SUCCESS = {0: "converged", 1: "acceptable"}
 _STATUS = {
