@@ -16,7 +16,8 @@ import time
 from pathlib import Path
 
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
-from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions, _compiled
+from jaxocp.solvers._compile import executable, structure_key
+from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions, make_ipm
 from jaxocp.transcription import build, task_of
 
 import jax
@@ -43,10 +44,9 @@ def run(robot: str, size: int, nodes: int, dynamics: str, options: IPMOptions) -
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
     lam0 = jnp.zeros((size, tr.ncon))
     mu0 = jnp.full(size, options.mu_init)
-    fn = _compiled(tr, options, batched=True)
-    t0 = time.perf_counter()
-    exe = fn.lower(batch, z0, lam0, mu0).compile()
-    compile_s = time.perf_counter() - t0
+    exe, compile_s = executable(
+        ("bench", structure_key(problems[0]), options), lambda: jax.vmap(make_ipm(tr, options)), batch, z0, lam0, mu0
+    )
     jax.block_until_ready(exe(batch, z0, lam0, mu0))  # warm-up (allocations)
     t0 = time.perf_counter()
     res = jax.block_until_ready(exe(batch, z0, lam0, mu0))

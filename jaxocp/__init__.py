@@ -8,6 +8,7 @@ from jaxocp.problem import TimeOptimalProblem
 from jaxocp.robots import preset
 from jaxocp.solution import Solution, Verification
 from jaxocp.solvers import solve, solve_batch
+from jaxocp.sweep import sweep
 
 __all__ = [
     "LGL",
@@ -22,5 +23,6 @@ __all__ = [
     "r3m2_reference",
     "solve",
     "solve_batch",
+    "sweep",
 ]
 __version__ = "0.1.0"

@@ -63,6 +63,35 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return 0 if sol.converged else 2
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import jaxocp
+
+    t0 = time.perf_counter()
+    problem = jaxocp.preset(args.robot, nodes=args.nodes, dynamics=args.dynamics)
+    loads = args.loads if args.loads is not None else [problem.load_kg]
+    _log(f"jaxocp: sweep {args.robot}, {problem.nodes} LGL nodes, loads {loads} kg: one vmapped ipm solve...")
+    sols = jaxocp.sweep(problem, loads=loads)
+    total = time.perf_counter() - t0
+    for s in sols:
+        _log(
+            f"jaxocp:   load {s.problem.load_kg:g} kg: {s.status}, t_f = {s.tf:.6f} s, {s.iterations} it, "
+            f"defect {s.max_defect:.1e}"
+        )
+    _log(f"jaxocp: batch solve {sols[0].wall_s:.3f} s (compile {sols[0].compile_s:.1f} s), total {total:.1f} s")
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "results": [s.to_dict() for s in sols],
+                    "wall_s": sols[0].wall_s,
+                    "compile_s": sols[0].compile_s,
+                    "total_s": total,
+                }
+            )
+        )
+    return 0 if all(s.converged for s in sols) else 2
+
+
 def build_parser() -> argparse.ArgumentParser:
     from jaxocp.robots import PRESETS
     from jaxocp.solvers import SOLVERS
@@ -83,6 +112,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
     s.add_argument("--out", default=None, help="folder for the JSON result and a plot")
     s.set_defaults(func=_cmd_solve)
+    w = sub.add_parser("sweep", help="solve one robot's task for several payloads in one vmapped solve")
+    w.add_argument("robot", help=f"robot preset: {', '.join(sorted(PRESETS))}")
+    w.add_argument("--loads", type=_floats, default=None, help="payload masses in kg, comma-separated")
+    w.add_argument("--nodes", type=int, default=20, help="number of LGL points (default 20)")
+    w.add_argument("--dynamics", default="mjx", help="mjx (default) or ref (closed form, r3m2 only)")
+    w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
+    w.set_defaults(func=_cmd_sweep)
     return parser
 
 

@@ -44,8 +44,7 @@ def to_mjcf(table: RobotTable) -> str:
     ]
     lines += [f"  * {note}" for note in table.notes]
     lines += [
-        f"  Controls: ctrl in {table.control_unit}, joint torque = gear * ctrl, gear = LC "
-        f"(N m/{table.control_unit}).",
+        f"  Controls: ctrl in {table.control_unit}, joint torque = gear * ctrl, gear = LC (N m/{table.control_unit}).",
         "  Constraints and ctrl clamping are disabled: the time-optimal NLP enforces the bounds.",
         "-->",
         f'<mujoco model="{table.name}">',

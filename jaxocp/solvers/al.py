@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import jaxocp._setup  # noqa: F401  (filters jaxopt's deprecation warning)
 from jaxocp.solution import DEFECT_TOL, Solution, make_solution
+from jaxocp.solvers._compile import executable, structure_key
 from jaxocp.transcription import Task, Transcription, task_of
 
 import jax
@@ -110,25 +111,17 @@ def make_al(tr: Transcription, options: ALOptions | None = None):
     return solve
 
 
-_COMPILED: dict = {}
-
-
 def solve_al(
     tr: Transcription, z0: np.ndarray | None = None, options: ALOptions | None = None, open_loop: bool = True
 ) -> Solution:
     """Solve one problem with AL + L-BFGS-B; the status is honest about the gap it leaves."""
     options = options or ALOptions()
-    prob = tr.problem
-    key = (id(prob.dynamics), prob.nodes, tuple(prob.x_max), tuple(prob.u_max), prob.tf_bounds, options)
-    if key not in _COMPILED:
-        _COMPILED[key] = jax.jit(make_al(tr, options))
-    fn = _COMPILED[key]
-    task = task_of(prob)
+    task = task_of(tr.problem)
     z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
     lam0 = jnp.zeros(tr.ncon)
-    t0 = time.perf_counter()
-    exe = fn.lower(task, z0, lam0).compile()
-    compile_s = time.perf_counter() - t0
+    exe, compile_s = executable(
+        ("al", structure_key(tr.problem), options), lambda: make_al(tr, options), task, z0, lam0
+    )
     t0 = time.perf_counter()
     res = jax.block_until_ready(exe(task, z0, lam0))
     wall_s = time.perf_counter() - t0

@@ -28,6 +28,7 @@ from typing import NamedTuple
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution, make_solution
+from jaxocp.solvers._compile import executable, structure_key
 from jaxocp.transcription import Task, Transcription, build, task_of
 
 import jax
@@ -166,7 +167,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         c = tr.constraints(z, task)
         J = _dense_jacobian(tr, z, task)
         err0 = kkt_error(z, lam, zl, zu, c, J, 0.0)
-        err_mu = kkt_error(z, lam, zl, zu, c, J, mu)
+        done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)
 
         # barrier update (possibly several at once, as IPOPT does)
         def mu_next(mu_):
@@ -179,7 +180,6 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         mu_old = mu
         mu, _ = jax.lax.while_loop(dec_cond, lambda s: (mu_next(s[0]), s[1] + 1), (mu, 0))
         mu_changed = mu != mu_old
-        del err_mu
 
         dl, du = z - lo, hi - z
         sigma = zl / dl + zu / du
@@ -257,7 +257,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
         finite = jnp.all(jnp.isfinite(z_new)) & jnp.all(jnp.isfinite(lam_new))
         code = jnp.where(finite, -1, 3)
-        return IPMState(
+        new = IPMState(
             jnp.where(finite, z_new, z),
             jnp.where(finite, lam_new, lam),
             jnp.where(finite, zl_new, zl),
@@ -270,6 +270,9 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             filt,
             state.theta_init,
         )
+        # a converged point stays as it is (only its status changes)
+        kept = state._replace(err=err0, code=jnp.asarray(0))
+        return jax.tree.map(lambda a, b: jnp.where(done, a, b), kept, new)
 
     def converged(state: IPMState, task: Task):
         c = tr.constraints(state.z, task)
@@ -306,31 +309,13 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         def cond(s):
             return (s.code < 0) & (s.it < o.max_iter)
 
-        def body(s):
-            done, err = converged(s, task)
-            s = s._replace(err=err, code=jnp.where(done, 0, s.code))
-            return jax.lax.cond(done, lambda s: s, lambda s: step(s, task), s)
-
-        s = jax.lax.while_loop(cond, body, s0)
+        s = jax.lax.while_loop(cond, lambda s: step(s, task), s0)
         done, err = converged(s, task)
         code = jnp.where(done, 0, jnp.where(s.code < 0, 1, s.code))
         return IPMResult(s.z, s.lam, s.it, code, err, s.mu)
 
     solve.init, solve.step, solve.converged = init, step, converged  # for step-by-step inspection
     return solve
-
-
-_COMPILED: dict = {}
-
-
-def _compiled(tr: Transcription, options: IPMOptions, batched: bool):
-    """One jit per (problem structure, options, batched) within a process; tasks are traced."""
-    prob = tr.problem
-    key = (id(prob.dynamics), prob.nodes, tuple(prob.x_max), tuple(prob.u_max), prob.tf_bounds, options, batched)
-    if key not in _COMPILED:
-        fn = make_ipm(tr, options)
-        _COMPILED[key] = jax.jit(jax.vmap(fn) if batched else fn)
-    return _COMPILED[key]
 
 
 def solve_ipm(
@@ -350,10 +335,9 @@ def solve_ipm(
     mu0 = jnp.float64(options.mu_init if lam0 is None else options.warm_mu)
     z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
     lam0 = jnp.zeros(tr.ncon) if lam0 is None else jnp.asarray(lam0)
-    fn = _compiled(tr, options, batched=False)
-    t0 = time.perf_counter()
-    exe = fn.lower(task, z0, lam0, mu0).compile()
-    compile_s = time.perf_counter() - t0
+    exe, compile_s = executable(
+        ("ipm", structure_key(tr.problem), options), lambda: make_ipm(tr, options), task, z0, lam0, mu0
+    )
     t0 = time.perf_counter()
     res = jax.block_until_ready(exe(task, z0, lam0, mu0))
     wall_s = time.perf_counter() - t0
@@ -409,11 +393,10 @@ def solve_ipm_batch(
     tasks = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
     lam0 = jnp.zeros((len(problems), tr.ncon))
-    fn = _compiled(tr, options, batched=True)
-    t0 = time.perf_counter()
     mu0 = jnp.full(len(problems), options.mu_init)
-    exe = fn.lower(tasks, z0, lam0, mu0).compile()
-    compile_s = time.perf_counter() - t0
+    exe, compile_s = executable(
+        ("ipm-batch", structure_key(first), options), lambda: jax.vmap(make_ipm(tr, options)), tasks, z0, lam0, mu0
+    )
     t0 = time.perf_counter()
     res = jax.block_until_ready(exe(tasks, z0, lam0, mu0))
     wall_s = time.perf_counter() - t0
