@@ -60,6 +60,41 @@ def bench_model(dyn, nodes: int, seed: int = 0) -> dict:
     return out
 
 
+def bench_pipelines(path, nodes: int = 20) -> dict:
+    """mjx.forward (all stages) vs jaxocp's smooth_forward (the stages qacc needs): same qacc, cost of each."""
+    from jaxocp._setup import mjx
+    from jaxocp.dynamics.mjx import load_mjmodel, smooth_forward
+
+    import mujoco
+
+    m = mjx.put_model(load_mjmodel(path), impl="jax")
+    d0 = mjx.make_data(m)
+    rng = np.random.default_rng(1)
+    q = jnp.asarray(rng.uniform(-1, 1, (nodes, m.nq)))
+    qd = jnp.asarray(rng.uniform(-1, 1, (nodes, m.nv)))
+    u = jnp.asarray(rng.uniform(-1, 1, (nodes, m.nu)))
+    out = {}
+    for label, stage in (("mjx.forward", mjx.forward), ("smooth_forward", smooth_forward)):
+
+        def qacc(q, qd, u, stage=stage):
+            return stage(m, d0.replace(qpos=q, qvel=qd, ctrl=u)).qacc
+
+        f = jax.jit(jax.vmap(qacc))
+        jac = jax.jit(jax.vmap(jax.jacfwd(qacc, argnums=(0, 1, 2))))
+        cf, sf = timed(f, q, qd, u)
+        cj, sj = timed(jac, q, qd, u)
+        out[label] = {
+            "f_compile_s": cf,
+            "f_call_s": sf,
+            "jac_compile_s": cj,
+            "jac_call_s": sj,
+            "qacc": np.asarray(f(q, qd, u)),
+        }
+    diff = float(np.max(np.abs(out["mjx.forward"].pop("qacc") - out["smooth_forward"].pop("qacc"))))
+    del mujoco
+    return {"nodes": nodes, "max_abs_qacc_difference": diff, **out}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="bench/results/dynamics.json")
@@ -73,6 +108,10 @@ def main() -> None:
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "models": {},
     }
+    results["pipelines_r3m2"] = bench_pipelines(mjcf_path("manutec_r3m2"))
+    results["pipelines_r3m1"] = bench_pipelines(mjcf_path("manutec_r3m1_msl"))
+    print("pipelines", json.dumps(results["pipelines_r3m2"]), json.dumps(results["pipelines_r3m1"]))
+    models["mjx_r3m1"] = from_mjcf(mjcf_path("manutec_r3m1_msl"))
     for name, dyn in models.items():
         results["models"][name] = {str(n): bench_model(dyn, n) for n in (20, 100)}
         for n, r in results["models"][name].items():

@@ -21,7 +21,7 @@ import jax
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--nodes", type=int, nargs="+", default=[20, 100])
-    ap.add_argument("--solvers", nargs="+", default=["ipopt", "ipm"])
+    ap.add_argument("--solvers", nargs="+", default=["ipopt", "ipm", "al"])
     ap.add_argument("--dynamics", nargs="+", default=["ref", "mjx"])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default="bench/results/solvers_cpu.json")
