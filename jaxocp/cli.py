@@ -92,6 +92,30 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0 if all(s.converged for s in sols) else 2
 
 
+def _cmd_crosscheck(args: argparse.Namespace) -> int:
+    import jaxocp
+    from jaxocp.fmu import build_fmu, crosscheck
+    from jaxocp.fmu.builder import default_fmu_path
+    from jaxocp.robots import table_of
+
+    problem = jaxocp.preset(args.robot, load_kg=args.load)
+    path = args.fmu
+    if path is None:
+        table = table_of(args.robot)
+        path = default_fmu_path(table)
+        _log(f"jaxocp: building {path} from the tabulated data of {table.name}...")
+        build_fmu(table, path)
+    report = crosscheck(problem, path, samples=args.samples, rel_tol=args.rel_tol)
+    _log(
+        f"jaxocp: {report['samples']} samples, max relative qdd error {report['max_rel_error']:.2e} "
+        f"(per joint {', '.join(f'{v:.1e}' for v in report['max_rel_error_per_joint'])}); "
+        + ("agrees" if report["agrees"] else f"DISAGREES on joints {report['disagreeing_joints']}")
+    )
+    if args.json:
+        print(json.dumps(report))
+    return 0 if report["agrees"] else 3
+
+
 def build_parser() -> argparse.ArgumentParser:
     from jaxocp.robots import PRESETS
     from jaxocp.solvers import SOLVERS
@@ -119,6 +143,14 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--dynamics", default="mjx", help="mjx (default) or ref (closed form, r3m2 only)")
     w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
     w.set_defaults(func=_cmd_sweep)
+    c = sub.add_parser("crosscheck", help="compare an FMU's forward dynamics with the MJX model")
+    c.add_argument("robot", help=f"robot preset: {', '.join(sorted(PRESETS))}")
+    c.add_argument("--fmu", default=None, help="FMU path (default: build one from the robot's tabulated data)")
+    c.add_argument("--load", type=float, default=0.0, help="payload mass in kg (default 0)")
+    c.add_argument("--samples", type=int, default=1000, help="random states/controls within the bounds")
+    c.add_argument("--rel-tol", type=float, default=1e-9, help="relative qdd tolerance per joint")
+    c.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
+    c.set_defaults(func=_cmd_crosscheck)
     return parser
 
 

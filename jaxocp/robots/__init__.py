@@ -74,6 +74,18 @@ PRESETS = {
 }
 
 
+_TABLE_OF = {"r3m2": "manutec_r3m2", "r3m1": "manutec_r3m1_msl", "r3m1-r3": "manutec_r3m1_r3", "rocr6": "rocr6"}
+
+
+def table_of(robot: str):
+    """The tabulated source data (:class:`~jaxocp.robots.tables.RobotTable`) behind a preset."""
+    from jaxocp.robots.tables import ALL_TABLES
+
+    if robot not in _TABLE_OF:
+        raise JaxocpInputError(f"unknown robot {robot!r}; available: {sorted(_TABLE_OF)}")
+    return ALL_TABLES[_TABLE_OF[robot]]
+
+
 def preset(robot: str, nodes: int = 20, load_kg: float = 0.0, dynamics: str = "mjx", **overrides):
     """The paper's problem for ``robot`` as a :class:`~jaxocp.problem.TimeOptimalProblem`.
 

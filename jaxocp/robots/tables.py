@@ -57,6 +57,7 @@ class RobotTable:
     payload_pos: tuple  # m, in that link's frame
     notes: tuple[str, ...] = ()
     control_unit: str = "V"
+    rotor_coupling: tuple = ()  # (i, j, value): constant mass-matrix additions M_ij = M_ji += value (kg m^2)
 
 
 # ---- Manutec r3, six axes (R3M1): drives of MSL FullRobot, bounds of the paper's Table A2 -------------------
@@ -261,4 +262,41 @@ def _rocr6() -> RobotTable:
 
 
 ROCR6 = _rocr6()
-TABLES = {t.name: t for t in (R3M1_MSL, R3M1_R3, ROCR6)}
+TABLES = {t.name: t for t in (R3M1_MSL, R3M1_R3, ROCR6)}  # the MJCF files written by mjcf_writer
+
+# ---- Manutec r3, three axes (R3M2 = R3M2SI; the MJCF is hand-written with a rotor-coupling tendon) ----------
+_Z = (0.0, 0.0, 1.0)
+R3M2 = RobotTable(
+    name="manutec_r3m2",
+    links=(
+        Link("arm1", (0, 0, 0), _Z, mass=1.0, com=(0, 0, 0), inertia=(0.6, 0.6, 1.16, 0, 0, 0), armature=14.3325),
+        Link(
+            "arm2",
+            (0, 0, 0),
+            _X,
+            mass=56.5,
+            com=(0.172, 0, 0.205),
+            inertia=(2.58, 2.73, 0.64, 0, -0.46, 0),
+            armature=57.33,
+        ),
+        Link(
+            "arm3",
+            (0, 0, 0.5),
+            _X,
+            mass=60.3,
+            com=(0.028, 0, 0.202),
+            inertia=(5.41, 5.60, 0.39, 0, 0.33, 0),
+            armature=4.68,
+        ),
+    ),
+    gravity=(0.0, 0.0, -9.81),
+    lc=(-126.0, 252.0, 72.0),
+    u_max=(7.5,) * 3,
+    q_max=(2.97, 2.01, 2.86),
+    qd_max=(3.0, 1.5, 5.2),
+    payload_link=2,
+    payload_pos=(0.0, 0.0, 0.98),
+    rotor_coupling=((1, 2, 0.078),),  # rotor 3 is carried by arm 2: Im r3 on M23
+    notes=("R3M2SI (DFVLR model 2): wrist locked, rotor inertia Im = 1.3e-3 kg m^2, gears (-105, 210, 60).",),
+)
+ALL_TABLES = {**TABLES, R3M2.name: R3M2}  # every robot with tabulated data (FMU builder, reference tests)

@@ -25,3 +25,11 @@ def executable(key: tuple, make: Callable[[], Callable], *args) -> tuple[Callabl
     exe = jax.jit(make()).lower(*args).compile()
     _EXECUTABLES[full] = exe
     return exe, time.perf_counter() - t0
+
+
+def compile_and_run(key: tuple, make: Callable[[], Callable], *args):
+    """Run the cached executable for ``args``; returns (result, compile seconds, run wall seconds)."""
+    exe, compile_s = executable(key, make, *args)
+    t0 = time.perf_counter()
+    result = jax.block_until_ready(exe(*args))
+    return result, compile_s, time.perf_counter() - t0

@@ -15,12 +15,11 @@ Useful as a fast planner and as a warm start for ipm or IPOPT.
 
 from __future__ import annotations
 
-import time
 from typing import NamedTuple
 
 import jaxocp._setup  # noqa: F401  (filters jaxopt's deprecation warning)
 from jaxocp.solution import DEFECT_TOL, Solution, make_solution
-from jaxocp.solvers._compile import executable, structure_key
+from jaxocp.solvers._compile import compile_and_run, structure_key
 from jaxocp.transcription import Task, Transcription, task_of
 
 import jax
@@ -119,12 +118,9 @@ def solve_al(
     task = task_of(tr.problem)
     z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
     lam0 = jnp.zeros(tr.ncon)
-    exe, compile_s = executable(
+    res, compile_s, wall_s = compile_and_run(
         ("al", structure_key(tr.problem), options), lambda: make_al(tr, options), task, z0, lam0
     )
-    t0 = time.perf_counter()
-    res = jax.block_until_ready(exe(task, z0, lam0))
-    wall_s = time.perf_counter() - t0
     ok = bool(res.converged)
     return make_solution(
         tr,

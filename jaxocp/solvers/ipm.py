@@ -22,13 +22,12 @@ changing (``vmap`` of ``lax.while_loop`` selects their old state).
 from __future__ import annotations
 
 import dataclasses
-import time
 from typing import NamedTuple
 
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution, make_solution
-from jaxocp.solvers._compile import executable, structure_key
+from jaxocp.solvers._compile import compile_and_run, structure_key
 from jaxocp.transcription import Task, Transcription, build, task_of
 
 import jax
@@ -335,12 +334,9 @@ def solve_ipm(
     mu0 = jnp.float64(options.mu_init if lam0 is None else options.warm_mu)
     z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
     lam0 = jnp.zeros(tr.ncon) if lam0 is None else jnp.asarray(lam0)
-    exe, compile_s = executable(
+    res, compile_s, wall_s = compile_and_run(
         ("ipm", structure_key(tr.problem), options), lambda: make_ipm(tr, options), task, z0, lam0, mu0
     )
-    t0 = time.perf_counter()
-    res = jax.block_until_ready(exe(task, z0, lam0, mu0))
-    wall_s = time.perf_counter() - t0
     code = int(res.code)
     return make_solution(
         tr,
@@ -394,12 +390,9 @@ def solve_ipm_batch(
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
     lam0 = jnp.zeros((len(problems), tr.ncon))
     mu0 = jnp.full(len(problems), options.mu_init)
-    exe, compile_s = executable(
+    res, compile_s, wall_s = compile_and_run(
         ("ipm-batch", structure_key(first), options), lambda: jax.vmap(make_ipm(tr, options)), tasks, z0, lam0, mu0
     )
-    t0 = time.perf_counter()
-    res = jax.block_until_ready(exe(tasks, z0, lam0, mu0))
-    wall_s = time.perf_counter() - t0
     out = []
     for i, p in enumerate(problems):
         tr_i = tr if i == 0 else dataclasses.replace(tr, problem=p)

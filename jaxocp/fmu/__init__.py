@@ -1,0 +1,6 @@
+"""FMUs of the robots: a builder from tabulated data, and a cross-check of any FMU against the MJX dynamics."""
+
+from jaxocp.fmu.builder import build_fmu
+from jaxocp.fmu.crosscheck import FMUModel, VariableMap, crosscheck
+
+__all__ = ["FMUModel", "VariableMap", "build_fmu", "crosscheck"]
