@@ -105,7 +105,18 @@ def _cmd_crosscheck(args: argparse.Namespace) -> int:
         path = default_fmu_path(table)
         _log(f"jaxocp: building {path} from the tabulated data of {table.name}...")
         build_fmu(table, path)
-    report = crosscheck(problem, path, samples=args.samples, rel_tol=args.rel_tol)
+    solution = None
+    if args.trajectory:
+        _log("jaxocp: solving the preset task for the trajectory check...")
+        solution = jaxocp.solve(problem, open_loop=False)
+    report = crosscheck(problem, path, samples=args.samples, rel_tol=args.rel_tol, solution=solution)
+    if "open_loop" in report:
+        ol = report["open_loop"]
+        _log(
+            f"jaxocp: FMU open loop under the optimal controls: terminal q error "
+            f"{max(ol['terminal_q_error_rad']):.2e} rad, "
+            f"max deviation from plan {ol['max_q_deviation_from_plan_rad']:.2e} rad"
+        )
     _log(
         f"jaxocp: {report['samples']} samples, max relative qdd error {report['max_rel_error']:.2e} "
         f"(per joint {', '.join(f'{v:.1e}' for v in report['max_rel_error_per_joint'])}); "
@@ -149,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--load", type=float, default=0.0, help="payload mass in kg (default 0)")
     c.add_argument("--samples", type=int, default=1000, help="random states/controls within the bounds")
     c.add_argument("--rel-tol", type=float, default=1e-9, help="relative qdd tolerance per joint")
+    c.add_argument(
+        "--trajectory", action="store_true", help="also solve the task and check along its trajectory and open loop"
+    )
     c.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
     c.set_defaults(func=_cmd_crosscheck)
     return parser

@@ -57,6 +57,8 @@ def _probe_patterns(dyn: Dynamics, n: int, x_scale: np.ndarray, u_scale: np.ndar
     mu = jnp.asarray(rng.normal(size=(n, nx)))
     load = jnp.float64(rng.uniform(0.5, 10.0))
     _, JX, JU = dyn.node_jacobians(X, U, load)
+    if not dyn.exact_hessian:  # no second derivatives: dense node blocks (unused by quasi-Newton solvers)
+        return (np.asarray(JX) != 0).any(0), (np.asarray(JU) != 0).any(0), np.ones((nx + nu, nx + nu), bool)
     _, H = dyn.node_hessians(X, U, mu, load)
     return (np.asarray(JX) != 0).any(0), (np.asarray(JU) != 0).any(0), (np.asarray(H) != 0).any(0)
 

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import zipfile
 
-import fmpy
-import numpy as np
-import pytest
-from conftest import R3M2_TEST_VECTORS
-
 from jaxocp import preset
 from jaxocp.errors import JaxocpInputError
 from jaxocp.fmu import FMUModel, VariableMap, build_fmu, crosscheck
 from jaxocp.robots import table_of
+
+import fmpy
+import numpy as np
+import pytest
+from conftest import R3M2_TEST_VECTORS
 
 ROBOTS = ["r3m2", "r3m1", "r3m1-r3", "rocr6"]
 
@@ -81,3 +81,24 @@ def test_missing_variables_are_named(fmus):
         FMUModel(fmus["r3m2"], 3, VariableMap(q="axis{i}.angle"))
     with pytest.raises(JaxocpInputError, match="continuous states"):
         FMUModel(fmus["r3m1"], 3)  # six-axis FMU used as a three-axis model
+
+
+def test_fmu_as_rhs_reproduces_table1_fmu_row():
+    """The paper's method: the FMU as a black-box RHS (finite differences, quasi-Newton IPOPT)."""
+    from jaxocp import solve
+
+    fmu_sol = solve(preset("r3m2", nodes=20, dynamics="fmu"), open_loop=False)
+    mjx_sol = solve(preset("r3m2", nodes=20, dynamics="ref"), open_loop=False)
+    assert fmu_sol.problem.dynamics.kind == "fmu" and fmu_sol.converged
+    assert abs(fmu_sol.tf - mjx_sol.tf) <= 1e-4 * mjx_sol.tf
+    assert fmu_sol.max_defect <= 1e-8
+
+
+def test_trajectory_and_open_loop_report(fmus):
+    from jaxocp import solve
+
+    p = preset("r3m2", nodes=20, dynamics="ref")
+    sol = solve(p, open_loop=False)
+    report = crosscheck(p, fmus["r3m2"], samples=100, solution=sol)
+    assert report["agrees"] and report["trajectory"]["samples"] == 20
+    assert max(report["open_loop"]["terminal_q_error_rad"]) < 1e-3

@@ -53,6 +53,7 @@ class Dynamics:
       has_payload: whether ``Params.load_kg`` acts on the model.
       mjcf_path: the MJCF file the model came from, if any (used for MuJoCo open-loop checks).
       kind: a short label of the implementation ("mjx", "reference", "fmu").
+      exact_hessian: whether second derivatives of ``rhs`` exist (False for finite-difference FMUs).
     """
 
     name: str
@@ -68,6 +69,7 @@ class Dynamics:
     has_payload: bool = True
     mjcf_path: Path | None = None
     kind: str = "mjx"
+    exact_hessian: bool = True
     _jitted: dict = field(default_factory=dict, repr=False)
 
     @property

@@ -144,20 +144,29 @@ def crosscheck(
     rel_tol: float = 1e-9,
     variables: VariableMap | None = None,
     seed: int = 0,
+    solution=None,
 ) -> dict:
     """Compare an FMU's qdd with the problem's MJX dynamics at random states/controls within the bounds.
 
-    Returns a report: per-joint max absolute/relative error, the joints that disagree (relative error above
-    ``rel_tol``), ``agrees``, and the FMU path.
+    With a ``solution`` (of this problem), also compares along its trajectory (the nodes) and integrates the
+    FMU open loop under its controls (:func:`open_loop`). Returns a report: per-joint max absolute/relative
+    error, the joints that disagree (relative error above ``rel_tol``), ``agrees``, and the FMU path.
     """
     dyn = problem.dynamics
     fmu = FMUModel(Path(fmu_path), dyn.nq, variables or VariableMap())
     try:
         x, u, loads = random_samples((problem.x_max, problem.u_max), samples, (problem.load_kg, problem.load_kg), seed)
         report = crosscheck_samples(fmu, dyn, x, u, loads)
+        if solution is not None:
+            xs = np.concatenate([solution.q, solution.qd], axis=1)
+            report["trajectory"] = crosscheck_samples(fmu, dyn, xs, solution.u, np.full(len(xs), problem.load_kg))
+            report["open_loop"] = open_loop(fmu, solution)
     finally:
         fmu.close()
-    bad = [dyn.joint_names[i] for i, r in enumerate(report["max_rel_error_per_joint"]) if r > rel_tol]
+    worst = np.maximum(
+        report["max_rel_error_per_joint"], report.get("trajectory", {}).get("max_rel_error_per_joint", 0.0)
+    )
+    bad = [dyn.joint_names[i] for i, r in enumerate(worst) if r > rel_tol]
     return {
         "fmu": str(Path(fmu_path).resolve()),
         "robot": problem.name,
@@ -166,4 +175,37 @@ def crosscheck(
         **report,
         "disagreeing_joints": bad,
         "agrees": not bad,
+    }
+
+
+def open_loop(fmu: FMUModel, solution, steps: int = 4000) -> dict:
+    """Integrate the FMU open loop (classical RK4 on its derivatives) under the solution's interpolated
+    controls from the solution's start state, and compare with the planned states (paper Section 5:
+    desired vs actual). Returns the terminal and max state errors (rad, rad/s)."""
+    prob = solution.problem
+    nq = prob.dynamics.nq
+    h = solution.tf / steps
+    x = np.concatenate([prob.q0, prob.qd0])
+    times = np.linspace(0.0, solution.tf, steps + 1)
+    stage_t = np.concatenate([times[:-1, None] + np.array([0.0, 0.5, 0.5, 1.0])[None] * h]).ravel()
+    u_all = solution.interpolate(stage_t)["u"].reshape(steps, 4, -1)
+    plan = solution.interpolate(times)
+    planned = np.concatenate([plan["q"], plan["qd"]], axis=1)
+    err_max = np.abs(x - planned[0])
+    for k in range(steps):
+        u = u_all[k]
+        k1 = fmu.derivatives(x, u[0], prob.load_kg)[0]
+        k2 = fmu.derivatives(x + 0.5 * h * k1, u[1], prob.load_kg)[0]
+        k3 = fmu.derivatives(x + 0.5 * h * k2, u[2], prob.load_kg)[0]
+        k4 = fmu.derivatives(x + h * k3, u[3], prob.load_kg)[0]
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        err_max = np.maximum(err_max, np.abs(x - planned[k + 1]))
+    term = np.abs(x - np.concatenate([prob.qf, prob.qdf]))
+    return {
+        "integrator": "RK4 on the FMU's derivatives (fmpy)",
+        "steps": steps,
+        "terminal_q_error_rad": term[:nq].tolist(),
+        "terminal_qd_error_rad_s": term[nq:].tolist(),
+        "max_q_deviation_from_plan_rad": float(err_max[:nq].max()),
+        "max_qd_deviation_from_plan_rad_s": float(err_max[nq:].max()),
     }

@@ -24,9 +24,12 @@ def _r3m2(nodes: int, load_kg: float, dynamics: str, **overrides):
     from jaxocp.problem import TimeOptimalProblem
 
     path = mjcf_path("manutec_r3m2")
-    dyn = _dynamics_cache(
-        ("r3m2", dynamics), lambda: from_mjcf(path) if dynamics == "mjx" else r3m2_reference(mjcf_path=path)
-    )
+    makers = {
+        "mjx": lambda: from_mjcf(path),
+        "ref": lambda: r3m2_reference(mjcf_path=path),
+        "fmu": lambda: _fmu_dynamics("r3m2", _dynamics_cache(("r3m2", "mjx"), lambda: from_mjcf(path))),
+    }
+    dyn = _dynamics_cache(("r3m2", dynamics), makers[dynamics])
     task = {"q0": [0.0, -1.5, 0.0], "qf": [1.0, -1.95, 1.0]}
     task.update({k: v for k, v in overrides.items() if v is not None})
     return TimeOptimalProblem(dynamics=dyn, nodes=nodes, load_kg=load_kg, name="r3m2", **task)
@@ -45,6 +48,19 @@ def _six_axis(model: str, name: str, q0, qf):
     return make
 
 
+def _fmu_dynamics(robot: str, template):
+    """The robot's FMU (built from its tabulated data into the FMU cache if missing) as the RHS."""
+    from jaxocp.dynamics.fmu import fmu_dynamics
+    from jaxocp.fmu import build_fmu
+    from jaxocp.fmu.builder import default_fmu_path
+
+    table = table_of(robot)
+    path = default_fmu_path(table)
+    if not path.is_file():
+        build_fmu(table, path)
+    return fmu_dynamics(path, template)
+
+
 _DYNAMICS: dict = {}
 
 
@@ -59,7 +75,7 @@ R3M1_TASK = ([0.0, -1.5, 0.0, 0.0, 0.0, 0.0], [1.0, -1.95, 1.0, 0.5, 1.0, 0.5]) 
 ROCR6_TASK = ([0.0] * 6, [1.07, 0.26, 0.52, 0.78, 1.57, 0.0])  # paper Table A4
 
 PRESETS = {
-    "r3m2": (_r3m2, ("mjx", "ref"), "Manutec r3, 3 axes (R3M2), paper Table 1: von Stryk's minimum-time task"),
+    "r3m2": (_r3m2, ("mjx", "ref", "fmu"), "Manutec r3, 3 axes (R3M2), paper Table 1: von Stryk's minimum-time task"),
     "r3m1": (
         _six_axis("manutec_r3m1_msl", "r3m1", *R3M1_TASK),
         ("mjx",),
@@ -93,7 +109,8 @@ def preset(robot: str, nodes: int = 20, load_kg: float = 0.0, dynamics: str = "m
       robot: one of :data:`PRESETS` ("r3m2").
       nodes: number of LGL points.
       load_kg: payload mass (kg).
-      dynamics: "mjx" (MuJoCo MJX on the shipped MJCF) or "ref" (closed form, where the robot has one).
+      dynamics: "mjx" (MuJoCo MJX on the shipped MJCF), "ref" (closed form, where the robot has one) or "fmu"
+        (an FMU built from the tabulated data, finite-difference derivatives: the paper's method).
       overrides: q0, qf, qd0, qdf, q_max, qd_max, u_max, tf_bounds, tf_guess (None keeps the preset's).
     """
     if robot not in PRESETS:

@@ -118,10 +118,12 @@ def solve_ipopt(
     z0 = np.clip(z0, tr.z_lower, tr.z_upper)
     cb = _Callbacks(tr, task)
 
+    exact = tr.problem.dynamics.exact_hessian
     t0 = time.perf_counter()  # compile (or load from the persistent cache) every callback once
     cb.constraints(z0)
     cb.jacobian(z0)
-    cb.hessian(z0, np.ones(tr.ncon), 1.0)
+    if exact:
+        cb.hessian(z0, np.ones(tr.ncon), 1.0)
     compile_s = time.perf_counter() - t0
     cb.eval_s = 0.0
 
@@ -138,6 +140,8 @@ def solve_ipopt(
         "honor_original_bounds": "yes",
         **options.extra,
     }
+    if not exact:  # e.g. an FMU with finite-difference derivatives: quasi-Newton Hessian, as the paper's setup
+        opts.setdefault("hessian_approximation", "limited-memory")
     if lam0 is not None:
         opts.update(
             warm_start_init_point="yes", warm_start_bound_push=1e-9, warm_start_mult_bound_push=1e-9, mu_init=1e-6
