@@ -1,4 +1,7 @@
-"""Reproduce the paper's Table 1 and Figure 4: R3M2 minimum time with 20 and 100 LGL nodes, REF and MJX rows.
+"""Reproduce the paper's Table 1 and Figure 4: R3M2 minimum time with 20 and 100 LGL nodes, REF, MJX and FMU rows.
+
+The FMU row is the paper's own method: an FMU (built from the tabulated data) as a black-box RHS with
+finite-difference derivatives and IPOPT's quasi-Newton Hessian.
 
 Usage: python experiments/table1_r3m2.py [--nodes 20 100] [--solver ipopt] [--out experiments/results]
 Writes table1_r3m2.json (per row: t_f, status, defect, bound violation, iterations, solve and compile times)
@@ -33,13 +36,13 @@ def main() -> None:
 
     rows, sols = [], {}
     for nodes in args.nodes:
-        for kind in ("ref", "mjx"):
+        for kind in ("ref", "mjx", "fmu"):
             t0 = time.perf_counter()
             sol = jaxocp.solve(jaxocp.preset("r3m2", nodes=nodes, dynamics=kind), solver=args.solver)
             total = time.perf_counter() - t0
             sols[(kind, nodes)] = sol
             rows.append({**sol.to_dict(arrays=False), "total_s_incl_build": total})
-            paper = PAPER["REF" if kind == "ref" else "FMU"][nodes]
+            paper = PAPER["REF" if kind == "ref" else "FMU"][nodes]  # MJX and our FMU both sit beside its FMU row
             print(
                 f"{kind.upper():>4} {nodes:>4} nodes: t_f = {sol.tf:.6f} s ({sol.status}, {sol.iterations} it, "
                 f"solve {sol.wall_s:.3f} s, compile {sol.compile_s:.1f} s, defect {sol.max_defect:.1e})   "

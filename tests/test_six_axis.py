@@ -69,9 +69,13 @@ def test_rocr6_inertia_policy_is_explicit():
 
 @pytest.fixture(scope="module")
 def r3m1_sweep():
-    from jaxocp import sweep
-
-    return sweep(preset("r3m1", nodes=20), loads=[0.0, 7.0, 15.0])
+    # IPOPT here (its per-node derivative functions compile ~3x faster than the whole-solve ipm jit on a
+    # 2-core CPU); the vmapped sweep's equality with separate solves is tested in test_sweep.py.
+    sols, prev = [], None
+    for load in (0.0, 7.0, 15.0):
+        prev = solve(preset("r3m1", nodes=20, load_kg=load), warm_start=prev, open_loop=False)
+        sols.append(prev)
+    return sols
 
 
 def test_table2_r3m1_loads(r3m1_sweep):
@@ -85,7 +89,7 @@ def test_table2_r3m1_loads(r3m1_sweep):
 
 
 def test_rocr6_minimum_time():
-    sol = solve(preset("rocr6", nodes=20), solver="ipm")
+    sol = solve(preset("rocr6", nodes=20))
     assert sol.converged, sol.status
     assert 0.9023 <= sol.tf <= 0.915
     # velocity-limited: t_f is the discrete speed bound 1.57 / 1.74 / (1 - 2 / (N (N + 1))), N = 19
