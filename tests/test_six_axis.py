@@ -31,7 +31,6 @@ def mjx_mass_and_gravity(dyn, table, q, load):
 def test_mjx_mass_matrix_and_gravity_match_independent_model(name):
     table = TABLES[name]
     dyn = from_mjcf(mjcf_path(name))
-    f = jax.jit(lambda q, load: mjx_mass_and_gravity(dyn, table, q, load))
     rng = np.random.default_rng(5)
     for trial in range(6):
         q = rng.uniform(-1, 1, 6) * np.asarray(table.q_max)
@@ -41,7 +40,6 @@ def test_mjx_mass_matrix_and_gravity_match_independent_model(name):
         scale_m, scale_g = np.abs(M_ref).max(), max(np.abs(G_ref).max(), 1e-12)
         assert np.abs(M_mjx - M_ref).max() <= 1e-10 * scale_m, (name, q)
         assert np.abs(G_mjx - G_ref).max() <= 1e-10 * scale_g, (name, q)
-    del f
 
 
 @pytest.mark.parametrize("name", sorted(TABLES))
