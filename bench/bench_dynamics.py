@@ -77,7 +77,8 @@ def bench_pipelines(path, nodes: int = 20) -> dict:
     for label, stage in (("mjx.forward", mjx.forward), ("smooth_forward", smooth_forward)):
 
         def qacc(q, qd, u, stage=stage):
-            return stage(m, d0.replace(qpos=q, qvel=qd, ctrl=u)).qacc
+            d = stage(m, d0.replace(qpos=q, qvel=qd, ctrl=u))
+            return d.qacc if stage is mjx.forward else d.qacc_smooth  # smooth_forward stops at qacc_smooth
 
         f = jax.jit(jax.vmap(qacc))
         jac = jax.jit(jax.vmap(jax.jacfwd(qacc, argnums=(0, 1, 2))))
