@@ -46,8 +46,9 @@ class _Callbacks:
     def __init__(self, tr: Transcription, task: Task):
         self.tr, self.task = tr, task
         dyn = tr.problem.dynamics
-        self._unpack = jax.jit(lambda z: tr.unpack(z, task))
-        self._con = jax.jit(lambda z: tr.constraints(z, task))
+        # the task is an argument, not a closure: its start, goal and load are not baked into the executables
+        self._unpack = jax.jit(tr.unpack)
+        self._con = jax.jit(tr.constraints)
         self._jac = jax.jit(tr.jacobian_from_nodes)
         self._hess = jax.jit(tr.hessian_from_nodes)
         self._mu = jax.jit(tr.multipliers_raw)
@@ -64,7 +65,7 @@ class _Callbacks:
 
     def constraints(self, z):
         t0 = time.perf_counter()
-        out = np.asarray(self._con(jnp.asarray(z)))
+        out = np.asarray(self._con(jnp.asarray(z), self.task))
         self.eval_s += time.perf_counter() - t0
         return out
 
@@ -73,7 +74,7 @@ class _Callbacks:
 
     def jacobian(self, z):
         t0 = time.perf_counter()
-        tf, X, U = self._unpack(jnp.asarray(z))
+        tf, X, U = self._unpack(jnp.asarray(z), self.task)
         F, JX, JU = self._node_jac(X, U, self.task.load_kg)
         out = np.asarray(self._jac(tf, F, JX, JU))
         self.eval_s += time.perf_counter() - t0
@@ -84,7 +85,7 @@ class _Callbacks:
 
     def hessian(self, z, lagrange, obj_factor):
         t0 = time.perf_counter()
-        tf, X, U = self._unpack(jnp.asarray(z))
+        tf, X, U = self._unpack(jnp.asarray(z), self.task)
         G, H = self._node_hess(X, U, self._mu(jnp.asarray(lagrange)), self.task.load_kg)
         out = np.asarray(self._hess(tf, G, H))
         self.eval_s += time.perf_counter() - t0
