@@ -63,21 +63,43 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return 0 if sol.converged else 2
 
 
+def _devices(text: str) -> str | int:
+    if text == "all":
+        return "all"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'all' or a device count, got {text!r}") from None
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import jaxocp
+    from jaxocp.sweep import random_tasks
 
     t0 = time.perf_counter()
     problem = jaxocp.preset(args.robot, nodes=args.nodes, dynamics=args.dynamics)
-    loads = args.loads if args.loads is not None else [problem.load_kg]
-    _log(f"jaxocp: sweep {args.robot}, {problem.nodes} LGL nodes, loads {loads} kg: one vmapped ipm solve...")
-    sols = jaxocp.sweep(problem, loads=loads)
+    if args.random:
+        problems = random_tasks(problem, args.random, seed=args.seed)
+        what = f"{args.random} seeded random tasks (seed {args.seed})"
+        run = lambda: jaxocp.solve_batch(problems, devices=args.devices, batch_mode=args.batch_mode)  # noqa: E731
+    else:
+        loads = args.loads if args.loads is not None else [problem.load_kg]
+        what = f"loads {loads} kg"
+        run = lambda: jaxocp.sweep(problem, loads=loads, devices=args.devices, batch_mode=args.batch_mode)  # noqa: E731
+    _log(f"jaxocp: sweep {args.robot}, {problem.nodes} LGL nodes, {what}: one batched ipm solve...")
+    sols = run()
     total = time.perf_counter() - t0
-    for s in sols:
+    for s in sols if len(sols) <= 20 else []:
         _log(
             f"jaxocp:   load {s.problem.load_kg:g} kg: {s.status}, t_f = {s.tf:.6f} s, {s.iterations} it, "
             f"defect {s.max_defect:.1e}"
         )
-    _log(f"jaxocp: batch solve {sols[0].wall_s:.3f} s (compile {sols[0].compile_s:.1f} s), total {total:.1f} s")
+    converged = sum(s.converged for s in sols)
+    how = sols[0].timings
+    _log(
+        f"jaxocp: {converged}/{len(sols)} converged; batch solve {sols[0].wall_s:.3f} s on {how['devices']} "
+        f"device(s), {how['batch_mode']} (compile {sols[0].compile_s:.1f} s), total {total:.1f} s"
+    )
     if args.json:
         print(
             json.dumps(
@@ -86,10 +108,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                     "wall_s": sols[0].wall_s,
                     "compile_s": sols[0].compile_s,
                     "total_s": total,
+                    "devices": how["devices"],
+                    "batch_mode": how["batch_mode"],
                 }
             )
         )
-    return 0 if all(s.converged for s in sols) else 2
+    return 0 if converged == len(sols) else 2
 
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:
@@ -147,11 +171,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
     s.add_argument("--out", default=None, help="folder for the JSON result and a plot")
     s.set_defaults(func=_cmd_solve)
-    w = sub.add_parser("sweep", help="solve one robot's task for several payloads in one vmapped solve")
+    w = sub.add_parser("sweep", help="solve several payloads (or random tasks) of one robot in one batched solve")
     w.add_argument("robot", help=f"robot preset: {', '.join(sorted(PRESETS))}")
     w.add_argument("--loads", type=_floats, default=None, help="payload masses in kg, comma-separated")
     w.add_argument("--nodes", type=int, default=20, help="number of LGL points (default 20)")
     w.add_argument("--dynamics", default="mjx", help="mjx (default) or ref (closed form, r3m2 only)")
+    w.add_argument("--random", type=int, default=0, help="instead of loads: N seeded random starts, goals and loads")
+    w.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
+    w.add_argument("--devices", type=_devices, default=None, help="'all' or a count: shard the batch over devices")
+    w.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map"), help="vmap or lax.map per device")
     w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
     w.set_defaults(func=_cmd_sweep)
     c = sub.add_parser("crosscheck", help="compare an FMU's forward dynamics with the MJX model")

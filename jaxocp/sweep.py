@@ -1,4 +1,4 @@
-"""Batched sweeps: one compiled, vmapped interior-point solve over payloads and/or start and goal batches."""
+"""Batched sweeps: one compiled interior-point solve over payloads, starts and goals, on one or more devices."""
 
 from __future__ import annotations
 
@@ -38,6 +38,30 @@ def sweep_problems(
     return [problem.replace(**{k: v[i if len(v) > 1 else 0] for k, v in columns.items()}) for i in range(size)]
 
 
+def random_tasks(
+    problem: TimeOptimalProblem,
+    count: int,
+    seed: int = 0,
+    spread: float = 0.7,
+    load_range_kg: tuple[float, float] = (0.0, 15.0),
+    keep_first: bool = True,
+) -> list[TimeOptimalProblem]:
+    """``count`` seeded random variants of ``problem``: start and goal uniform within ``spread`` * q_max (rad),
+    load uniform in ``load_range_kg`` (models with a payload body). With ``keep_first`` member 0 is ``problem``.
+    """
+    if count < 1:
+        raise JaxocpInputError(f"count must be >= 1, got {count}")
+    if not 0.0 < spread <= 1.0:
+        raise JaxocpInputError(f"spread must be in (0, 1], got {spread}")
+    rng = np.random.default_rng(seed)
+    out = [problem] if keep_first else []
+    while len(out) < count:
+        q0, qf = (rng.uniform(-spread, spread, problem.q_max.size) * problem.q_max for _ in range(2))
+        load = float(rng.uniform(*load_range_kg)) if problem.dynamics.has_payload else problem.load_kg
+        out.append(problem.replace(q0=q0, qf=qf, load_kg=load))
+    return out
+
+
 def sweep(
     problem: TimeOptimalProblem,
     loads: Sequence[float] | None = None,
@@ -45,17 +69,25 @@ def sweep(
     qf=None,
     options=None,
     open_loop: bool = False,
+    devices=None,
+    batch_mode: str = "auto",
 ) -> list[Solution]:
-    """Solve a batch of variants of ``problem`` in one vmapped ipm call (see :func:`sweep_problems`).
+    """Solve a batch of variants of ``problem`` in one compiled ipm call (see :func:`sweep_problems`).
 
     Loads, starts and goals are traced: a sweep of the same batch size reuses the compiled solve. Each
-    solution reports the batch's wall time (``wall_s``) and its own verification.
+    solution reports the batch's wall time (``wall_s``) and its own verification; results are in input order.
+
+    Args:
+      devices: None (the default device), "all" (every local device), a count, or a list of devices: the
+        batch is sharded over them with ``jax.shard_map``.
+      batch_mode: "auto" (vmap on accelerators, lax.map on CPUs), "vmap" or "map"
+        (see :mod:`jaxocp.solvers.batching`).
     """
     from jaxocp.solvers.ipm import solve_ipm_batch
 
     problems = sweep_problems(problem, loads=loads, q0=q0, qf=qf)
     t0 = time.perf_counter()
-    sols = solve_ipm_batch(problems, options=options, open_loop=open_loop)
+    sols = solve_ipm_batch(problems, options=options, open_loop=open_loop, devices=devices, batch_mode=batch_mode)
     for s in sols:
         s.timings["sweep_total_s"] = time.perf_counter() - t0
     return sols

@@ -71,8 +71,13 @@ def solve(
     return solve_ipopt(tr, z0=z0, options=options, lam0=lam0, open_loop=open_loop)
 
 
-def solve_batch(problems: list[TimeOptimalProblem], options=None) -> list[Solution]:
-    """Solve many tasks of one robot structure (same model, nodes, bounds) in one vmapped ipm call."""
+def solve_batch(
+    problems: list[TimeOptimalProblem], options=None, devices=None, batch_mode: str = "auto"
+) -> list[Solution]:
+    """Solve many tasks of one robot structure (same model, nodes, bounds) in one compiled ipm call.
+
+    ``devices`` and ``batch_mode`` as in :func:`jaxocp.sweep` (sharding over devices; vmap or lax.map).
+    """
     from jaxocp.solvers.ipm import solve_ipm_batch
 
-    return solve_ipm_batch(list(problems), options=options)
+    return solve_ipm_batch(list(problems), options=options, devices=devices, batch_mode=batch_mode)

@@ -27,6 +27,7 @@ from typing import NamedTuple
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution, make_solution
+from jaxocp.solvers import batching
 from jaxocp.solvers._compile import compile_and_run, structure_key
 from jaxocp.transcription import Task, Transcription, build, task_of
 
@@ -53,7 +54,8 @@ class IPMOptions(NamedTuple):
     kappa_eps: float = 10.0
     tau_min: float = 0.99
     bound_push: float = 1e-2
-    delta_c: float = 1e-7  # dual regularisation used for the inertia test (the step is refined to delta_c = 0)
+    delta_c: float = 1e-5  # dual regularisation of the inertia test; the step is refined to delta_c = 0
+    refine_steps: int = 4  # iterative refinement steps of each KKT solve
     max_backtracks: int = 40
     armijo: float = 1e-8
     filter_size: int = 64
@@ -117,11 +119,15 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
     def newton(W, sigma, J, rz, c, delta_prev):
         """Primal-dual Newton step with IPOPT's inertia correction, by Cholesky factorisations only.
 
-        With a small dual regularisation delta_c > 0 the KKT matrix K = [[H, J^T], [J, -delta_c I]],
-        H = W + Sigma + delta_w I, has the inertia (nz, m, 0) of a local minimiser exactly when
-        M = H + J^T J / delta_c is positive definite (Haynsworth), so one Cholesky of M both tests the inertia
-        and solves K; delta_w follows IPOPT's schedule until it succeeds. Two steps of iterative refinement
-        against the unregularised K recover the exact Newton step.
+        With a dual regularisation delta_c > 0 the KKT matrix K = [[H, J^T], [J, -delta_c I]],
+        H = W + Sigma + delta_w I, has the inertia (nz, m, 0) exactly when M = H + J^T J / delta_c is positive
+        definite (Haynsworth), so one Cholesky of M both tests the inertia and solves K; delta_w follows
+        IPOPT's schedule until it succeeds. The test is conservative for any delta_c: M positive definite
+        implies v^T H v > 0 on null(J), i.e. the unregularised K has the inertia of a local minimiser.
+        delta_c trades conditioning against extra regularisation: 1e-7 left the refined solve at a relative
+        residual of 1e-6 near the solution (cond(K) ~ 1e14; the line search then took poor steps and 2 of 64
+        random R3M2 tasks hit the iteration cap), 1e-5 refines to 1e-15 in 3 steps. ``refine_steps`` of
+        iterative refinement against the unregularised K recover the exact Newton step.
         Returns (dz, dlam, solve_K(rhs), delta_w).
         """
         JtJ = (J.T @ J) / o.delta_c
@@ -153,7 +159,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
         def ksolve(rhs):
             sol = solve_reg(rhs)
-            for _ in range(2):  # iterative refinement towards [[H, J^T], [J, 0]]
+            for _ in range(o.refine_steps):  # iterative refinement towards [[H, J^T], [J, 0]]
                 res = rhs - jnp.concatenate([H @ sol[:nz] + J.T @ sol[nz:], J @ sol[:nz]])
                 sol = sol + solve_reg(res)
             return sol
@@ -365,17 +371,48 @@ def same_structure(a: TimeOptimalProblem, b: TimeOptimalProblem) -> bool:
     )
 
 
+def run_ipm_batch(
+    tr: Transcription,
+    tasks: Task,
+    z0: Array,
+    options: IPMOptions | None = None,
+    devices=None,
+    batch_mode: str = "auto",
+) -> tuple[IPMResult, float, float, dict]:
+    """Run the compiled batched ipm on stacked ``tasks`` (leading axis B) from cold starts ``z0`` (B, nz).
+
+    ``devices`` (None, "all", a count or a list) shards the batch with ``jax.shard_map``; ``batch_mode``
+    ("auto", "vmap", "map") is how each device runs its slice (see :mod:`jaxocp.solvers.batching`).
+    Returns (result with the padding dropped, compile s, wall s, {"devices", "batch_mode"}).
+    """
+    options = options or IPMOptions()
+    devs = batching.resolve_devices(devices)
+    mode = batching.resolve_mode(batch_mode, devs)
+    size = z0.shape[0]
+    args = (tasks, z0, jnp.zeros((size, tr.ncon)), jnp.full(size, options.mu_init))
+    args, size = batching.pad_to_multiple(args, len(devs))
+    args = batching.place(args, devs)
+    key = ("ipm-batch", structure_key(tr.problem), options, mode, tuple(d.id for d in devs))
+    res, compile_s, wall_s = compile_and_run(
+        key, lambda: batching.sharded(batching.batched(make_ipm(tr, options), mode), devs), *args
+    )
+    res = jax.tree.map(lambda a: a[:size], res)
+    return res, compile_s, wall_s, {"devices": len(devs), "batch_mode": mode}
+
+
 def solve_ipm_batch(
     problems: list[TimeOptimalProblem],
     options: IPMOptions | None = None,
     z0: np.ndarray | None = None,
     open_loop: bool = False,
+    devices=None,
+    batch_mode: str = "auto",
 ) -> list[Solution]:
-    """Solve tasks of one structure (start, goal, load may differ) in one vmapped, compiled call.
+    """Solve tasks of one structure (start, goal, load may differ) in one compiled, batched call.
 
-    ``wall_s`` of each solution is the wall time of the whole batch; ``compile_s`` likewise.
+    ``devices``/``batch_mode`` as in :func:`run_ipm_batch`. ``wall_s`` of each solution is the wall time of
+    the whole batch; ``compile_s`` likewise.
     """
-    options = options or IPMOptions()
     if not problems:
         raise JaxocpInputError("problems must be a non-empty list")
     first = problems[0]
@@ -388,11 +425,8 @@ def solve_ipm_batch(
     tr = build(first)
     tasks = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
-    lam0 = jnp.zeros((len(problems), tr.ncon))
-    mu0 = jnp.full(len(problems), options.mu_init)
-    res, compile_s, wall_s = compile_and_run(
-        ("ipm-batch", structure_key(first), options), lambda: jax.vmap(make_ipm(tr, options)), tasks, z0, lam0, mu0
-    )
+    res, compile_s, wall_s, how = run_ipm_batch(tr, tasks, z0, options, devices, batch_mode)
+    res = jax.device_get(res)
     out = []
     for i, p in enumerate(problems):
         tr_i = tr if i == 0 else dataclasses.replace(tr, problem=p)
@@ -409,7 +443,7 @@ def solve_ipm_batch(
                 wall_s=wall_s,
                 compile_s=compile_s,
                 multipliers=np.asarray(res.lam[i]),
-                timings={"kkt_error": float(res.kkt_error[i]), "batch_size": len(problems)},
+                timings={"kkt_error": float(res.kkt_error[i]), "batch_size": len(problems), **how},
                 open_loop=open_loop,
             )
         )

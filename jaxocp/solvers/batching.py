@@ -1,0 +1,92 @@
+"""How one compiled per-problem solve runs over a batch: vmap or lax.map, optionally sharded over devices.
+
+* ``"vmap"``: every member advances in lock-step (a ``while_loop`` runs until the slowest member stops);
+  right for GPUs, where the batch dimension is what fills the device.
+* ``"map"``: ``lax.map``, one member after the other, each with its own iteration count; right for CPUs,
+  where vmapping makes the dense per-member work no cheaper. It also avoids a hang of jaxlib 0.10's CPU LAPACK
+  kernels: with vmapped batches of >= 128 members the batched Cholesky/triangular-solve kernels split their
+  batch over the 2-thread intra-op pool while both threads are already inside such a kernel (seen with
+  ``gdb``: both workers wait in ``jax::ParallelBatchMap``), and the solve never returns.
+* ``"auto"``: ``"vmap"`` on accelerators, ``"map"`` on CPUs.
+
+``devices`` shards the batch axis over a 1-D mesh with ``jax.shard_map``: each device runs the batched solve
+on its slice; the batch is padded to a multiple of the device count (by repeating its last member) and the
+padding is dropped from the results, which come back in input order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from jaxocp.errors import JaxocpInputError
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+BATCH_MODES = ("auto", "vmap", "map")
+BATCH_AXIS = "batch"
+
+
+def resolve_devices(devices: str | int | Sequence | None) -> list:
+    """``None`` -> [default device]; ``"all"`` -> every local device; an int n -> the first n; or a list."""
+    local = jax.local_devices()
+    if devices is None:
+        return [local[0]]
+    if isinstance(devices, str):
+        if devices != "all":
+            raise JaxocpInputError(f"devices must be 'all', a count or a list of devices, got {devices!r}")
+        return list(local)
+    if isinstance(devices, (int, np.integer)):
+        if not 1 <= int(devices) <= len(local):
+            raise JaxocpInputError(f"devices must be between 1 and {len(local)} (local devices), got {devices}")
+        return list(local[: int(devices)])
+    out = list(devices)
+    if not out or not all(isinstance(d, jax.Device) for d in out):
+        raise JaxocpInputError("devices must be a non-empty list of jax.Device objects")
+    return out
+
+
+def resolve_mode(mode: str, devices: Sequence) -> str:
+    """The concrete batch mode ("vmap" or "map") for ``mode`` on ``devices``."""
+    if mode not in BATCH_MODES:
+        raise JaxocpInputError(f"batch_mode must be one of {list(BATCH_MODES)}, got {mode!r}")
+    if mode == "auto":
+        return "map" if devices[0].platform == "cpu" else "vmap"
+    return mode
+
+
+def batched(fn: Callable, mode: str) -> Callable:
+    """``fn`` (one problem) lifted to arrays with a leading batch axis, by ``jax.vmap`` or ``lax.map``."""
+    if mode == "vmap":
+        return jax.vmap(fn)
+    if mode == "map":
+        return lambda *args: jax.lax.map(lambda a: fn(*a), args)
+    raise JaxocpInputError(f"batch mode must be 'vmap' or 'map', got {mode!r}")
+
+
+def sharded(fn_batched: Callable, devices: Sequence) -> Callable:
+    """``fn_batched`` with its leading batch axis split over ``devices`` (one slice per device)."""
+    if len(devices) == 1:
+        return fn_batched
+    mesh = Mesh(np.asarray(devices), (BATCH_AXIS,))
+    spec = PartitionSpec(BATCH_AXIS)
+    return jax.shard_map(fn_batched, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
+
+
+def pad_to_multiple(args: tuple, multiple: int) -> tuple[tuple, int]:
+    """Pad every array's leading axis to a multiple of ``multiple`` by repeating the last member."""
+    size = jax.tree.leaves(args)[0].shape[0]
+    extra = -size % multiple
+    if extra == 0:
+        return args, size
+    return jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[-1:], extra, axis=0)]), args), size
+
+
+def place(args: tuple, devices: Sequence) -> tuple:
+    """Put the batch on ``devices``: split along the batch axis over several, committed to the one otherwise."""
+    if len(devices) == 1:
+        return jax.device_put(args, devices[0])
+    sharding = NamedSharding(Mesh(np.asarray(devices), (BATCH_AXIS,)), PartitionSpec(BATCH_AXIS))
+    return jax.device_put(args, sharding)
