@@ -4,7 +4,8 @@
 
 IPOPT's design, simplified to fixed shapes so that one compiled solve vmaps over tasks:
 * log barrier on the box bounds, bound multipliers zl, zu, monotone (Fiacco-McCormick) barrier updates
-  mu <- max(mu_min, min(kappa mu, mu^theta)) once the barrier problem is solved to kappa_eps mu;
+  mu <- max(mu_floor, min(kappa mu, mu^theta)) once the barrier problem is solved to kappa_eps mu, with IPOPT's
+  floor mu_floor = max(mu_min, tol / (kappa_eps + 1)) (a smaller mu only pins variables to their bounds);
 * Newton steps on the primal-dual system with the exact Lagrangian Hessian W (per-node blocks from the
   transcription, scattered dense), with
   delta_w from IPOPT's inertia-correction schedule until the KKT matrix has the inertia of a local minimiser,
@@ -37,6 +38,7 @@ import numpy as np
 
 Array = jax.Array
 
+EPS = float(np.finfo(np.float64).eps)
 STATUS_CODES = {0: "converged", 1: "max_iterations", 2: "failed: line search", 3: "failed: non-finite"}
 
 
@@ -48,13 +50,13 @@ class IPMOptions(NamedTuple):
     constr_tol: float = 1e-11  # max |c| of the scaled defects at convergence
     mu_init: float = 0.1
     warm_mu: float = 1e-6  # initial barrier parameter of a warm start with multipliers
-    mu_min: float = 1e-12
+    mu_min: float = 1e-11
     kappa_mu: float = 0.2
     theta_mu: float = 1.5
     kappa_eps: float = 10.0
     tau_min: float = 0.99
     bound_push: float = 1e-2
-    delta_c: float = 1e-5  # dual regularisation of the inertia test; the step is refined to delta_c = 0
+    delta_c: float = 1e-6  # dual regularisation of the inertia test; the step is refined to delta_c = 0
     refine_steps: int = 4  # iterative refinement steps of each KKT solve
     max_backtracks: int = 40
     armijo: float = 1e-8
@@ -104,6 +106,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
     lo, hi = jnp.asarray(tr.z_lower), jnp.asarray(tr.z_upper)
     g = jnp.asarray(tr.objective_grad())
     nz, m = tr.nz, tr.ncon
+    mu_floor = max(o.mu_min, o.tol / (o.kappa_eps + 1.0))
 
     def barrier(z, mu):
         return jnp.dot(g, z) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
@@ -124,10 +127,12 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         definite (Haynsworth), so one Cholesky of M both tests the inertia and solves K; delta_w follows
         IPOPT's schedule until it succeeds. The test is conservative for any delta_c: M positive definite
         implies v^T H v > 0 on null(J), i.e. the unregularised K has the inertia of a local minimiser.
-        delta_c trades conditioning against extra regularisation: 1e-7 left the refined solve at a relative
-        residual of 1e-6 near the solution (cond(K) ~ 1e14; the line search then took poor steps and 2 of 64
-        random R3M2 tasks hit the iteration cap), 1e-5 refines to 1e-15 in 3 steps. ``refine_steps`` of
-        iterative refinement against the unregularised K recover the exact Newton step.
+        delta_c trades the conditioning of M against the contraction of the refinement: with 1e-7 the
+        refined solve stalled at a relative residual of 1e-6 near the solution (cond(K) ~ 1e14; poor steps,
+        2 of 64 random R3M2 tasks at the iteration cap); 1e-5 refines to 1e-15 there but stalls on other
+        tasks (one load-sweep task needed 192 iterations); 1e-6 served all (256 random tasks, <= 74
+        iterations). ``refine_steps`` of iterative refinement against the unregularised K recover the
+        Newton step.
         Returns (dz, dlam, solve_K(rhs), delta_w).
         """
         JtJ = (J.T @ J) / o.delta_c
@@ -157,12 +162,23 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             dz = jax.scipy.linalg.cho_solve((L, True), r1 + J.T @ r2 / o.delta_c)
             return jnp.concatenate([dz, (J @ dz - r2) / o.delta_c])
 
+        def residual(sol, rhs):
+            return rhs - jnp.concatenate([H @ sol[:nz] + J.T @ sol[nz:], J @ sol[:nz]])
+
         def ksolve(rhs):
+            """Refine towards [[H, J^T], [J, 0]]; keep the iterate of least residual. Where K is nearly
+            singular (rank-deficient active Jacobian) refinement stalls and this stays near the regularised
+            step, which is IPOPT's step for a singular K."""
             sol = solve_reg(rhs)
-            for _ in range(o.refine_steps):  # iterative refinement towards [[H, J^T], [J, 0]]
-                res = rhs - jnp.concatenate([H @ sol[:nz] + J.T @ sol[nz:], J @ sol[:nz]])
+            res = residual(sol, rhs)
+            best, best_norm = sol, jnp.linalg.norm(res)
+            for _ in range(o.refine_steps):
                 sol = sol + solve_reg(res)
-            return sol
+                res = residual(sol, rhs)
+                norm = jnp.linalg.norm(res)
+                better = norm < best_norm
+                best, best_norm = jnp.where(better, sol, best), jnp.minimum(norm, best_norm)
+            return best
 
         sol = ksolve(-jnp.concatenate([rz, c]))
         return sol[:nz], sol[nz:], ksolve, delta_w
@@ -176,11 +192,11 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
         # barrier update (possibly several at once, as IPOPT does)
         def mu_next(mu_):
-            return jnp.maximum(o.mu_min, jnp.minimum(o.kappa_mu * mu_, mu_**o.theta_mu))
+            return jnp.maximum(mu_floor, jnp.minimum(o.kappa_mu * mu_, mu_**o.theta_mu))
 
         def dec_cond(s):
             mu_, k = s
-            return (kkt_error(z, lam, zl, zu, c, J, mu_) <= o.kappa_eps * mu_) & (mu_ > o.mu_min) & (k < 5)
+            return (kkt_error(z, lam, zl, zu, c, J, mu_) <= o.kappa_eps * mu_) & (mu_ > mu_floor) & (k < 5)
 
         mu_old = mu
         mu, _ = jax.lax.while_loop(dec_cond, lambda s: (mu_next(s[0]), s[1] + 1), (mu, 0))
@@ -211,14 +227,17 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         theta_max = 1e4 * jnp.maximum(1.0, state.theta_init)
         theta_min = 1e-4 * jnp.maximum(1.0, state.theta_init)
 
+        def le(lhs, rhs, base):  # lhs <= rhs up to round-off in base (IPOPT's Compare_le)
+            return lhs - rhs <= 10.0 * EPS * jnp.abs(base)
+
         def judge(zt, a):
             ct = tr.constraints(zt, task)
             theta_t, phi_t = jnp.sum(jnp.abs(ct)), barrier(zt, mu)
             finite = jnp.isfinite(theta_t) & jnp.isfinite(phi_t)
-            in_filter = jnp.any((theta_t >= filt[:, 0]) & (phi_t >= filt[:, 1]))
+            in_filter = jnp.any((theta_t >= filt[:, 0]) & ~le(phi_t, filt[:, 1], filt[:, 1]))
             switching = (dphi < 0) & (a * (-dphi) ** 2.3 > theta0**1.1) & (theta0 <= theta_min)
-            armijo = phi_t <= phi0 + o.armijo * a * dphi
-            suff = (theta_t <= (1 - 1e-5) * theta0) | (phi_t <= phi0 - 1e-8 * theta0)
+            armijo = le(phi_t, phi0 + o.armijo * a * dphi, phi0)
+            suff = (theta_t <= (1 - 1e-5) * theta0) | le(phi_t, phi0 - 1e-8 * theta0, phi0)
             ok = finite & (theta_t <= theta_max) & (~in_filter) & jnp.where(switching, armijo, suff)
             return ok, switching & armijo, ct, theta_t
 
@@ -244,7 +263,11 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
                 jnp.where(use_soc, f_type_s, f_type),
             )
 
-        a, _, accepted, z_new, f_type = jax.lax.while_loop(ls_cond, ls_body, (a_max, 0, False, z, False))
+        # a step that changes z only at round-off level is taken in full, without a search (IPOPT's tiny step)
+        tiny = jnp.max(jnp.abs(dz) / (1.0 + jnp.abs(z))) < 10.0 * EPS
+        a, _, accepted, z_new, f_type = jax.lax.while_loop(
+            ls_cond, ls_body, (a_max, jnp.where(tiny, o.max_backtracks, 0), tiny, z + a_max * dz, tiny)
+        )
         # no acceptable step (IPOPT would enter restoration): take the smallest trial step and go on
         z_new = jnp.where(accepted, z_new, z + a * dz)
         # augment the filter after steps that were not f-type
