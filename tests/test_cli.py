@@ -53,6 +53,8 @@ def test_overrides_reach_the_problem():
         (("solve", "r3m2", "--q0", "0,3,0"), "q0[1] (q2) = 3 is outside the bounds [-2.01, 2.01]"),
         (("solve", "r3m2", "--qf", "0,1"), "qf must have 3 entries"),
         (("solve", "r3m2", "--load", "-2"), "load_kg must be a finite number >= 0"),
+        (("sweep", "r3m2", "--dynamics", "ref", "--devices", "9"), "devices must be between 1 and 1"),
+        (("sweep", "r3m2", "--dynamics", "ref", "--random", "-3"), "count must be >= 1"),
     ],
 )
 def test_bad_input_errors(args, message):

@@ -77,3 +77,19 @@ def test_sweep_cli_json():
     out = json.loads(res.stdout)
     assert [r["load"] for r in out["results"]] == [0.0, 15.0]
     assert out["results"][0]["tf"] < out["results"][1]["tf"] and out["wall_s"] > 0
+
+
+def test_random_sweep_cli_json():
+    res = subprocess.run(
+        [sys.executable, "-m", "jaxocp.cli", "sweep", "r3m2", "--dynamics", "ref", "--nodes", "10"]
+        + ["--random", "3", "--seed", "4", "--devices", "1", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert len(out["results"]) == 3 and out["devices"] == 1 and out["batch_mode"] == "map"
+    first = preset("r3m2", nodes=10, dynamics="ref")
+    assert out["results"][0]["q0"] == list(first.q0) and out["results"][1]["q0"] != list(first.q0)
+    assert all(r["status"] == "converged" for r in out["results"])
