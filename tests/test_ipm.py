@@ -32,7 +32,7 @@ def ipopt_solutions(tasks):
 
 @pytest.fixture(scope="module")
 def batch_solutions(tasks):
-    return solve_batch(tasks)
+    return solve_batch(tasks, batch_mode="vmap")
 
 
 def test_ipm_matches_ipopt_on_table1():
@@ -58,6 +58,31 @@ def test_vmapped_batch_equals_one_by_one(tasks, batch_solutions):
         single = solve(p, solver="ipm", open_loop=False)
         assert abs(single.tf - batched.tf) <= 1e-9 * single.tf
         assert single.iterations == batched.iterations
+    mapped = solve_batch(tasks, batch_mode="map")
+    assert mapped[0].timings["batch_mode"] == "map" and batch_solutions[0].timings["batch_mode"] == "vmap"
+    for m, v in zip(mapped, batch_solutions, strict=True):
+        assert abs(m.tf - v.tf) <= 1e-9 * v.tf and m.status == v.status
+
+
+@pytest.mark.parametrize(
+    "task",
+    [
+        # random_tasks(r3m2, 64, seed=0) members 17 and 38: 300-iteration failures of session 1 (the refined KKT
+        # solve stalled at a 1e-6 residual); load 9 kg: stalled at the bounds while mu fell to 1e-12
+        {"index": 17},
+        {"index": 38},
+        {"load_kg": 9.0},
+    ],
+)
+def test_ipm_converges_on_tasks_that_once_stalled(task):
+    from jaxocp.sweep import random_tasks as seeded
+
+    base = preset("r3m2", nodes=20, dynamics="ref")
+    p = seeded(base, 64, seed=0)[task["index"]] if "index" in task else base.replace(load_kg=task["load_kg"])
+    sol = solve(p, solver="ipm", open_loop=False)
+    ref = solve(p, solver="ipopt", open_loop=False)
+    assert sol.converged and sol.iterations <= 100, (sol.status, sol.iterations)
+    assert abs(sol.tf - ref.tf) <= 1e-6 * ref.tf
 
 
 def test_iteration_budget_is_honest():
