@@ -59,9 +59,17 @@ def main() -> None:
                     f"{cpu:.1f} s   diff {100 * (s.tf - tf_paper) / tf_paper:+.2f} %",
                     flush=True,
                 )
-            (out / "table2_r3m1.json").write_text(json.dumps(  # after every row group: partial runs keep results
-                {"experiment": "Table 2, R3M1 loads", "device": str(jax.devices()[0]), "jax": jax.__version__,
-                 "rows": rows}, indent=1))
+            (out / "table2_r3m1.json").write_text(
+                json.dumps(  # after every row group: partial runs keep results
+                    {
+                        "experiment": "Table 2, R3M1 loads",
+                        "device": str(jax.devices()[0]),
+                        "jax": jax.__version__,
+                        "rows": rows,
+                    },
+                    indent=1,
+                )
+            )
             if robot == "r3m1":
                 plot_solutions(
                     sols,
