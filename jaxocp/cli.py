@@ -74,20 +74,19 @@ def _devices(text: str) -> str | int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import jaxocp
-    from jaxocp.sweep import random_tasks
+    from jaxocp.sweep import random_tasks, sweep_problems
 
     t0 = time.perf_counter()
     problem = jaxocp.preset(args.robot, nodes=args.nodes, dynamics=args.dynamics)
     if args.random:
         problems = random_tasks(problem, args.random, seed=args.seed)
         what = f"{args.random} seeded random tasks (seed {args.seed})"
-        run = lambda: jaxocp.solve_batch(problems, devices=args.devices, batch_mode=args.batch_mode)  # noqa: E731
     else:
         loads = args.loads if args.loads is not None else [problem.load_kg]
+        problems = sweep_problems(problem, loads=loads)
         what = f"loads {loads} kg"
-        run = lambda: jaxocp.sweep(problem, loads=loads, devices=args.devices, batch_mode=args.batch_mode)  # noqa: E731
     _log(f"jaxocp: sweep {args.robot}, {problem.nodes} LGL nodes, {what}: one batched ipm solve...")
-    sols = run()
+    sols = jaxocp.solve_batch(problems, devices=args.devices, batch_mode=args.batch_mode)
     total = time.perf_counter() - t0
     for s in sols if len(sols) <= 20 else []:
         _log(

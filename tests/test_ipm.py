@@ -4,25 +4,15 @@ from __future__ import annotations
 
 from jaxocp import preset, solve, solve_batch
 from jaxocp.errors import JaxocpInputError
+from jaxocp.sweep import random_tasks
 
-import numpy as np
 import pytest
-
-Q_MAX = np.array([2.97, 2.01, 2.86])
-
-
-def random_tasks(count: int, seed: int = 4, nodes: int = 20):
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(count):
-        q0, qf = (rng.uniform(-0.7, 0.7, 3) * Q_MAX for _ in range(2))
-        out.append(preset("r3m2", nodes=nodes, dynamics="ref", load_kg=float(rng.uniform(0, 15)), q0=q0, qf=qf))
-    return out
 
 
 @pytest.fixture(scope="module")
 def tasks():
-    return [preset("r3m2", nodes=20, dynamics="ref")] + random_tasks(8)
+    # the paper's task and 8 seeded random ones (starts/goals within 70 % of q_max, loads 0-15 kg)
+    return random_tasks(preset("r3m2", nodes=20, dynamics="ref"), 9, seed=4)
 
 
 @pytest.fixture(scope="module")
@@ -75,10 +65,8 @@ def test_vmapped_batch_equals_one_by_one(tasks, batch_solutions):
     ],
 )
 def test_ipm_converges_on_tasks_that_once_stalled(task):
-    from jaxocp.sweep import random_tasks as seeded
-
     base = preset("r3m2", nodes=20, dynamics="ref")
-    p = seeded(base, 64, seed=0)[task["index"]] if "index" in task else base.replace(load_kg=task["load_kg"])
+    p = random_tasks(base, 64, seed=0)[task["index"]] if "index" in task else base.replace(load_kg=task["load_kg"])
     sol = solve(p, solver="ipm", open_loop=False)
     ref = solve(p, solver="ipopt", open_loop=False)
     assert sol.converged and sol.iterations <= 100, (sol.status, sol.iterations)

@@ -248,12 +248,18 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             a, k, _, _, _ = s
             zt = z + a * dz
             ok, f_type, ct, theta_t = judge(zt, a)
-            # second-order correction on the first trial (Maratos effect)
-            d_soc = ksolve(-jnp.concatenate([jnp.zeros(nz), ct]))[:nz]
-            zs = zt + d_soc
-            inside = jnp.all(zs - lo >= (1 - tau) * dl) & jnp.all(hi - zs >= (1 - tau) * du)
-            ok_s, f_type_s, _, _ = judge(zs, a)
-            use_soc = (k == 0) & (~ok) & (theta_t >= theta0) & inside & ok_s
+
+            # second-order correction on a rejected first trial (Maratos effect); computed only when it can be
+            # used (under vmap the cond becomes a select, with lax.map it skips the extra KKT solve)
+            def soc(_):
+                zs = zt + ksolve(-jnp.concatenate([jnp.zeros(nz), ct]))[:nz]
+                inside = jnp.all(zs - lo >= (1 - tau) * dl) & jnp.all(hi - zs >= (1 - tau) * du)
+                ok_s, f_type_s, _, _ = judge(zs, a)
+                return zs, inside & ok_s, f_type_s
+
+            try_soc = (k == 0) & (~ok) & (theta_t >= theta0)
+            zs, soc_ok, f_type_s = jax.lax.cond(try_soc, soc, lambda _: (zt, False, False), None)
+            use_soc = try_soc & soc_ok
             accepted = ok | use_soc
             return (
                 jnp.where(accepted, a, 0.5 * a),
