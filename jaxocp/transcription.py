@@ -22,9 +22,10 @@ are structurally zero in df/d(x, u) (probed at random points).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
-from jaxocp.dynamics.base import RHS, Array, Dynamics
+from jaxocp.dynamics.base import RHS, Array, Dynamics, hessian_cover
 from jaxocp.lgl import LGL
 from jaxocp.problem import TimeOptimalProblem
 
@@ -38,6 +39,26 @@ class Task(NamedTuple):
     x0: Array
     xf: Array
     load_kg: Array
+
+
+class JacobianBlocks(NamedTuple):
+    """The varying part of the scaled defect Jacobian: the t_f column (n nx,), the interior nodes' state blocks
+    (n-2, nx, nx) (D's diagonal included) and every node's control blocks (n, nx, nu). The rest is D's
+    off-diagonal part, constant."""
+
+    tf_col: Array
+    x_blocks: Array
+    u_blocks: Array
+
+
+class Derivatives(NamedTuple):
+    """First and second derivatives of the NLP at (z, lam), from one pass over the nodes."""
+
+    c: Array
+    """Scaled defects (n nx,)."""
+    jac: JacobianBlocks
+    hess_vals: Array
+    """Lagrangian Hessian values at (hess_rows, hess_cols)."""
 
 
 def task_of(problem: TimeOptimalProblem) -> Task:
@@ -78,6 +99,7 @@ class Transcription:
     jac_cols: np.ndarray
     hess_rows: np.ndarray
     hess_cols: np.ndarray
+    hess_cover: tuple[int, ...]
     _jac_index: dict
     _hess_index: dict
 
@@ -132,7 +154,10 @@ class Transcription:
     def raw_defects(self, z: Array, task: Task) -> Array:
         """D X - (t_f/2) f(X, U), (n, nx), unscaled (rad, rad/s per unit of tau)."""
         tf, X, U = self.unpack(z, task)
-        return jnp.asarray(self.lgl.D) @ X - 0.5 * tf * self.problem.dynamics.node_rhs(X, U, task.load_kg)
+        return self._raw_defects(tf, X, self.problem.dynamics.node_rhs(X, U, task.load_kg))
+
+    def _raw_defects(self, tf: Array, X: Array, F: Array) -> Array:
+        return jnp.asarray(self.lgl.D) @ X - 0.5 * tf * F
 
     def constraints(self, z: Array, task: Task) -> Array:
         """Scaled defects, flattened row-major (n * nx,)."""
@@ -147,24 +172,104 @@ class Transcription:
         g[0] = self.tf_scale
         return g
 
+    def jacobian_blocks(self, tf: Array, F: Array, JX: Array, JU: Array) -> JacobianBlocks:
+        """The varying Jacobian blocks from node values f, df/dx, df/du (raw units)."""
+        xs, us = self.x_scale, self.u_scale
+        v_tf = (-0.5 * self.tf_scale * F / xs).ravel()
+        jx = -0.5 * tf * JX[1:-1] * xs[None, None, :] / xs[None, :, None]
+        jx = jx + jnp.asarray(np.diag(self.lgl.D)[1:-1])[:, None, None] * jnp.eye(self.nx)
+        ju = -0.5 * tf * JU * us[None, None, :] / xs[None, :, None]
+        return JacobianBlocks(v_tf, jx, ju)
+
     def jacobian_from_nodes(self, tf: Array, F: Array, JX: Array, JU: Array) -> Array:
         """Jacobian values at (jac_rows, jac_cols) from node values f, df/dx, df/du (raw units)."""
         idx = self._jac_index
-        xs, us = self.x_scale, self.u_scale
-        v_tf = (-0.5 * self.tf_scale * F / xs).ravel()
-        v_d = jnp.asarray(idx["d_vals"])
-        jx = -0.5 * tf * JX[1:-1] * xs[None, None, :] / xs[None, :, None]
-        jx = jx + jnp.asarray(np.diag(self.lgl.D)[1:-1])[:, None, None] * jnp.eye(self.nx)
-        v_x = jx[:, idx["x_j"], idx["x_l"]].ravel()
-        ju = -0.5 * tf * JU * us[None, None, :] / xs[None, :, None]
-        v_u = ju[:, idx["u_j"], idx["u_l"]].ravel()
-        return jnp.concatenate([v_tf, v_d, v_x, v_u])
+        b = self.jacobian_blocks(tf, F, JX, JU)
+        v_x = b.x_blocks[:, idx["x_j"], idx["x_l"]].ravel()
+        v_u = b.u_blocks[:, idx["u_j"], idx["u_l"]].ravel()
+        return jnp.concatenate([b.tf_col, jnp.asarray(idx["d_vals"]), v_x, v_u])
+
+    # ---- dense forms for dense KKT solvers: J = A + N, A (D's off-diagonal part) constant -------------------
+    @cached_property
+    def _dense_layout(self) -> dict:
+        n, nx, nu, nz = self.n, self.nx, self.nu, self.nz
+        idx = self._jac_index
+        A = np.zeros((self.ncon, nz))
+        A[idx["d_rows"], idx["d_cols"]] = idx["d_vals"]
+        i = np.arange(1, n - 1)[:, None, None]
+        k = np.arange(n)[:, None, None]
+        ax, bx = np.arange(nx)[None, :, None], np.arange(nx)[None, None, :]
+        au, bu = np.arange(nu)[None, :, None], np.arange(nu)[None, None, :]
+        xb = np.broadcast_to(self.x_col(i, bx), (n - 2, nx, nx))
+        ub = np.broadcast_to(self.u_col(k, bu), (n, nx, nu))
+        return {
+            "A": A,
+            "AtA": A.T @ A,
+            "At3": A[:, 1 : 1 + (n - 2) * nx].T.reshape(-1, n, nx),  # x rows of A^T, by defect node
+            "x_at": (np.broadcast_to(i * nx + ax, (n - 2, nx, nx)), xb),
+            "u_at": (np.broadcast_to(k * nx + ax, (n, nx, nu)), ub),
+            "xx_at": (np.broadcast_to(self.x_col(i, ax), (n - 2, nx, nx)), xb),
+            "xu_at": (
+                np.broadcast_to(self.x_col(i, ax), (n - 2, nx, nu)),
+                np.broadcast_to(self.u_col(i, bu), (n - 2, nx, nu)),
+            ),
+            "uu_at": (np.broadcast_to(self.u_col(k, au), (n, nu, nu)), np.broadcast_to(self.u_col(k, bu), (n, nu, nu))),
+        }
+
+    def dense_jacobian(self, b: JacobianBlocks) -> Array:
+        """The scaled defect Jacobian as a dense (n nx, nz) array."""
+        lay = self._dense_layout
+        J = jnp.asarray(lay["A"]).at[:, 0].set(b.tf_col)
+        return J.at[lay["x_at"]].add(b.x_blocks).at[lay["u_at"]].add(b.u_blocks)
+
+    def jacobian_gram(self, b: JacobianBlocks) -> Array:
+        """J^T J (nz, nz) from the structure J = A + N: A^T A is constant and N (t_f column, node blocks) has
+        disjoint row blocks per node, so this costs O(n^2 nx^2 (nx + nu)) flops instead of the dense
+        O(n^3 nx^2 (nx + nu)) (at 100 R3M2 nodes ~5 instead of ~900 MFlop)."""
+        lay = self._dense_layout
+        n, nx, nu, nz = self.n, self.nx, self.nu, self.nz
+        nxi = (n - 2) * nx
+        v = b.tf_col.reshape(n, nx)
+        at3 = jnp.asarray(lay["At3"])
+        c0 = jnp.einsum("ckj,kj->c", at3, v)
+        cx = jnp.einsum("cij,ijl->cil", at3[:, 1:-1], b.x_blocks).reshape(nxi, nxi)
+        cu = jnp.einsum("ckj,kjl->ckl", at3, b.u_blocks).reshape(nxi, n * nu)
+        C = jnp.zeros((nz, nz)).at[1 : 1 + nxi].set(jnp.concatenate([c0[:, None], cx, cu], axis=1))  # A^T N
+        # N^T N: only products within one node's rows and with the t_f column remain
+        r0 = jnp.concatenate(
+            [
+                jnp.sum(v * v)[None],
+                jnp.einsum("ij,ijl->il", v[1:-1], b.x_blocks).ravel(),
+                jnp.einsum("kj,kjl->kl", v, b.u_blocks).ravel(),
+            ]
+        )
+        xu = jnp.einsum("ija,ijb->iab", b.x_blocks, b.u_blocks[1:-1])
+        G = jnp.asarray(lay["AtA"]) + C + C.T
+        G = G.at[0].add(r0).at[1:, 0].add(r0[1:])
+        G = G.at[lay["xx_at"]].add(jnp.einsum("ija,ijb->iab", b.x_blocks, b.x_blocks))
+        G = G.at[lay["xu_at"]].add(xu).at[lay["xu_at"][::-1]].add(xu)
+        return G.at[lay["uu_at"]].add(jnp.einsum("kja,kjb->kab", b.u_blocks, b.u_blocks))
+
+    def derivatives(self, z: Array, lam: Array, task: Task) -> Derivatives:
+        """Defects, Jacobian blocks and Lagrangian Hessian values at (z, lam) in one forward-over-reverse pass
+        over the nodes (see :meth:`Dynamics.node_derivatives`)."""
+        tf, X, U = self.unpack(z, task)
+        mu = self.multipliers_raw(lam)
+        F, JX, JU, G, H = self.problem.dynamics.node_derivatives(X, U, mu, task.load_kg, self.hess_cover)
+        c = (self._raw_defects(tf, X, F) / self.x_scale).ravel()
+        return Derivatives(c, self.jacobian_blocks(tf, F, JX, JU), self.hessian_from_nodes(tf, G, H))
 
     def jacobian_values(self, z: Array, task: Task) -> Array:
         """Values of the constraint Jacobian at (jac_rows, jac_cols)."""
         tf, X, U = self.unpack(z, task)
         F, JX, JU = self.problem.dynamics.node_jacobians(X, U, task.load_kg)
         return self.jacobian_from_nodes(tf, F, JX, JU)
+
+    def first_derivatives(self, z: Array, task: Task) -> tuple[Array, JacobianBlocks]:
+        """Scaled defects (n nx,) and the Jacobian blocks at z."""
+        tf, X, U = self.unpack(z, task)
+        F, JX, JU = self.problem.dynamics.node_jacobians(X, U, task.load_kg)
+        return (self._raw_defects(tf, X, F) / self.x_scale).ravel(), self.jacobian_blocks(tf, F, JX, JU)
 
     def multipliers_raw(self, lam: Array) -> Array:
         """Constraint multipliers (n * nx,) -> multipliers of the raw defects (n, nx)."""
@@ -186,7 +291,7 @@ class Transcription:
     def hessian_values(self, z: Array, lam: Array, task: Task) -> Array:
         """Values of the Lagrangian Hessian sum_i lam_i c_i(z) (lower triangle) at (hess_rows, hess_cols)."""
         tf, X, U = self.unpack(z, task)
-        G, H = self.problem.dynamics.node_hessians(X, U, self.multipliers_raw(lam), task.load_kg)
+        G, H = self.problem.dynamics.node_hessians(X, U, self.multipliers_raw(lam), task.load_kg, self.hess_cover)
         return self.hessian_from_nodes(tf, G, H)
 
     def initial_guess(self, problem: TimeOptimalProblem | None = None) -> np.ndarray:
@@ -215,7 +320,7 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     hi[0] = problem.tf_bounds[1] / tf_scale
 
     # Jacobian pattern: tf column | D off-diagonal | node x blocks (interior) | node u blocks.
-    tr = Transcription(problem, lgl, x_scale, u_scale, tf_scale, lo, hi, None, None, None, None, {}, {})
+    tr = Transcription(problem, lgl, x_scale, u_scale, tf_scale, lo, hi, None, None, None, None, (), {}, {})
     rows, cols = [np.arange(n * nx)], [np.zeros(n * nx, int)]
     k, i, j = np.meshgrid(np.arange(n), np.arange(1, n - 1), np.arange(nx), indexing="ij")
     off = k != i
@@ -259,7 +364,7 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     hr.append(col_of(kb, tf_bnd[None]).ravel())
     hc.append(np.zeros(hr[-1].size, int))
 
-    jac_index = {"d_vals": d_vals, "x_j": x_j, "x_l": x_l, "u_j": u_j, "u_l": u_l}
+    jac_index = {"d_rows": rows[1], "d_cols": cols[1], "d_vals": d_vals, "x_j": x_j, "x_l": x_l, "u_j": u_j, "u_l": u_l}
     hess_index = {"int_a": a, "int_b": b, "bnd_a": a[keep_b], "bnd_b": b[keep_b], "tf_int": tf_int, "tf_bnd": tf_bnd}
     return Transcription(
         problem,
@@ -273,6 +378,7 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
         np.concatenate(cols),
         np.concatenate(hr),
         np.concatenate(hc),
+        hessian_cover(ph),
         jac_index,
         hess_index,
     )

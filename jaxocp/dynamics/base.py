@@ -76,7 +76,7 @@ class Dynamics:
     def nx(self) -> int:
         return 2 * self.nq
 
-    def _cached_jit(self, key: str, make: Callable) -> Callable:
+    def _cached_jit(self, key: str | tuple, make: Callable) -> Callable:
         if key not in self._jitted:
             self._jitted[key] = jax.jit(make())
         return self._jitted[key]
@@ -104,21 +104,53 @@ class Dynamics:
 
         return self._cached_jit("node_jacobians", make)(X, U, load_kg)
 
-    def node_hessians(self, X: Array, U: Array, mu: Array, load_kg: Array) -> tuple[Array, Array]:
-        """Gradient (n, nx+nu) and Hessian (n, nx+nu, nx+nu) of mu_k . f(x_k, u_k) over w_k = (x_k, u_k)."""
-        nx = self.nx
+    def node_hessians(
+        self, X: Array, U: Array, mu: Array, load_kg: Array, cover: tuple[int, ...] | None = None
+    ) -> tuple[Array, Array]:
+        """Gradient (n, nx+nu) and Hessian (n, nx+nu, nx+nu) of mu_k . f(x_k, u_k) over w_k = (x_k, u_k).
 
-        def make():
-            def one(x, u, m, load):
-                def g(w):
-                    return jnp.dot(m, self.rhs(w[:nx], w[nx:], Params(load)))
+        ``cover``: the directions (indices into w) along which Hessian-vector products are taken; the other
+        columns follow by symmetry, so every structural nonzero H[a, b] needs a or b in it (see
+        :func:`hessian_cover`). Default: all directions.
+        """
+        return self._second_order_jit(cover, False)(X, U, mu, load_kg)
 
-                w = jnp.concatenate([x, u])
-                return jax.grad(g)(w), jax.hessian(g)(w)
+    def node_derivatives(
+        self, X: Array, U: Array, mu: Array, load_kg: Array, cover: tuple[int, ...] | None = None
+    ) -> tuple[Array, Array, Array, Array, Array]:
+        """f (n, nx), df/dx (n, nx, nx), df/du (n, nx, nu) and the gradient and Hessian of mu_k . f_k over
+        w_k = (x_k, u_k) in one forward-over-reverse pass (the primal is evaluated once). ``cover`` as in
+        :meth:`node_hessians`; the Jacobian columns outside it cost one forward tangent each."""
+        return self._second_order_jit(cover, True)(X, U, mu, load_kg)
 
-            return jax.vmap(one, in_axes=(0, 0, 0, None))
+    def _second_order_jit(self, cover: tuple[int, ...] | None, with_jacobian: bool) -> Callable:
+        nx, nw = self.nx, self.nx + self.nu
+        cover = tuple(range(nw)) if cover is None else tuple(int(i) for i in cover)
+        s_idx = np.asarray(cover, dtype=int)
+        t_idx = np.setdiff1d(np.arange(nw), s_idx)
+        basis = np.eye(nw)
 
-        return self._cached_jit("node_hessians", make)(X, U, mu, load_kg)
+        def one(x, u, m, load):
+            p = Params(load)
+
+            def f(w):
+                return self.rhs(w[:nx], w[nx:], p)
+
+            def f_and_grad(w):
+                fw, pull = jax.vjp(f, w)
+                return fw, pull(m)[0]
+
+            w = jnp.concatenate([x, u])
+            (fw, grad), lin = jax.linearize(f_and_grad, w)
+            js, hs = jax.vmap(lin)(jnp.asarray(basis[s_idx]))  # J[:, S]^T (|S|, nx) and H[S, :] (|S|, nw)
+            H = jnp.zeros((nw, nw)).at[s_idx].set(hs).at[:, s_idx].set(hs.T)
+            if not with_jacobian:
+                return grad, H
+            jt = jax.vmap(lambda v: jax.jvp(f, (w,), (v,))[1])(jnp.asarray(basis[t_idx]))
+            Jw = jnp.zeros((nx, nw)).at[:, s_idx].set(js.T).at[:, t_idx].set(jt.T)
+            return fw, Jw[:, :nx], Jw[:, nx:], grad, H
+
+        return self._cached_jit(("second_order", cover, with_jacobian), lambda: jax.vmap(one, (0, 0, 0, None)))
 
     def check_inputs(self, x: np.ndarray, u: np.ndarray, load_kg: float) -> None:
         """Raise :class:`JaxocpInputError` for wrong shapes or non-finite x, u or load (batch dims allowed)."""
@@ -146,3 +178,23 @@ class Dynamics:
         batched = self._cached_jit("batched", lambda: jax.vmap(lambda x, u, m: self.rhs(x, u, Params(m))))
         out = batched(xb, ub, lb)
         return np.asarray(out).reshape(batch + (self.nx,))
+
+
+def hessian_cover(pattern: np.ndarray) -> tuple[int, ...]:
+    """Directions whose Hessian-vector products determine a symmetric Hessian with this nonzero pattern.
+
+    A vertex cover of the pattern's graph: every variable with a diagonal nonzero, then, greedily, the
+    variable touching most uncovered off-diagonal nonzeros. For a rigid arm f is affine in the controls, so
+    the cover is the state (2 nq of the 2 nq + nu directions).
+    """
+    p = np.asarray(pattern, bool)
+    p = p | p.T
+    cover = set(np.nonzero(np.diag(p))[0].tolist())
+    left = p.copy()
+    for v in cover:
+        left[v, :] = left[:, v] = False
+    while left.any():
+        v = int(np.argmax(left.sum(axis=0)))
+        cover.add(v)
+        left[v, :] = left[:, v] = False
+    return tuple(sorted(cover))

@@ -56,6 +56,7 @@ class IPMOptions(NamedTuple):
     kappa_eps: float = 10.0
     tau_min: float = 0.99
     bound_push: float = 1e-2
+    delta_w_min: float = 0.0  # least primal regularisation (a proximal term; damps flat directions)
     delta_c: float = 1e-6  # dual regularisation of the inertia test; the step is refined to delta_c = 0
     refine_steps: int = 4  # iterative refinement steps of each KKT solve
     max_backtracks: int = 40
@@ -86,13 +87,7 @@ class IPMResult(NamedTuple):
     mu: Array
 
 
-def _dense_jacobian(tr: Transcription, z: Array, task: Task) -> Array:
-    vals = tr.jacobian_values(z, task)
-    return jnp.zeros((tr.ncon, tr.nz)).at[tr.jac_rows, tr.jac_cols].add(vals)
-
-
-def _dense_hessian(tr: Transcription, z: Array, lam: Array, task: Task) -> Array:
-    vals = tr.hessian_values(z, lam, task)
+def _dense_hessian(tr: Transcription, vals: Array) -> Array:
     low = jnp.zeros((tr.nz, tr.nz)).at[tr.hess_rows, tr.hess_cols].add(vals)
     return low + low.T - jnp.diag(jnp.diag(low))
 
@@ -119,7 +114,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         comp = jnp.maximum(jnp.max(jnp.abs((z - lo) * zl - mu)), jnp.max(jnp.abs((hi - z) * zu - mu)))
         return jnp.maximum(jnp.maximum(jnp.max(jnp.abs(rd)) / sd, jnp.max(jnp.abs(c))), comp / sc)
 
-    def newton(W, sigma, J, rz, c, delta_prev):
+    def newton(W, sigma, J, JtJ, rz, c, delta_prev):
         """Primal-dual Newton step with IPOPT's inertia correction, by Cholesky factorisations only.
 
         With a dual regularisation delta_c > 0 the KKT matrix K = [[H, J^T], [J, -delta_c I]],
@@ -135,15 +130,14 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         Newton step.
         Returns (dz, dlam, solve_K(rhs), delta_w).
         """
-        JtJ = (J.T @ J) / o.delta_c
-        base = W + jnp.diag(sigma) + JtJ
+        base = W + jnp.diag(sigma) + JtJ / o.delta_c
 
         def attempt(d):
             L = jnp.linalg.cholesky(base + d * jnp.eye(nz))
             return L, jnp.all(jnp.isfinite(L))
 
-        L0, ok0 = attempt(0.0)
-        d_first = jnp.where(delta_prev > 0, jnp.maximum(1e-20, delta_prev / 3.0), 1e-4)
+        L0, ok0 = attempt(o.delta_w_min)
+        d_first = jnp.where(delta_prev > o.delta_w_min, jnp.maximum(1e-20, delta_prev / 3.0), 1e-4)
 
         def cond(s):
             return (~s[1]) & (s[3] < 40)
@@ -151,10 +145,10 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         def body(s):
             _, _, d, k = s
             L, ok = attempt(d)
-            return L, ok, jnp.where(ok, d, jnp.where(delta_prev > 0, 8.0 * d, 100.0 * d)), k + 1
+            return L, ok, jnp.where(ok, d, jnp.where(delta_prev > o.delta_w_min, 8.0 * d, 100.0 * d)), k + 1
 
         L, _, d, k = jax.lax.while_loop(cond, body, (L0, ok0, d_first, 0))
-        delta_w = jnp.where(k == 0, 0.0, d)
+        delta_w = jnp.where(k == 0, o.delta_w_min, jnp.maximum(d, o.delta_w_min))
         H = W + jnp.diag(sigma) + delta_w * jnp.eye(nz)
 
         def solve_reg(rhs):
@@ -185,8 +179,8 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
     def step(state: IPMState, task: Task) -> IPMState:
         z, lam, zl, zu, mu = state.z, state.lam, state.zl, state.zu, state.mu
-        c = tr.constraints(z, task)
-        J = _dense_jacobian(tr, z, task)
+        d = tr.derivatives(z, lam, task)
+        c, J = d.c, tr.dense_jacobian(d.jac)
         err0 = kkt_error(z, lam, zl, zu, c, J, 0.0)
         done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)
 
@@ -204,9 +198,9 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
         dl, du = z - lo, hi - z
         sigma = zl / dl + zu / du
-        W = _dense_hessian(tr, z, lam, task)
+        W = _dense_hessian(tr, d.hess_vals)
         rz = g + J.T @ lam - mu / dl + mu / du
-        dz, dlam, ksolve, delta_w = newton(W, sigma, J, rz, c, state.delta_w)
+        dz, dlam, ksolve, delta_w = newton(W, sigma, J, tr.jacobian_gram(d.jac), rz, c, state.delta_w)
         dzl = mu / dl - zl - (zl / dl) * dz
         dzu = mu / du - zu + (zu / du) * dz
 
@@ -309,8 +303,8 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         return jax.tree.map(lambda a, b: jnp.where(done, a, b), kept, new)
 
     def converged(state: IPMState, task: Task):
-        c = tr.constraints(state.z, task)
-        J = _dense_jacobian(tr, state.z, task)
+        c, jac = tr.first_derivatives(state.z, task)
+        J = tr.dense_jacobian(jac)
         err = kkt_error(state.z, state.lam, state.zl, state.zu, c, J, 0.0)
         return (err <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol), err
 

@@ -86,7 +86,7 @@ class _Callbacks:
     def hessian(self, z, lagrange, obj_factor):
         t0 = time.perf_counter()
         tf, X, U = self._unpack(jnp.asarray(z), self.task)
-        G, H = self._node_hess(X, U, self._mu(jnp.asarray(lagrange)), self.task.load_kg)
+        G, H = self._node_hess(X, U, self._mu(jnp.asarray(lagrange)), self.task.load_kg, self.tr.hess_cover)
         out = np.asarray(self._hess(tf, G, H))
         self.eval_s += time.perf_counter() - t0
         return out
