@@ -133,3 +133,14 @@ def test_model_limits_come_from_mjcf(r3m2_mjx):
     np.testing.assert_array_equal(r3m2_mjx.qd_max, R3M2_QD_MAX)
     np.testing.assert_array_equal(r3m2_mjx.ctrl_range[:, 1], U_MAX)
     assert r3m2_mjx.has_payload and r3m2_mjx.joint_names == ("q1", "q2", "q3")
+
+
+def test_mjx_rhs_and_derivatives_call_no_lapack(r3m2_mjx):
+    """The MJX mass matrix is factorised with MJX's tree-sparse L^T D L (plain JAX ops): jaxlib 0.10's batched
+    CPU LAPACK kernels deadlock when two run concurrently (the R3M1 100-node Hessian hung in potrf/trsm)."""
+    nx, nu = r3m2_mjx.nx, r3m2_mjx.nu
+    X, U, MU = jnp.zeros((4, nx)), jnp.zeros((4, nu)), jnp.ones((4, nx))
+    fn = r3m2_mjx._second_order_jit(tuple(range(nx)), True)
+    hlo = fn.lower(X, U, MU, jnp.float64(1.0)).as_text()
+    assert "lapack" not in hlo.lower()
+    assert "lapack" not in jax.jit(r3m2_mjx.rhs).lower(X[0], U[0], Params(0.0)).as_text().lower()

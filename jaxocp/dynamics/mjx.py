@@ -50,6 +50,10 @@ def load_mjmodel(path: str | Path) -> mujoco.MjModel:
         raise JaxocpInputError(f"malformed MJCF {path}: {str(exc).strip()}") from None
     check_mjmodel(model, str(path))
     model.opt.disableflags |= int(_DISABLED)
+    # MJX's tree-sparse L^T D L of M is plain JAX arithmetic; the dense path calls LAPACK (potrf/trsm), whose
+    # batched CPU kernels deadlock in jaxlib 0.10 when two of them run at once (seen in the R3M1 100-node
+    # Hessian). Same values to 1e-14, same speed on the CPU for these arms.
+    model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
     return model
 
 
