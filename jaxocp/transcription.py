@@ -15,8 +15,9 @@ shapes, D and the scales are static, so sweeps over tasks never recompile.
 
 Derivatives are exact and structured: the defect Jacobian is the constant D-part plus per-node blocks of
 df/d(x, u) and a t_f column; the Lagrangian Hessian is block diagonal per node plus t_f cross terms. Blocks
-come from ``vmap`` over nodes of ``jacfwd``/``hessian`` of the RHS; the sparsity pattern drops entries that
-are structurally zero in df/d(x, u) (probed at random points).
+come from ``vmap`` over nodes of one forward-over-reverse pass of the RHS (Hessian-vector products along
+``hess_cover`` only); the sparsity pattern drops entries that are structurally zero in df/d(x, u) and in the
+node Hessians (probed at random points). Dense solvers get J = A + N (A constant) and J^T J from that structure.
 """
 
 from __future__ import annotations
