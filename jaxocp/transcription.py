@@ -160,6 +160,9 @@ class Transcription:
     def _raw_defects(self, tf: Array, X: Array, F: Array) -> Array:
         return jnp.asarray(self.lgl.D) @ X - 0.5 * tf * F
 
+    def _scaled_defects(self, tf: Array, X: Array, F: Array) -> Array:
+        return (self._raw_defects(tf, X, F) / self.x_scale).ravel()
+
     def constraints(self, z: Array, task: Task) -> Array:
         """Scaled defects, flattened row-major (n * nx,)."""
         return (self.raw_defects(z, task) / self.x_scale).ravel()
@@ -184,8 +187,10 @@ class Transcription:
 
     def jacobian_from_nodes(self, tf: Array, F: Array, JX: Array, JU: Array) -> Array:
         """Jacobian values at (jac_rows, jac_cols) from node values f, df/dx, df/du (raw units)."""
+        return self._sparse_values(self.jacobian_blocks(tf, F, JX, JU))
+
+    def _sparse_values(self, b: JacobianBlocks) -> Array:
         idx = self._jac_index
-        b = self.jacobian_blocks(tf, F, JX, JU)
         v_x = b.x_blocks[:, idx["x_j"], idx["x_l"]].ravel()
         v_u = b.u_blocks[:, idx["u_j"], idx["u_l"]].ravel()
         return jnp.concatenate([b.tf_col, jnp.asarray(idx["d_vals"]), v_x, v_u])
@@ -257,20 +262,18 @@ class Transcription:
         tf, X, U = self.unpack(z, task)
         mu = self.multipliers_raw(lam)
         F, JX, JU, G, H = self.problem.dynamics.node_derivatives(X, U, mu, task.load_kg, self.hess_cover)
-        c = (self._raw_defects(tf, X, F) / self.x_scale).ravel()
+        c = self._scaled_defects(tf, X, F)
         return Derivatives(c, self.jacobian_blocks(tf, F, JX, JU), self.hessian_from_nodes(tf, G, H))
 
     def jacobian_values(self, z: Array, task: Task) -> Array:
         """Values of the constraint Jacobian at (jac_rows, jac_cols)."""
-        tf, X, U = self.unpack(z, task)
-        F, JX, JU = self.problem.dynamics.node_jacobians(X, U, task.load_kg)
-        return self.jacobian_from_nodes(tf, F, JX, JU)
+        return self._sparse_values(self.first_derivatives(z, task)[1])
 
     def first_derivatives(self, z: Array, task: Task) -> tuple[Array, JacobianBlocks]:
         """Scaled defects (n nx,) and the Jacobian blocks at z."""
         tf, X, U = self.unpack(z, task)
         F, JX, JU = self.problem.dynamics.node_jacobians(X, U, task.load_kg)
-        return (self._raw_defects(tf, X, F) / self.x_scale).ravel(), self.jacobian_blocks(tf, F, JX, JU)
+        return self._scaled_defects(tf, X, F), self.jacobian_blocks(tf, F, JX, JU)
 
     def multipliers_raw(self, lam: Array) -> Array:
         """Constraint multipliers (n * nx,) -> multipliers of the raw defects (n, nx)."""

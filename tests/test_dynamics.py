@@ -140,7 +140,7 @@ def test_mjx_rhs_and_derivatives_call_no_lapack(r3m2_mjx):
     CPU LAPACK kernels deadlock when two run concurrently (the R3M1 100-node Hessian hung in potrf/trsm)."""
     nx, nu = r3m2_mjx.nx, r3m2_mjx.nu
     X, U, MU = jnp.zeros((4, nx)), jnp.zeros((4, nu)), jnp.ones((4, nx))
-    fn = r3m2_mjx._second_order_jit(tuple(range(nx)), True)
-    hlo = fn.lower(X, U, MU, jnp.float64(1.0)).as_text()
+    fn = jax.jit(lambda X, U, MU: r3m2_mjx.node_derivatives(X, U, MU, jnp.float64(1.0), tuple(range(nx))))
+    hlo = fn.lower(X, U, MU).as_text()
     assert "lapack" not in hlo.lower()
     assert "lapack" not in jax.jit(r3m2_mjx.rhs).lower(X[0], U[0], Params(0.0)).as_text().lower()

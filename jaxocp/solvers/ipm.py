@@ -56,7 +56,6 @@ class IPMOptions(NamedTuple):
     kappa_eps: float = 10.0
     tau_min: float = 0.99
     bound_push: float = 1e-2
-    delta_w_min: float = 0.0  # least primal regularisation (a proximal term; damps flat directions)
     delta_c: float = 1e-6  # dual regularisation of the inertia test; the step is refined to delta_c = 0
     refine_steps: int = 4  # iterative refinement steps of each KKT solve
     max_backtracks: int = 40
@@ -136,8 +135,8 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             L = jnp.linalg.cholesky(base + d * jnp.eye(nz))
             return L, jnp.all(jnp.isfinite(L))
 
-        L0, ok0 = attempt(o.delta_w_min)
-        d_first = jnp.where(delta_prev > o.delta_w_min, jnp.maximum(1e-20, delta_prev / 3.0), 1e-4)
+        L0, ok0 = attempt(0.0)
+        d_first = jnp.where(delta_prev > 0, jnp.maximum(1e-20, delta_prev / 3.0), 1e-4)
 
         def cond(s):
             return (~s[1]) & (s[3] < 40)
@@ -145,10 +144,10 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         def body(s):
             _, _, d, k = s
             L, ok = attempt(d)
-            return L, ok, jnp.where(ok, d, jnp.where(delta_prev > o.delta_w_min, 8.0 * d, 100.0 * d)), k + 1
+            return L, ok, jnp.where(ok, d, jnp.where(delta_prev > 0, 8.0 * d, 100.0 * d)), k + 1
 
         L, _, d, k = jax.lax.while_loop(cond, body, (L0, ok0, d_first, 0))
-        delta_w = jnp.where(k == 0, o.delta_w_min, jnp.maximum(d, o.delta_w_min))
+        delta_w = jnp.where(k == 0, 0.0, d)
         H = W + jnp.diag(sigma) + delta_w * jnp.eye(nz)
 
         def solve_reg(rhs):

@@ -52,6 +52,8 @@ class _Callbacks:
         self._jac = jax.jit(tr.jacobian_from_nodes)
         self._hess = jax.jit(tr.hessian_from_nodes)
         self._mu = jax.jit(tr.multipliers_raw)
+        # the executables that build() probed the sparsity with: no further compile (the cover-restricted
+        # Hessian would save ~1/3 of its directions but cost a second compile, ~25 s cold for MJX R3M2)
         self._node_jac, self._node_hess = dyn.node_jacobians, dyn.node_hessians
         self.grad = tr.objective_grad()
         self.eval_s = 0.0
@@ -86,7 +88,7 @@ class _Callbacks:
     def hessian(self, z, lagrange, obj_factor):
         t0 = time.perf_counter()
         tf, X, U = self._unpack(jnp.asarray(z), self.task)
-        G, H = self._node_hess(X, U, self._mu(jnp.asarray(lagrange)), self.task.load_kg, self.tr.hess_cover)
+        G, H = self._node_hess(X, U, self._mu(jnp.asarray(lagrange)), self.task.load_kg)
         out = np.asarray(self._hess(tf, G, H))
         self.eval_s += time.perf_counter() - t0
         return out
