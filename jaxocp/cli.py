@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
+import warnings
 import time
 from pathlib import Path
 
 from jaxocp.errors import JaxocpInputError
+
+import numpy as np
 
 
 def _floats(text: str) -> list[float]:
@@ -16,6 +20,70 @@ def _floats(text: str) -> list[float]:
         return [float(v) for v in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _position(text: str) -> list[float] | str:
+    """Joint positions in rad (comma-separated) or an MJCF keyframe ``key:NAME``."""
+    return text if text.startswith("key:") else _floats(text)
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def _limit(values: list[float] | None):
+    """A CLI bound: one number for every joint, else one per joint."""
+    return None if values is None else (values[0] if len(values) == 1 else values)
+
+
+_NEGATIVE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--q0 -1.5,0,0`` -> ``--q0=-1.5,0,0``: argparse reads a value starting with '-' as an option otherwise."""
+    out: list[str] = []
+    for tok in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE.match(tok):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
+def _problem(args: argparse.Namespace, **task):
+    """The problem the arguments name: a preset (ROBOT) or an MJCF file (--mjcf), with the given bounds."""
+    import jaxocp
+
+    if (args.robot is None) == (args.mjcf is None):
+        from jaxocp.robots import PRESETS
+
+        raise JaxocpInputError(
+            f"name a robot preset ({', '.join(sorted(PRESETS))}) or --mjcf PATH, not both or neither"
+        )
+    bounds = {"qd_max": _limit(args.qd_max), "u_max": _limit(args.u_max)}
+    bounds = {k: v for k, v in bounds.items() if v is not None}
+    if args.mjcf is not None:
+        for key in ("q0", "qf"):
+            if task.get(key) is None:
+                raise JaxocpInputError(f"--{key} is required with --mjcf: {'{'}comma-separated rad{'}'} or key:NAME")
+        extra = {} if args.effort_weight is None else {"effort_weight": args.effort_weight}
+        return jaxocp.TimeOptimalProblem.from_mjcf(
+            args.mjcf,
+            nodes=args.nodes,
+            payload_body=args.payload_body,
+            lock=args.lock or (),
+            load_kg=args.load,
+            **task,
+            **bounds,
+            **extra,
+        )
+    if args.payload_body is not None or args.lock:
+        raise JaxocpInputError("--payload-body and --lock apply to --mjcf models only")
+    problem = jaxocp.preset(args.robot, nodes=args.nodes, load_kg=args.load, dynamics=args.dynamics, **task)
+    changes = dict(bounds)
+    if args.effort_weight is not None:
+        changes["effort_weight"] = args.effort_weight
+    return problem.replace(**changes) if changes else problem
 
 
 def _log(msg: str) -> None:
@@ -27,11 +95,16 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     from jaxocp.plotting import plot_solutions
 
     t0 = time.perf_counter()
-    problem = jaxocp.preset(
-        args.robot, nodes=args.nodes, load_kg=args.load, dynamics=args.dynamics, q0=args.q0, qf=args.qf
-    )
+    problem = _problem(args, q0=args.q0, qf=args.qf)
+    label = args.robot or problem.name
+    for a in problem.dynamics.actuators:
+        if a.replaced:
+            _log(
+                f"jaxocp: actuator {a.name} ({a.kind} servo) planned as a direct force input on {a.target}, "
+                f"bounds {list(a.u_bounds)} from {a.bound_source}"
+            )
     _log(
-        f"jaxocp: {args.robot} ({problem.dynamics.kind}), {problem.nodes} LGL nodes, load {problem.load_kg} kg, "
+        f"jaxocp: {label} ({problem.dynamics.kind}), {problem.nodes} LGL nodes, load {problem.load_kg} kg, "
         f"solver {args.solver}; compiling derivatives (cached after the first run)..."
     )
     sol = jaxocp.solve(problem, solver=args.solver)
@@ -49,13 +122,13 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        stem = f"{args.robot}_{problem.nodes}n_{problem.load_kg:g}kg_{args.solver}"
+        stem = f"{label}_{problem.nodes}n_{problem.load_kg:g}kg_{args.solver}"
         (out / f"{stem}.json").write_text(json.dumps(record, indent=1))
         plot_solutions(
             [sol],
             [f"{args.solver} t_f={sol.tf:.5f} s"],
             out / f"{stem}.png",
-            title=f"{args.robot}, {problem.nodes} nodes, {problem.load_kg:g} kg",
+            title=f"{label}, {problem.nodes} nodes, {problem.load_kg:g} kg",
         )
         _log(f"jaxocp: wrote {out / stem}.json and .png")
     if args.json:
@@ -77,7 +150,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from jaxocp.sweep import random_tasks, sweep_problems
 
     t0 = time.perf_counter()
-    problem = jaxocp.preset(args.robot, nodes=args.nodes, dynamics=args.dynamics)
+    problem = _problem(args, q0=args.q0, qf=args.qf)
     if args.random:
         problems = random_tasks(problem, args.random, seed=args.seed)
         what = f"{args.random} seeded random tasks (seed {args.seed})"
@@ -85,7 +158,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         loads = args.loads if args.loads is not None else [problem.load_kg]
         problems = sweep_problems(problem, loads=loads)
         what = f"loads {loads} kg"
-    _log(f"jaxocp: sweep {args.robot}, {problem.nodes} LGL nodes, {what}: one batched ipm solve...")
+    _log(f"jaxocp: sweep {args.robot or problem.name}, {problem.nodes} LGL nodes, {what}: one batched ipm solve...")
     sols = jaxocp.solve_batch(problems, devices=args.devices, batch_mode=args.batch_mode)
     total = time.perf_counter() - t0
     for s in sols if len(sols) <= 20 else []:
@@ -150,6 +223,34 @@ def _cmd_crosscheck(args: argparse.Namespace) -> int:
     return 0 if report["agrees"] else 3
 
 
+def _add_model_args(p: argparse.ArgumentParser, presets) -> None:
+    p.add_argument("robot", nargs="?", default=None, help=f"robot preset: {', '.join(sorted(presets))} (or --mjcf)")
+    p.add_argument("--mjcf", default=None, help="MJCF file of your own arm instead of a preset")
+    p.add_argument("--nodes", type=int, default=20, help="number of LGL points (default 20)")
+    p.add_argument("--load", type=float, default=0.0, help="payload mass in kg (default 0)")
+    p.add_argument(
+        "--q0", type=_position, default=None, help="start joint positions in rad, comma-separated, or key:NAME"
+    )
+    p.add_argument(
+        "--qf", type=_position, default=None, help="goal joint positions in rad, comma-separated, or key:NAME"
+    )
+    p.add_argument(
+        "--qd-max", type=_floats, default=None, help="joint speed limits in rad/s: one value or one per joint"
+    )
+    p.add_argument(
+        "--u-max", type=_floats, default=None, help="symmetric control limits: one value or one per actuator"
+    )
+    p.add_argument("--payload-body", default=None, help="MJCF body that carries the load (default: 'payload')")
+    p.add_argument("--lock", type=_names, default=None, help="MJCF joints held fixed at their reference position")
+    p.add_argument(
+        "--effort-weight",
+        type=float,
+        default=None,
+        help="weight (s) of the mean squared scaled control added to t_f (default 0 for presets, 1e-4 for --mjcf)",
+    )
+    p.add_argument("--dynamics", default="mjx", help="mjx (MJCF in MuJoCo MJX, default) or ref (closed form, r3m2)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from jaxocp.robots import PRESETS
     from jaxocp.solvers import SOLVERS
@@ -160,27 +261,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     s = sub.add_parser("solve", help="solve a robot's minimum-time point-to-point problem")
-    s.add_argument("robot", help=f"robot preset: {', '.join(sorted(PRESETS))}")
-    s.add_argument("--nodes", type=int, default=20, help="number of LGL points (default 20)")
-    s.add_argument("--load", type=float, default=0.0, help="payload mass in kg (default 0)")
-    s.add_argument("--q0", type=_floats, default=None, help="start joint positions in rad, comma-separated")
-    s.add_argument("--qf", type=_floats, default=None, help="goal joint positions in rad, comma-separated")
+    _add_model_args(s, PRESETS)
     s.add_argument("--solver", default="ipopt", choices=SOLVERS, help="NLP solver (default ipopt)")
-    s.add_argument("--dynamics", default="mjx", help="mjx (MJCF in MuJoCo MJX, default) or ref (closed form)")
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
     s.add_argument("--out", default=None, help="folder for the JSON result and a plot")
     s.set_defaults(func=_cmd_solve)
     w = sub.add_parser("sweep", help="solve several payloads (or random tasks) of one robot in one batched solve")
-    w.add_argument("robot", help=f"robot preset: {', '.join(sorted(PRESETS))}")
+    _add_model_args(w, PRESETS)
     w.add_argument("--loads", type=_floats, default=None, help="payload masses in kg, comma-separated")
-    w.add_argument("--nodes", type=int, default=20, help="number of LGL points (default 20)")
-    w.add_argument("--dynamics", default="mjx", help="mjx (default) or ref (closed form, r3m2 only)")
     w.add_argument("--random", type=int, default=0, help="instead of loads: N seeded random starts, goals and loads")
     w.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
     w.add_argument("--devices", type=_devices, default=None, help="'all' or a count: shard the batch over devices")
     w.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map"), help="vmap or lax.map per device")
     w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
     w.set_defaults(func=_cmd_sweep)
+    i = sub.add_parser("inspect", help="show what jaxocp reads from an MJCF arm: joints, ranges, actuators, bounds")
+    i.add_argument("robot", nargs="?", default=None, help=f"robot preset: {', '.join(sorted(PRESETS))}")
+    i.add_argument("--mjcf", default=None, help="MJCF file of the arm")
+    i.add_argument("--lock", type=_names, default=None, help="joints held fixed, comma-separated")
+    i.add_argument("--payload-body", default=None, help="body that carries the load")
+    i.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
+    i.set_defaults(func=_cmd_inspect)
     c = sub.add_parser("crosscheck", help="compare an FMU's forward dynamics with the MJX model")
     c.add_argument("robot", help=f"robot preset: {', '.join(sorted(PRESETS))}")
     c.add_argument("--fmu", default=None, help="FMU path (default: build one from the robot's tabulated data)")
@@ -195,8 +296,73 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    import jaxocp
+    from jaxocp.dynamics.mjcf_model import QD_MAX_FIELD
+    from jaxocp.robots import mjcf_path as preset_path
+
+    if (args.robot is None) == (args.mjcf is None):
+        raise JaxocpInputError("name a robot preset or --mjcf PATH, not both or neither")
+    path = args.mjcf or preset_path(jaxocp.robots.model_of(args.robot))
+    dyn = jaxocp.from_mjcf(path, payload_body=args.payload_body, lock=args.lock or ())
+    joints = []
+    for j, name in enumerate(dyn.joint_names):
+        lo, hi = dyn.q_range[j]
+        joints.append(
+            {
+                "name": name,
+                "range": None if np.isnan(lo) else [float(lo), float(hi)],
+                "qd_max": None if dyn.qd_max is None else float(dyn.qd_max[j]),
+            }
+        )
+    missing = []
+    if dyn.qd_max is None:
+        missing.append(f"velocity limits: pass --qd-max (rad/s) or add <custom><numeric name='{QD_MAX_FIELD}' .../>")
+    missing += [
+        f"range of joint {j['name']}: the problem needs finite position bounds" for j in joints if j["range"] is None
+    ]
+    missing += [
+        f"input bounds of actuator {a.name}: add ctrlrange or forcerange, or pass --u-max"
+        for a in dyn.actuators
+        if np.isnan(a.u_bounds[0])
+    ]
+    report = {
+        "model": dyn.name,
+        "file": str(path),
+        "joints": joints,
+        "actuators": [a.to_dict() for a in dyn.actuators],
+        "payload_body": dyn.payload_body if dyn.has_payload else None,
+        "keyframes": {k: v.tolist() for k, v in dyn.keyframes.items()},
+        "locked": list(dyn.lock),
+        "assets_not_loaded": list(dyn.removed_assets),
+        "notes": list(dyn.notes),
+        "missing": missing,
+    }
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    print(f"{dyn.name} ({path}): {dyn.nq} joints, {dyn.nu} actuators")
+    for j in joints:
+        rng = "unlimited" if j["range"] is None else f"[{j['range'][0]:.6g}, {j['range'][1]:.6g}]"
+        qd = "-" if j["qd_max"] is None else f"+-{j['qd_max']:.6g} rad/s"
+        print(f"  joint {j['name']:<16} range {rng:<22} speed {qd}")
+    for a in dyn.actuators:
+        how = f"{a.kind} servo -> direct force input" if a.replaced else "motor: u = ctrl"
+        print(f"  actuator {a.name:<13} on {a.target:<20} {how}, u in {list(a.u_bounds)} ({a.bound_source or 'none'})")
+    print(f"  payload body: {report['payload_body']}; keyframes: {sorted(dyn.keyframes)}; locked: {list(dyn.lock)}")
+    if dyn.removed_assets:
+        print(f"  not loaded (not needed for the dynamics): {', '.join(dyn.removed_assets)}")
+    for note in dyn.notes:
+        print(f"  note: {note}")
+    for m in missing:
+        print(f"  missing: {m}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(_join_negative_values(argv))
+    warnings.formatwarning = lambda message, *_args, **_kw: f"jaxocp: warning: {message}\n"
     try:
         return args.func(args)
     except JaxocpInputError as exc:

@@ -1,7 +1,7 @@
 """The minimum-time point-to-point problem: data and validation, no JAX tracing.
 
     minimise t_f  subject to  xdot = f(x, u, load),  x(0) = (q0, qd0),  x(t_f) = (qf, qdf),
-                              |q| <= q_max,  |qd| <= qd_max,  |u| <= u_max,  t_f in [tf_min, tf_max].
+                              q_lo <= q <= q_hi,  qd_lo <= qd <= qd_hi,  u_lo <= u <= u_hi,  t_f in [tf_min, tf_max].
 
 Units: q in rad, qd in rad/s, u in the model's control units (V or A), load in kg, times in s.
 All checks run in :meth:`TimeOptimalProblem.__post_init__`, before anything is compiled.
@@ -10,7 +10,7 @@ All checks run in :meth:`TimeOptimalProblem.__post_init__`, before anything is c
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import InitVar, dataclass
 from pathlib import Path
 
 from jaxocp.dynamics.base import Dynamics
@@ -20,6 +20,10 @@ from jaxocp.lgl import MIN_POINTS
 import numpy as np
 
 MAX_NODES = 400
+DEFAULT_EFFORT_WEIGHT = 1e-4
+"""Effort weight (s) of problems on users' MJCF arms: on the 7-joint test arm at 15 nodes IPOPT then converges in
+41 iterations (t_f +1.9e-6 s over the unregularised point, which stopped 'acceptable' after 524 iterations)."""
+QD_HINT = "custom numeric jaxocp_qd_max (MJCF has no velocity limits: pass them, CLI --qd-max)"
 
 
 def _vector(name: str, value, size: int) -> np.ndarray:
@@ -33,32 +37,70 @@ def _vector(name: str, value, size: int) -> np.ndarray:
     return arr
 
 
-def _check_within(name: str, value: np.ndarray, limit: np.ndarray, limit_name: str, names) -> None:
-    bad = np.nonzero(np.abs(value) > limit)[0]
+def _interval(name: str, value, size: int, names) -> np.ndarray:
+    """Bounds as (size, 2) [lower, upper]: a scalar or (size,) v means [-v, v]; (size, 2) is taken as given."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise JaxocpInputError(f"{name} must be numbers, got {value!r}") from None
+    if arr.ndim <= 1:
+        half = _vector(name, arr, size)
+        if np.any(half <= 0):
+            raise JaxocpInputError(f"{name} must be > 0 everywhere (symmetric bounds [-v, v]), got {half.tolist()}")
+        return np.stack([-half, half], axis=1)
+    if arr.shape != (size, 2):
+        raise JaxocpInputError(f"{name} must have shape ({size}, 2) ([lower, upper] per entry), got {arr.shape}")
+    bad = np.nonzero(~np.all(np.isfinite(arr), axis=1))[0]
     if bad.size:
         i = int(bad[0])
         raise JaxocpInputError(
-            f"{name}[{i}] ({names[i]}) = {value[i]:.6g} is outside the bounds "
-            f"[-{limit[i]:.6g}, {limit[i]:.6g}] given by {limit_name}"
+            f"{name}[{i}] ({names[i]}) = {arr[i].tolist()} is not finite: the model gives no limit there, so pass "
+            f"finite [lower, upper] bounds for it"
         )
+    bad = np.nonzero(arr[:, 0] >= arr[:, 1])[0]
+    if bad.size:
+        i = int(bad[0])
+        raise JaxocpInputError(f"{name}[{i}] ({names[i]}) = {arr[i].tolist()} must satisfy lower < upper")
+    return arr
+
+
+def _check_within(name: str, value: np.ndarray, bounds: np.ndarray, bounds_name: str, names) -> None:
+    bad = np.nonzero((value < bounds[:, 0]) | (value > bounds[:, 1]))[0]
+    if bad.size:
+        i = int(bad[0])
+        raise JaxocpInputError(
+            f"{name}[{i}] ({names[i]}) = {value[i]:.6g} is outside [{bounds[i, 0]:.6g}, {bounds[i, 1]:.6g}] "
+            f"given by {bounds_name}"
+        )
+
+
+_SHORTHAND = {"q_bounds": "q_max", "qd_bounds": "qd_max", "u_bounds": "u_max"}
 
 
 @dataclass(frozen=True, eq=False)
 class TimeOptimalProblem:
     """A minimum-time point-to-point task for one robot.
 
+    Bounds are intervals: ``q_bounds`` (nq, 2) [lower, upper] in rad (m for slide joints), ``qd_bounds``
+    (nq, 2) in rad/s, ``u_bounds`` (nu, 2) in control units. Each also accepts a scalar or an (n,) vector v for
+    the symmetric [-v, v], and the keywords ``q_max``, ``qd_max``, ``u_max`` are that shorthand.
+
     Attributes:
       dynamics: the right-hand side (MJX, closed form or FMU).
       nodes: number of LGL points (the paper's "nodes"), 3..400.
-      q0, qf: start and goal joint positions (nq,) in rad.
+      q0, qf: start and goal joint positions (nq,) in rad; an MJCF keyframe name as ``"key:NAME"``.
       qd0, qdf: start and goal joint velocities (nq,) in rad/s (default 0).
-      q_max: joint position bounds |q| <= q_max (nq,) in rad (default: the model's joint ranges).
-      qd_max: joint speed bounds (nq,) in rad/s (default: the model's ``jaxocp_qd_max``).
-      u_max: control bounds |u| <= u_max (nu,) in control units (default: the model's ctrlrange).
+      q_bounds: joint position bounds (default: the model's joint ranges).
+      qd_bounds: joint velocity bounds (default: +-``jaxocp_qd_max`` of the model).
+      u_bounds: control bounds (default: the model's actuator input bounds, see ``dynamics.actuators``).
       load_kg: payload mass in kg (>= 0).
       tf_bounds: (min, max) final time in s.
-      tf_guess: initial guess of t_f in s (default: 1.5 x the speed-limit lower bound max |qf - q0| / qd_max).
+      tf_guess: initial guess of t_f in s (default: 1.5 x the speed-limit lower bound).
       name: label used in results.
+      effort_weight: weight (s) of the mean squared scaled control added to t_f (0: pure minimum time). A small
+        weight makes the controls unique where t_f leaves them free (non-critical joints), which IPOPT and ipm
+        need to converge on many-joint arms; it raises t_f by at most ``effort_weight`` s over the minimum
+        (the term is <= 1). :func:`from_mjcf` problems default to :data:`DEFAULT_EFFORT_WEIGHT`.
     """
 
     dynamics: Dynamics
@@ -67,15 +109,19 @@ class TimeOptimalProblem:
     qf: np.ndarray
     qd0: np.ndarray | None = None
     qdf: np.ndarray | None = None
-    q_max: np.ndarray | None = None
-    qd_max: np.ndarray | None = None
-    u_max: np.ndarray | None = None
+    q_bounds: np.ndarray | None = None
+    qd_bounds: np.ndarray | None = None
+    u_bounds: np.ndarray | None = None
     load_kg: float = 0.0
     tf_bounds: tuple[float, float] = (1e-3, 100.0)
     tf_guess: float | None = None
     name: str = "problem"
+    effort_weight: float = 0.0
+    q_max: InitVar[np.ndarray | float | None] = None
+    qd_max: InitVar[np.ndarray | float | None] = None
+    u_max: InitVar[np.ndarray | float | None] = None
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, q_max=None, qd_max=None, u_max=None) -> None:
         dyn = self.dynamics
         if not isinstance(dyn, Dynamics):
             raise JaxocpInputError(f"dynamics must be a jaxocp Dynamics, got {type(dyn).__name__}")
@@ -87,49 +133,101 @@ class TimeOptimalProblem:
         set_ = object.__setattr__
         set_(self, "nodes", int(self.nodes))
 
-        defaults = {
-            "q_max": None if dyn.q_range is None else np.max(np.abs(dyn.q_range), axis=1),
-            "qd_max": dyn.qd_max,
-            "u_max": None if dyn.ctrl_range is None else np.max(np.abs(dyn.ctrl_range), axis=1),
+        shorthand = {"q_bounds": q_max, "qd_bounds": qd_max, "u_bounds": u_max}
+        defaults = {"q_bounds": dyn.q_range, "qd_bounds": dyn.qd_max, "u_bounds": dyn.ctrl_range}
+        sources = {
+            "q_bounds": "the model's joint ranges",
+            "qd_bounds": f"the model's {QD_HINT}",
+            "u_bounds": "the model's actuator limits",
         }
-        sizes = {"q0": nq, "qf": nq, "qd0": nq, "qdf": nq, "q_max": nq, "qd_max": nq, "u_max": nu}
-        for key, size in sizes.items():
-            value = getattr(self, key)
+        labels = {"q_bounds": dyn.joint_names, "qd_bounds": dyn.joint_names, "u_bounds": dyn.actuator_names}
+        for key, size in (("q_bounds", nq), ("qd_bounds", nq), ("u_bounds", nu)):
+            value, short = getattr(self, key), shorthand[key]
+            if value is not None and short is not None:
+                raise JaxocpInputError(f"give {key} or its shorthand {_SHORTHAND[key]}, not both")
+            label = key
+            if value is None and short is not None:
+                value, label = short, _SHORTHAND[key]
             if value is None:
-                value = np.zeros(nq) if key in ("qd0", "qdf") else defaults[key]
-            if value is None:
-                raise JaxocpInputError(f"{key} is required: the model {dyn.name} does not define it")
-            set_(self, key, _vector(key, value, size))
-        for key in ("q_max", "qd_max", "u_max"):
-            if np.any(getattr(self, key) <= 0):
-                raise JaxocpInputError(f"{key} must be > 0 everywhere, got {getattr(self, key).tolist()}")
+                value = defaults[key]
+                if value is None:
+                    raise JaxocpInputError(
+                        f"{key} is required: the model {dyn.name} does not define it ({sources[key]}); pass "
+                        f"{key}=[[lo, hi], ...] or {_SHORTHAND[key]}=..."
+                    )
+            set_(self, key, _interval(label, value, size, labels[key]))
+
         names = dyn.joint_names
-        _check_within("q0", self.q0, self.q_max, "q_max", names)
-        _check_within("qf", self.qf, self.q_max, "q_max", names)
-        _check_within("qd0", self.qd0, self.qd_max, "qd_max", names)
-        _check_within("qdf", self.qdf, self.qd_max, "qd_max", names)
+        for key in ("q0", "qf"):
+            value = getattr(self, key)
+            if isinstance(value, str):
+                value = _keyframe(dyn, key, value)
+            set_(self, key, _vector(key, value, nq))
+        for key in ("qd0", "qdf"):
+            value = getattr(self, key)
+            set_(self, key, _vector(key, np.zeros(nq) if value is None else value, nq))
+        _check_within("q0", self.q0, self.q_bounds, "q_bounds", names)
+        _check_within("qf", self.qf, self.q_bounds, "q_bounds", names)
+        _check_within("qd0", self.qd0, self.qd_bounds, "qd_bounds", names)
+        _check_within("qdf", self.qdf, self.qd_bounds, "qd_bounds", names)
 
         load = float(self.load_kg) if np.ndim(self.load_kg) == 0 else np.nan
         if not np.isfinite(load) or load < 0:
             raise JaxocpInputError(f"load_kg must be a finite number >= 0 kg, got {self.load_kg!r}")
         if load != 0 and not dyn.has_payload:
-            raise JaxocpInputError(f"load_kg must be 0: model {dyn.name} has no body named 'payload'")
+            raise JaxocpInputError(
+                f"load_kg must be 0: model {dyn.name} has no payload body (name one with payload_body=...)"
+            )
         set_(self, "load_kg", load)
 
         lo, hi = (float(v) for v in self.tf_bounds)
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
             raise JaxocpInputError(f"tf_bounds must satisfy 0 < min < max (s), got {self.tf_bounds}")
         set_(self, "tf_bounds", (lo, hi))
+        weight = float(self.effort_weight) if np.ndim(self.effort_weight) == 0 else np.nan
+        if not (np.isfinite(weight) and 0.0 <= weight <= 1.0):
+            raise JaxocpInputError(f"effort_weight must be in [0, 1] s, got {self.effort_weight!r}")
+        set_(self, "effort_weight", weight)
         if self.tf_guess is not None:
             guess = float(self.tf_guess)
             if not (np.isfinite(guess) and lo <= guess <= hi):
                 raise JaxocpInputError(f"tf_guess must be in tf_bounds [{lo}, {hi}] s, got {self.tf_guess}")
             set_(self, "tf_guess", guess)
 
+    # ---- bounds as vectors ---------------------------------------------------------------------------------
+    @property
+    def x_lower(self) -> np.ndarray:
+        """State lower bounds (q, qd), (2 nq,)."""
+        return np.concatenate([self.q_bounds[:, 0], self.qd_bounds[:, 0]])
+
+    @property
+    def x_upper(self) -> np.ndarray:
+        """State upper bounds (q, qd), (2 nq,)."""
+        return np.concatenate([self.q_bounds[:, 1], self.qd_bounds[:, 1]])
+
+    @property
+    def u_lower(self) -> np.ndarray:
+        return self.u_bounds[:, 0].copy()
+
+    @property
+    def u_upper(self) -> np.ndarray:
+        return self.u_bounds[:, 1].copy()
+
+    @property
+    def bounds_key(self) -> tuple:
+        """Every bound as one hashable tuple (what compiled solves depend on besides model and nodes)."""
+        x, u = (tuple(self.x_lower), tuple(self.x_upper)), (tuple(self.u_lower), tuple(self.u_upper))
+        return (x, u, self.tf_bounds, self.effort_weight)
+
     @property
     def tf_speed_bound(self) -> float:
-        """Lower bound on t_f (s) from the speed limits alone: max_i |qf_i - q0_i| / qd_max_i."""
-        return float(np.max(np.abs(self.qf - self.q0) / self.qd_max))
+        """Lower bound on t_f (s) from the speed limits alone: max_i (qf_i - q0_i) / qd_upper_i for a joint moving
+        up (|.| / |qd_lower_i| moving down)."""
+        dq = self.qf - self.q0
+        speed = np.where(dq >= 0, self.qd_bounds[:, 1], -self.qd_bounds[:, 0])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(dq == 0, 0.0, np.abs(dq) / np.maximum(speed, 0.0))
+        return float(np.max(t))
 
     @property
     def tf_initial(self) -> float:
@@ -150,18 +248,57 @@ class TimeOptimalProblem:
         """Goal state (qf, qdf), (2 nq,)."""
         return np.concatenate([self.qf, self.qdf])
 
-    @property
-    def x_max(self) -> np.ndarray:
-        """State bounds (q_max, qd_max), (2 nq,)."""
-        return np.concatenate([self.q_max, self.qd_max])
-
     def replace(self, **changes) -> TimeOptimalProblem:
-        """A copy with fields changed, validated again."""
+        """A copy with fields changed, validated again (``q_max``/``qd_max``/``u_max`` replace the bounds)."""
+        for key, short in _SHORTHAND.items():
+            if short in changes and key not in changes:
+                changes[key] = None
+            changes.setdefault(short, None)  # else dataclasses.replace reads the property of that name
         return dataclasses.replace(self, **changes)
 
     @classmethod
-    def from_mjcf(cls, path: str | Path, q0, qf, nodes: int = 20, **kwargs) -> TimeOptimalProblem:
-        """A problem on any MJCF arm: bounds default to its joint ranges, ctrlrange and ``jaxocp_qd_max``."""
+    def from_mjcf(
+        cls,
+        path: str | Path,
+        q0,
+        qf,
+        nodes: int = 20,
+        payload_body: str | None = None,
+        lock: tuple[str, ...] = (),
+        **kwargs,
+    ) -> TimeOptimalProblem:
+        """A problem on any MJCF arm (see :func:`jaxocp.from_mjcf`): bounds default to its joint ranges, its
+        actuators' input bounds and ``jaxocp_qd_max``; ``q0``/``qf`` may name keyframes (``"key:home"``)."""
         from jaxocp.dynamics.mjx import from_mjcf
 
-        return cls(dynamics=from_mjcf(path), nodes=nodes, q0=q0, qf=qf, **kwargs)
+        dyn = from_mjcf(path, payload_body=payload_body, lock=tuple(lock))
+        kwargs.setdefault("name", dyn.name)
+        kwargs.setdefault("effort_weight", DEFAULT_EFFORT_WEIGHT)
+        return cls(dynamics=dyn, nodes=nodes, q0=q0, qf=qf, **kwargs)
+
+
+def _symmetric(key: str, short: str):
+    def get(self: TimeOptimalProblem) -> np.ndarray:
+        b = getattr(self, key)
+        if not np.array_equal(b[:, 0], -b[:, 1]):
+            raise AttributeError(f"{short} is only defined for symmetric bounds; {key} is {b.tolist()}")
+        return b[:, 1].copy()
+
+    get.__doc__ = f"The symmetric bound v of ``{key} = [-v, v]`` (AttributeError if the bounds are asymmetric)."
+    return property(get)
+
+
+for _key, _short in _SHORTHAND.items():  # after the dataclass: __init__ keeps the InitVar shorthand keywords
+    setattr(TimeOptimalProblem, _short, _symmetric(_key, _short))
+
+
+def _keyframe(dyn: Dynamics, field_name: str, text: str) -> np.ndarray:
+    """q of ``"key:NAME"`` from the model's keyframes."""
+    if not text.startswith("key:"):
+        raise JaxocpInputError(f"{field_name} must be {dyn.nq} numbers or 'key:NAME' (an MJCF keyframe), got {text!r}")
+    name = text[4:]
+    if name not in dyn.keyframes:
+        raise JaxocpInputError(
+            f"{field_name}: model {dyn.name} has no keyframe {name!r}; keyframes: {sorted(dyn.keyframes)}"
+        )
+    return np.asarray(dyn.keyframes[name], dtype=np.float64)

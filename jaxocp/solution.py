@@ -20,8 +20,8 @@ class Verification:
 
     Attributes:
       max_defect: max |D X - (t_f/2) f(X, U)| over nodes and states (rad or rad/s per unit of tau).
-      max_bound_violation: max violation of |q| <= q_max (rad), |qd| <= qd_max (rad/s), |u| <= u_max and the
-        t_f bounds (s), 0 when all hold.
+      max_bound_violation: max violation of the position (rad), velocity (rad/s) and control bounds and
+        the t_f bounds (s), 0 when all hold.
       boundary_error: max |X_0 - x0|, |X_N - xf| (0 by construction: the boundary states are fixed).
     """
 
@@ -40,8 +40,8 @@ def verify(tr: Transcription, z: np.ndarray, task: Task) -> Verification:
     F = np.asarray(prob.dynamics.node_rhs(jnp.asarray(X), jnp.asarray(U), task.load_kg))
     defect = float(np.max(np.abs(tr.lgl.D @ X - 0.5 * float(tf) * F)))
     viol = max(
-        float(np.max(np.abs(X) - prob.x_max[None])),
-        float(np.max(np.abs(U) - prob.u_max[None])),
+        float(np.max(np.maximum(prob.x_lower - X, X - prob.x_upper))),
+        float(np.max(np.maximum(prob.u_lower - U, U - prob.u_upper))),
         prob.tf_bounds[0] - float(tf),
         float(tf) - prob.tf_bounds[1],
         0.0,
@@ -118,6 +118,15 @@ class Solution:
             "converged": self.converged,
             "max_defect": self.max_defect,
             "max_bound_violation": self.max_bound_violation,
+            "effort_weight_s": prob.effort_weight,
+            "q_bounds": prob.q_bounds.tolist(),
+            "qd_bounds": prob.qd_bounds.tolist(),
+            "u_bounds": prob.u_bounds.tolist(),
+            "joint_names": list(prob.dynamics.joint_names),
+            "actuator_names": list(prob.dynamics.actuator_names),
+            "actuation": [a.to_dict() for a in prob.dynamics.actuators],
+            "payload_body": prob.dynamics.payload_body if prob.dynamics.has_payload else None,
+            "model_notes": list(prob.dynamics.notes),
             "iterations": self.iterations,
             "wall_s": self.wall_s,
             "compile_s": self.compile_s,
@@ -188,15 +197,10 @@ def open_loop_check(sol: Solution, steps: int = 4000) -> dict:
     integrator on the MJCF model, the payload mass set to the problem's load). Open-loop errors grow with
     the system's instability; they measure how well the collocation polynomial represents the dynamics.
     """
-    from jaxocp.dynamics.mjx import load_mjmodel
-
     import mujoco
 
     prob = sol.problem
-    model = load_mjmodel(prob.dynamics.mjcf_path)
-    pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "payload")
-    if pid >= 0:
-        model.body_mass[pid] = prob.load_kg
+    model = prob.dynamics.mjmodel(prob.load_kg)
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
     model.opt.timestep = sol.tf / steps
     data = mujoco.MjData(model)

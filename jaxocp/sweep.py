@@ -46,17 +46,19 @@ def random_tasks(
     load_range_kg: tuple[float, float] = (0.0, 15.0),
     keep_first: bool = True,
 ) -> list[TimeOptimalProblem]:
-    """``count`` seeded random variants of ``problem``: start and goal uniform within ``spread`` * q_max (rad),
-    load uniform in ``load_range_kg`` (models with a payload body). With ``keep_first`` member 0 is ``problem``.
+    """``count`` seeded random variants of ``problem``: start and goal uniform within ``spread`` of each joint's
+    range about its midpoint (rad), load uniform in ``load_range_kg`` (models with a payload body). With
+    ``keep_first`` member 0 is ``problem``.
     """
     if count < 1:
         raise JaxocpInputError(f"count must be >= 1, got {count}")
     if not 0.0 < spread <= 1.0:
         raise JaxocpInputError(f"spread must be in (0, 1], got {spread}")
     rng = np.random.default_rng(seed)
+    center, half = problem.q_bounds.mean(axis=1), 0.5 * np.diff(problem.q_bounds, axis=1)[:, 0]
     out = [problem] if keep_first else []
     while len(out) < count:
-        q0, qf = (rng.uniform(-spread, spread, problem.q_max.size) * problem.q_max for _ in range(2))
+        q0, qf = (center + rng.uniform(-spread, spread, center.size) * half for _ in range(2))
         load = float(rng.uniform(*load_range_kg)) if problem.dynamics.has_payload else problem.load_kg
         out.append(problem.replace(q0=q0, qf=qf, load_kg=load))
     return out

@@ -2,7 +2,11 @@
 
 Decision vector z (all entries scaled to O(1)):
 
-    z = [ t_f / tf_scale,  X_1..X_{n-2} / x_scale  (interior states, (n-2) x nx),  U_0..U_{n-1} / u_scale ]
+    z = [ t_f / tf_scale,  (X_1..X_{n-2} - x_center) / x_scale  (interior states, (n-2) x nx),
+          (U_0..U_{n-1} - u_center) / u_scale ]
+
+with x_center, x_scale the midpoints and half-widths of the state bounds (likewise for u), so every bound
+interval [lower, upper] maps to z in [-1, 1] (symmetric bounds: x_center = 0, the plain division by the bound).
 
 The boundary states X_0 = x0 and X_{n-1} = xf are fixed, so the boundary conditions are eliminated
 rather than posed as constraints. Constraints: the n x nx collocation defects
@@ -10,7 +14,8 @@ rather than posed as constraints. Constraints: the n x nx collocation defects
     c_kj = [ (D X)_kj - (t_f / 2) f_j(X_k, U_k, load) ] / x_scale_j = 0,
 
 and box bounds on z. Scaling follows the measured solver notes: states by their bounds, controls by their
-limits, t_f by ``tf_scale``. Everything that varies between tasks (x0, xf, load) is a traced :class:`Task`;
+limits, t_f by ``tf_scale`` (D annihilates constants, so the centres drop out of D X). Everything that varies
+between tasks (x0, xf, load) is a traced :class:`Task`;
 shapes, D and the scales are static, so sweeps over tasks never recompile.
 
 Derivatives are exact and structured: the defect Jacobian is the constant D-part plus per-node blocks of
@@ -66,7 +71,7 @@ def task_of(problem: TimeOptimalProblem) -> Task:
     return Task(jnp.asarray(problem.x0), jnp.asarray(problem.xf), jnp.asarray(problem.load_kg, jnp.float64))
 
 
-def _probe_patterns(dyn: Dynamics, n: int, x_scale: np.ndarray, u_scale: np.ndarray):
+def _probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale):
     """Structural nonzeros of df/dx (nx, nx), df/du (nx, nu) and of the Hessian of mu . f over w = (x, u).
 
     Probed at n random nodes with the same compiled node functions the solvers use (so it costs no extra
@@ -74,8 +79,8 @@ def _probe_patterns(dyn: Dynamics, n: int, x_scale: np.ndarray, u_scale: np.ndar
     """
     rng = np.random.default_rng(12345)
     nx, nu = dyn.nx, dyn.nu
-    X = jnp.asarray(rng.uniform(-0.9, 0.9, (n, nx)) * x_scale)
-    U = jnp.asarray(rng.uniform(-0.9, 0.9, (n, nu)) * u_scale)
+    X = jnp.asarray(x_center + rng.uniform(-0.9, 0.9, (n, nx)) * x_scale)
+    U = jnp.asarray(u_center + rng.uniform(-0.9, 0.9, (n, nu)) * u_scale)
     mu = jnp.asarray(rng.normal(size=(n, nx)))
     load = jnp.float64(rng.uniform(0.5, 10.0))
     _, JX, JU = dyn.node_jacobians(X, U, load)
@@ -91,7 +96,9 @@ class Transcription:
 
     problem: TimeOptimalProblem
     lgl: LGL
+    x_center: np.ndarray
     x_scale: np.ndarray
+    u_center: np.ndarray
     u_scale: np.ndarray
     tf_scale: float
     z_lower: np.ndarray
@@ -103,6 +110,7 @@ class Transcription:
     hess_cover: tuple[int, ...]
     _jac_index: dict
     _hess_index: dict
+    effort_weight: float = 0.0
 
     @property
     def n(self) -> int:
@@ -140,16 +148,17 @@ class Transcription:
         """z -> (t_f in s, X (n, nx) in rad, rad/s, U (n, nu) in control units)."""
         n, nx, nu = self.n, self.nx, self.nu
         tf = z[0] * self.tf_scale
-        xi = z[1 : 1 + (n - 2) * nx].reshape(n - 2, nx) * self.x_scale
+        xi = z[1 : 1 + (n - 2) * nx].reshape(n - 2, nx) * self.x_scale + self.x_center
         X = jnp.concatenate([task.x0[None], xi, task.xf[None]], axis=0)
-        U = z[1 + (n - 2) * nx :].reshape(n, nu) * self.u_scale
+        U = z[1 + (n - 2) * nx :].reshape(n, nu) * self.u_scale + self.u_center
         return tf, X, U
 
     def pack(self, tf: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
         """(t_f, X (n, nx), U (n, nu)) -> z (numpy); the boundary rows of X are dropped."""
         X = np.asarray(X, dtype=np.float64)
         U = np.asarray(U, dtype=np.float64)
-        return np.concatenate([[tf / self.tf_scale], (X[1:-1] / self.x_scale).ravel(), (U / self.u_scale).ravel()])
+        xs = (X[1:-1] - self.x_center) / self.x_scale
+        return np.concatenate([[tf / self.tf_scale], xs.ravel(), ((U - self.u_center) / self.u_scale).ravel()])
 
     # ---- functions of z --------------------------------------------------------------------------------------
     def raw_defects(self, z: Array, task: Task) -> Array:
@@ -167,14 +176,39 @@ class Transcription:
         """Scaled defects, flattened row-major (n * nx,)."""
         return (self.raw_defects(z, task) / self.x_scale).ravel()
 
-    def objective(self, z: Array) -> Array:
-        """t_f in s."""
-        return z[0] * self.tf_scale
+    # ---- objective: t_f (s) + effort_weight * mean of the squared scaled controls ---------------------------
+    @cached_property
+    def _u_slice(self) -> slice:
+        return slice(1 + (self.n - 2) * self.nx, self.nz)
 
-    def objective_grad(self) -> np.ndarray:
-        g = np.zeros(self.nz)
-        g[0] = self.tf_scale
-        return g
+    @property
+    def effort_scale(self) -> float:
+        """Weight per squared scaled control: effort_weight / (n nu)."""
+        return self.effort_weight / (self.n * self.nu)
+
+    def objective(self, z: Array) -> Array:
+        """t_f in s, plus ``effort_weight`` (s) times the mean squared scaled control (0 by default): a strictly
+        convex term in the controls that makes them unique where t_f leaves them free. numpy or JAX in and out."""
+        zu = z[self._u_slice]
+        return z[0] * self.tf_scale + self.effort_scale * (zu @ zu)
+
+    def objective_grad(self, z: Array | None = None) -> Array:
+        """Gradient of :meth:`objective` at z (numpy for numpy z or None; constant while effort_weight is 0)."""
+        if z is None or isinstance(z, np.ndarray):
+            g = np.zeros(self.nz)
+            if self.effort_weight and z is not None:
+                g[self._u_slice] = 2 * self.effort_scale * z[self._u_slice]
+            g[0] = self.tf_scale
+            return g
+        g = jnp.zeros(self.nz).at[0].set(self.tf_scale)
+        return g.at[self._u_slice].set(2 * self.effort_scale * z[self._u_slice]) if self.effort_weight else g
+
+    @cached_property
+    def effort_hess_index(self) -> np.ndarray:
+        """Positions in (hess_rows, hess_cols) of the control diagonal (where the effort term's Hessian lives)."""
+        where = {(int(r), int(c)): k for k, (r, c) in enumerate(zip(self.hess_rows, self.hess_cols, strict=True))}
+        cols = np.arange(self._u_slice.start, self.nz)
+        return np.array([where[(c, c)] for c in cols], dtype=int)
 
     def jacobian_blocks(self, tf: Array, F: Array, JX: Array, JU: Array) -> JacobianBlocks:
         """The varying Jacobian blocks from node values f, df/dx, df/du (raw units)."""
@@ -279,8 +313,9 @@ class Transcription:
         """Constraint multipliers (n * nx,) -> multipliers of the raw defects (n, nx)."""
         return lam.reshape(self.n, self.nx) / self.x_scale
 
-    def hessian_from_nodes(self, tf: Array, G: Array, H: Array) -> Array:
-        """Lagrangian Hessian values (lower triangle) from per-node gradients/Hessians of mu_k . f_k."""
+    def hessian_from_nodes(self, tf: Array, G: Array, H: Array, obj_factor: Array | float = 1.0) -> Array:
+        """Lagrangian Hessian values (lower triangle) from per-node gradients/Hessians of mu_k . f_k, plus
+        ``obj_factor`` times the objective's (the effort term's constant control diagonal)."""
         s = jnp.asarray(np.concatenate([self.x_scale, self.u_scale]))
         H = -0.5 * tf * H * s[None, :, None] * s[None, None, :]
         G = -0.5 * self.tf_scale * G * s[None, :]
@@ -290,7 +325,10 @@ class Transcription:
         v_bnd = H[bnd][:, idx["bnd_a"], idx["bnd_b"]].ravel()
         g_int = G[1:-1][:, idx["tf_int"]].ravel()
         g_bnd = G[bnd][:, idx["tf_bnd"]].ravel()
-        return jnp.concatenate([v_int, v_bnd, g_int, g_bnd])
+        vals = jnp.concatenate([v_int, v_bnd, g_int, g_bnd])
+        if self.effort_weight:
+            vals = vals.at[self.effort_hess_index].add(obj_factor * 2 * self.effort_scale)
+        return vals
 
     def hessian_values(self, z: Array, lam: Array, task: Task) -> Array:
         """Values of the Lagrangian Hessian sum_i lam_i c_i(z) (lower triangle) at (hess_rows, hess_cols)."""
@@ -299,24 +337,29 @@ class Transcription:
         return self.hessian_from_nodes(tf, G, H)
 
     def initial_guess(self, problem: TimeOptimalProblem | None = None) -> np.ndarray:
-        """Paper Eqs. (42)-(44): states linear in the node index from x0 to xf, zero controls, t_f guess.
+        """Paper Eqs. (42)-(44): states linear in the node index from x0 to xf, zero controls (the nearest
+        bound where 0 is outside the control bounds), t_f guess.
 
         ``problem`` (default: this transcription's) may be any task of the same structure.
         """
         prob = problem or self.problem
         s = np.linspace(0.0, 1.0, self.n)[:, None]
         X = prob.x0[None] + s * (prob.xf - prob.x0)[None]
-        U = np.zeros((self.n, self.nu))
+        U = np.broadcast_to(np.clip(0.0, prob.u_lower, prob.u_upper), (self.n, self.nu))
         return self.pack(prob.tf_initial, X, U)
 
 
 def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
-    """Static NLP structure for ``problem`` (probes the RHS sparsity once; no large compile)."""
+    """Static NLP structure for ``problem`` (probes the RHS sparsity once; no large compile). The objective is
+    t_f plus ``problem.effort_weight`` (s) times the mean squared scaled control."""
+    effort_weight = problem.effort_weight
     lgl = LGL.create(problem.nodes)
     dyn = problem.dynamics
     n, nx, nu = lgl.n, dyn.nx, dyn.nu
-    x_scale, u_scale = problem.x_max.copy(), problem.u_max.copy()
-    px, pu, ph = _probe_patterns(dyn, n, x_scale, u_scale)
+    xl, xu, ul, uu = problem.x_lower, problem.x_upper, problem.u_lower, problem.u_upper
+    x_center, x_scale = 0.5 * (xl + xu), 0.5 * (xu - xl)
+    u_center, u_scale = 0.5 * (ul + uu), 0.5 * (uu - ul)
+    px, pu, ph = _probe_patterns(dyn, n, x_center, x_scale, u_center, u_scale)
     px |= np.eye(nx, dtype=bool)  # the D diagonal lands on the node block
 
     lo = np.concatenate([[problem.tf_bounds[0] / tf_scale], -np.ones((n - 2) * nx), -np.ones(n * nu)])
@@ -324,7 +367,9 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     hi[0] = problem.tf_bounds[1] / tf_scale
 
     # Jacobian pattern: tf column | D off-diagonal | node x blocks (interior) | node u blocks.
-    tr = Transcription(problem, lgl, x_scale, u_scale, tf_scale, lo, hi, None, None, None, None, (), {}, {})
+    tr = Transcription(
+        problem, lgl, x_center, x_scale, u_center, u_scale, tf_scale, lo, hi, None, None, None, None, (), {}, {}
+    )
     rows, cols = [np.arange(n * nx)], [np.zeros(n * nx, int)]
     k, i, j = np.meshgrid(np.arange(n), np.arange(1, n - 1), np.arange(nx), indexing="ij")
     off = k != i
@@ -342,6 +387,9 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
 
     # Hessian pattern (lower triangle, row >= col): node blocks over free (x, u), then t_f cross terms.
     ph = ph | ph.T
+    cover = hessian_cover(ph)  # of the dynamics' Hessian; the effort term's diagonal is added separately
+    if effort_weight:
+        ph[np.arange(nx, nx + nu), np.arange(nx, nx + nu)] = True
     a, b = np.nonzero(np.tril(ph))
     free_int = np.ones(nx + nu, bool)
     free_bnd = np.r_[np.zeros(nx, bool), np.ones(nu, bool)]
@@ -373,7 +421,9 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     return Transcription(
         problem,
         lgl,
+        x_center,
         x_scale,
+        u_center,
         u_scale,
         tf_scale,
         lo,
@@ -382,7 +432,8 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
         np.concatenate(cols),
         np.concatenate(hr),
         np.concatenate(hc),
-        hessian_cover(ph),
+        cover,
         jac_index,
         hess_index,
+        float(effort_weight),
     )

@@ -50,7 +50,7 @@ def test_overrides_reach_the_problem():
     [
         (("solve", "r3m9"), "unknown robot 'r3m9'"),
         (("solve", "r3m2", "--nodes", "2"), "nodes must be in [3, 400]"),
-        (("solve", "r3m2", "--q0", "0,3,0"), "q0[1] (q2) = 3 is outside the bounds [-2.01, 2.01]"),
+        (("solve", "r3m2", "--q0", "0,3,0"), "q0[1] (q2) = 3 is outside [-2.01, 2.01] given by q_bounds"),
         (("solve", "r3m2", "--qf", "0,1"), "qf must have 3 entries"),
         (("solve", "r3m2", "--load", "-2"), "load_kg must be a finite number >= 0"),
         (("sweep", "r3m2", "--dynamics", "ref", "--devices", "9"), "devices must be between 1 and 1"),

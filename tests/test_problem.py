@@ -26,9 +26,9 @@ def test_preset_r3m2_matches_table_1(r3m2_ref):
     [
         ({"nodes": 2}, r"nodes must be in \[3, 400\]"),
         ({"nodes": 3.5}, "nodes must be an integer"),
-        ({"q0": [0.0, -2.5, 0.0]}, r"q0\[1\] \(q2\) = -2.5 is outside the bounds \[-2.01, 2.01\]"),
+        ({"q0": [0.0, -2.5, 0.0]}, r"q0\[1\] \(q2\) = -2.5 is outside \[-2.01, 2.01\] given by q_bounds"),
         ({"qf": [3.0, 0.0, 0.0]}, r"qf\[0\] \(q1\)"),
-        ({"qd0": [0.0, 2.0, 0.0]}, r"qd0\[1\].*qd_max"),
+        ({"qd0": [0.0, 2.0, 0.0]}, r"qd0\[1\].*qd_bounds"),
         ({"q0": [0.0, 0.0]}, "q0 must have 3 entries"),
         ({"qf": [0.0, np.nan, 0.0]}, "qf must be finite"),
         ({"u_max": [7.5, 0.0, 7.5]}, "u_max must be > 0"),
@@ -37,6 +37,10 @@ def test_preset_r3m2_matches_table_1(r3m2_ref):
         ({"load_kg": np.inf}, "load_kg"),
         ({"tf_bounds": (1.0, 0.5)}, "tf_bounds"),
         ({"tf_guess": 500.0}, "tf_guess must be in tf_bounds"),
+        ({"q_bounds": [[-1, 1], [0.5, 0.2], [-1, 1]]}, r"q_bounds\[1\] \(q2\) = \[0.5, 0.2\] must satisfy lower < upper"),
+        ({"u_bounds": np.ones((3, 3))}, r"u_bounds must have shape \(3, 2\)"),
+        ({"q_bounds": [[-3, 3]] * 3, "q_max": 2.0}, "give q_bounds or its shorthand q_max, not both"),
+        ({"effort_weight": -1e-3}, r"effort_weight must be in \[0, 1\] s"),
     ],
 )
 def test_bad_problem_fields(changes, match):
@@ -57,3 +61,18 @@ def test_from_mjcf_takes_bounds_from_the_model(r3m2_xml):
     np.testing.assert_array_equal(p.q_max, [2.97, 2.01, 2.86])
     np.testing.assert_array_equal(p.qd_max, [3.0, 1.5, 5.2])
     np.testing.assert_array_equal(p.u_max, 7.5)
+
+
+def test_shorthand_and_intervals():
+    base = preset("r3m2", dynamics="ref")
+    p = base.replace(qd_max=[1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(p.qd_bounds, [[-1, 1], [-2, 2], [-3, 3]])
+    np.testing.assert_array_equal(p.qd_max, [1.0, 2.0, 3.0])
+    a = base.replace(q_bounds=[[-2.97, 2.97], [-2.01, 2.01], [-2.86, 1.1]])
+    with pytest.raises(AttributeError, match="q_max is only defined for symmetric bounds"):
+        _ = a.q_max
+    np.testing.assert_array_equal(a.x_lower[:3], [-2.97, -2.01, -2.86])
+    np.testing.assert_array_equal(a.x_upper[:3], [2.97, 2.01, 1.1])
+    # moving down a joint whose lower speed bound is smaller sets the speed bound on t_f
+    b = base.replace(qd_bounds=[[-3, 3], [-0.5, 1.5], [-5.2, 5.2]])
+    assert b.tf_speed_bound == pytest.approx(0.45 / 0.5)

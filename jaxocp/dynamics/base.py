@@ -47,13 +47,19 @@ class Dynamics:
       rhs: pure function (x (2nq,), u (nu,), Params) -> xdot (2nq,) = (qd, qdd) in rad/s, rad/s^2.
       joint_torque: pure function (x, u, Params) -> actuator joint torques (nq,) in N m.
       joint_names, actuator_names: names in model order.
-      q_range: (nq, 2) joint position limits in rad, or None.
+      q_range: (nq, 2) joint position limits in rad (m for slide joints), NaN rows for unlimited joints, or None.
       qd_max: (nq,) joint speed limits in rad/s, or None.
-      ctrl_range: (nu, 2) control limits in the control's units, or None.
+      ctrl_range: (nu, 2) control limits in the control's units, NaN rows where the model gives none, or None.
       has_payload: whether ``Params.load_kg`` acts on the model.
       mjcf_path: the MJCF file the model came from, if any (used for MuJoCo open-loop checks).
       kind: a short label of the implementation ("mjx", "reference", "fmu").
       exact_hessian: whether second derivatives of ``rhs`` exist (False for finite-difference FMUs).
+      payload_body: the MJCF body that carries the load, if any.
+      actuators: how each MJCF actuator became a control (:class:`~jaxocp.dynamics.mjcf_model.ActuatorInfo`).
+      keyframes: the MJCF keyframes, name -> qpos (nq,).
+      lock: MJCF joints held fixed at their reference position.
+      notes: what loading the model dropped or changed (e.g. frictionloss).
+      removed_assets: asset files that were not loaded (not needed for the dynamics).
     """
 
     name: str
@@ -70,11 +76,35 @@ class Dynamics:
     mjcf_path: Path | None = None
     kind: str = "mjx"
     exact_hessian: bool = True
+    payload_body: str | None = "payload"
+    actuators: tuple = ()
+    keyframes: dict = field(default_factory=dict)
+    lock: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+    removed_assets: tuple[str, ...] = ()
     _jitted: dict = field(default_factory=dict, repr=False)
 
     @property
     def nx(self) -> int:
         return 2 * self.nq
+
+    def mjmodel(self, load_kg: float = 0.0):
+        """A fresh C ``mujoco.MjModel`` of exactly the model planned on (servos replaced, constraints off),
+        with the load (kg) on the payload body; None without an MJCF file."""
+        if self.mjcf_path is None:
+            return None
+        import warnings
+
+        from jaxocp.dynamics.mjx import load_mjmodel, set_payload
+
+        import mujoco
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the notes were issued when the model was first loaded
+            model = load_mjmodel(self.mjcf_path, self.lock)
+        pid = -1 if self.payload_body is None else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self.payload_body)
+        set_payload(model, pid, load_kg, float(model.body_mass[pid]) if pid >= 0 else 0.0)
+        return model
 
     def _cached_jit(self, key: str | tuple, make: Callable) -> Callable:
         if key not in self._jitted:

@@ -1,10 +1,10 @@
 """Forward dynamics of an MJCF robot arm in MuJoCo MJX (JAX implementation, float64).
 
-The model is loaded with contact, joint-limit, equality, friction-loss constraints and control clamping
-disabled, so qacc = M(q)^-1 (qfrc_actuator + qfrc_passive - qfrc_bias) is a smooth function of (q, qd, u):
-joint ranges and control limits belong to the optimal control problem as bounds. Only the smooth stages of
-``mjx.forward`` run (no collision, constraint or sensor stages). The payload mass is a traced parameter that
-replaces the mass of the body named ``payload`` (no recompilation when it changes).
+The model is loaded (:mod:`jaxocp.dynamics.mjcf_model`) with contact, joint-limit, equality, friction-loss
+constraints and control clamping disabled, so qacc = M(q)^-1 (qfrc_actuator + qfrc_passive - qfrc_bias) is a
+smooth function of (q, qd, u): joint ranges and control limits belong to the optimal control problem as bounds.
+Only the smooth stages of ``mjx.forward`` run (no collision, constraint or sensor stages). The payload mass is a
+traced parameter that is added to the mass of the payload body (no recompilation when it changes).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from pathlib import Path
 
 import jaxocp._setup  # noqa: F401  (x64, XLA flags, quiet MJX import)
 from jaxocp.dynamics.base import Array, Dynamics, Params
+from jaxocp.dynamics.mjcf_model import QD_MAX_FIELD, custom_numeric, load_arm
 from jaxocp.errors import JaxocpInputError
 
 import jax.numpy as jnp
@@ -24,65 +25,30 @@ from mujoco.mjx._src import forward as _mjx_forward  # noqa: E402
 from mujoco.mjx._src import passive as _mjx_passive  # noqa: E402
 from mujoco.mjx._src import smooth as _mjx_smooth  # noqa: E402
 
-QD_MAX_FIELD = "jaxocp_qd_max"
-_DISABLED = (
-    mujoco.mjtDisableBit.mjDSBL_CONTACT
-    | mujoco.mjtDisableBit.mjDSBL_LIMIT
-    | mujoco.mjtDisableBit.mjDSBL_EQUALITY
-    | mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS
-    | mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL
-)
-_SUPPORTED_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 
-
-def load_mjmodel(path: str | Path) -> mujoco.MjModel:
-    """Load and check an MJCF file; constraints and control clamping are switched off.
-
-    Raises:
-      JaxocpInputError: missing file, malformed MJCF, no actuators, or joints other than hinge/slide.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise JaxocpInputError(f"MJCF file not found: {path}")
-    try:
-        model = mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:  # MuJoCo's XML parser / compiler error
-        raise JaxocpInputError(f"malformed MJCF {path}: {str(exc).strip()}") from None
-    check_mjmodel(model, str(path))
-    model.opt.disableflags |= int(_DISABLED)
-    # MJX's tree-sparse L^T D L of M is plain JAX arithmetic; the dense path calls LAPACK (potrf/trsm), whose
-    # batched CPU kernels deadlock in jaxlib 0.10 when two of them run at once (seen in the R3M1 100-node
-    # Hessian). Same values to 1e-14, same speed on the CPU for these arms.
-    model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
-    return model
-
-
-def check_mjmodel(model: mujoco.MjModel, label: str) -> None:
-    """Raise :class:`JaxocpInputError` if the model is not a fixed-base arm of hinge/slide joints with actuators."""
-    if model.nu == 0:
-        raise JaxocpInputError(f"{label}: the model has no actuators; jaxocp needs at least one (<actuator>)")
-    if model.njnt == 0:
-        raise JaxocpInputError(f"{label}: the model has no joints")
-    bad = [i for i in range(model.njnt) if int(model.jnt_type[i]) not in _SUPPORTED_JOINTS]
-    if bad:
-        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) or f"#{i}" for i in bad]
-        raise JaxocpInputError(f"{label}: joints {names} are not hinge or slide joints (free/ball not supported)")
-    if model.nq != model.nv:
-        raise JaxocpInputError(f"{label}: nq ({model.nq}) != nv ({model.nv})")
+def load_mjmodel(path: str | Path, lock: tuple[str, ...] = ()) -> mujoco.MjModel:
+    """The MjModel jaxocp plans on (servos replaced, constraints and clamps off; see :func:`load_arm`)."""
+    return load_arm(path, lock).model
 
 
 def _names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> tuple[str, ...]:
     return tuple(mujoco.mj_id2name(model, obj, i) or f"{obj.name}{i}" for i in range(count))
 
 
-def _custom_numeric(model: mujoco.MjModel, name: str, size: int) -> np.ndarray | None:
-    idx = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, name)
-    if idx < 0:
-        return None
-    adr, n = model.numeric_adr[idx], model.numeric_size[idx]
-    if n != size:
-        raise JaxocpInputError(f"custom numeric {name} must have {size} entries, got {n}")
-    return np.array(model.numeric_data[adr : adr + n], dtype=np.float64)
+def payload_id(model: mujoco.MjModel, payload_body: str | None, label: str) -> int:
+    """Body id that carries the load (-1: none). An explicitly named body must exist."""
+    name = payload_body or "payload"
+    pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+    if pid < 0 and payload_body is not None:
+        bodies = [b for b in _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)[1:]]
+        raise JaxocpInputError(f"{label}: payload_body {payload_body!r} is not a body of the model; bodies: {bodies}")
+    return pid
+
+
+def set_payload(model: mujoco.MjModel, pid: int, load_kg: float, base_mass_kg: float) -> None:
+    """Put the load (kg) on body ``pid`` of a C MjModel: a point mass at the body's centre of mass."""
+    if pid >= 0:
+        model.body_mass[pid] = base_mass_kg + load_kg
 
 
 def smooth_forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
@@ -108,28 +74,36 @@ def smooth_forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     return _mjx_forward.fwd_acceleration(m, d)
 
 
-def from_mjcf(path: str | Path, payload_body: str = "payload", name: str | None = None) -> Dynamics:
-    """Build the MJX dynamics of an MJCF arm.
+def from_mjcf(
+    path: str | Path, payload_body: str | None = None, name: str | None = None, lock: tuple[str, ...] = ()
+) -> Dynamics:
+    """Build the MJX dynamics of an MJCF arm (loaded by :func:`jaxocp.dynamics.mjcf_model.load_arm`).
 
     Args:
-      path: MJCF file.
-      payload_body: name of the body whose mass is ``Params.load_kg`` (kg); if the model has no such body,
-        the load must stay 0.
+      path: MJCF file (mesh and texture files may be missing when every body has an explicit inertial).
+      payload_body: body that carries ``Params.load_kg`` (kg) as a point mass at its centre of mass, added to
+        its own mass. Default: the body named ``payload`` if there is one, else no payload (the load must be 0).
       name: model name (default: the MJCF model name).
+      lock: joints held fixed at their reference position (e.g. a gripper's fingers).
 
-    Joint ranges (rad), control ranges and the optional custom numeric ``jaxocp_qd_max`` (rad/s) become the
-    default bounds of problems built on this model.
+    Joint ranges (rad, m), the actuators' input bounds (ctrlrange, forcerange, actuatorfrcrange; servos become
+    force inputs) and the optional custom numeric ``jaxocp_qd_max`` (rad/s) become the default bounds of
+    problems built on this model.
     """
-    model = load_mjmodel(path)
+    path = Path(path)
+    arm = load_arm(path, tuple(lock))
+    model = arm.model
     nq = model.nq
     mx = mjx.put_model(model, impl="jax")
     d0 = mjx.make_data(mx)
-    pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, payload_body)
+    pid = payload_id(model, payload_body, str(path))
+    base_mass = float(model.body_mass[pid]) if pid >= 0 else 0.0
 
     def model_with(params: Params) -> mjx.Model:
         if pid < 0:
             return mx
-        return mx.replace(body_mass=mx.body_mass.at[pid].set(jnp.asarray(params.load_kg, jnp.float64)))
+        mass = jnp.asarray(params.load_kg, jnp.float64) + base_mass
+        return mx.replace(body_mass=mx.body_mass.at[pid].set(mass))
 
     def data_at(x: Array, u: Array, params: Params) -> mjx.Data:
         m = model_with(params)
@@ -143,14 +117,10 @@ def from_mjcf(path: str | Path, payload_body: str = "payload", name: str | None 
     def joint_torque(x: Array, u: Array, params: Params) -> Array:
         return data_at(x, u, params).qfrc_actuator
 
-    q_range = None
-    if np.all(model.jnt_limited):
-        q_range = np.array(model.jnt_range, dtype=np.float64)
-    ctrl_range = None
-    if np.all(model.actuator_ctrllimited):
-        ctrl_range = np.array(model.actuator_ctrlrange, dtype=np.float64)
+    q_range = np.array(model.jnt_range, dtype=np.float64)
+    q_range[~model.jnt_limited.astype(bool)] = np.nan
     return Dynamics(
-        name=name or (model.names[: model.names.index(b"\0")].decode() if model.names else Path(path).stem),
+        name=name or (model.names[: model.names.index(b"\0")].decode() if model.names else path.stem),
         nq=nq,
         nu=model.nu,
         rhs=rhs,
@@ -158,9 +128,15 @@ def from_mjcf(path: str | Path, payload_body: str = "payload", name: str | None 
         joint_names=_names(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt),
         actuator_names=_names(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu),
         q_range=q_range,
-        qd_max=_custom_numeric(model, QD_MAX_FIELD, nq),
-        ctrl_range=ctrl_range,
+        qd_max=custom_numeric(model, QD_MAX_FIELD, nq),
+        ctrl_range=arm.ctrl_bounds,
         has_payload=pid >= 0,
-        mjcf_path=Path(path).resolve(),
+        mjcf_path=path.resolve(),
         kind="mjx",
+        payload_body=mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, pid) if pid >= 0 else None,
+        actuators=arm.actuators,
+        keyframes=arm.keyframes,
+        lock=tuple(lock),
+        notes=arm.notes,
+        removed_assets=arm.removed_assets,
     )

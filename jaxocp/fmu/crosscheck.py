@@ -128,11 +128,13 @@ def crosscheck_samples(fmu: FMUModel, dyn: Dynamics, x: np.ndarray, u: np.ndarra
     }
 
 
-def random_samples(dyn_bounds: tuple[np.ndarray, np.ndarray], count: int, loads, seed: int = 0):
-    x_max, u_max = dyn_bounds
+def random_samples(problem, count: int, loads, seed: int = 0):
+    """``count`` states, controls (uniform within the problem's bounds) and loads (kg, uniform in ``loads``)."""
     rng = np.random.default_rng(seed)
-    x = rng.uniform(-1, 1, (count, x_max.size)) * x_max
-    u = rng.uniform(-1, 1, (count, u_max.size)) * u_max
+    xc, xh = 0.5 * (problem.x_upper + problem.x_lower), 0.5 * (problem.x_upper - problem.x_lower)
+    uc, uh = 0.5 * (problem.u_upper + problem.u_lower), 0.5 * (problem.u_upper - problem.u_lower)
+    x = xc + rng.uniform(-1, 1, (count, xc.size)) * xh
+    u = uc + rng.uniform(-1, 1, (count, uc.size)) * uh
     lo, hi = loads
     return x, u, rng.uniform(lo, hi, count) if hi > lo else np.full(count, lo)
 
@@ -155,7 +157,7 @@ def crosscheck(
     dyn = problem.dynamics
     fmu = FMUModel(Path(fmu_path), dyn.nq, variables or VariableMap())
     try:
-        x, u, loads = random_samples((problem.x_max, problem.u_max), samples, (problem.load_kg, problem.load_kg), seed)
+        x, u, loads = random_samples(problem, samples, (problem.load_kg, problem.load_kg), seed)
         report = crosscheck_samples(fmu, dyn, x, u, loads)
         if solution is not None:
             xs = np.concatenate([solution.q, solution.qd], axis=1)

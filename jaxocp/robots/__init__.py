@@ -2,20 +2,26 @@
 
 from __future__ import annotations
 
+import importlib.resources
 import os
 from pathlib import Path
 
 from jaxocp.errors import JaxocpInputError
 
-MJCF_DIR = Path(os.environ.get("JAXOCP_MJCF_DIR", Path(__file__).resolve().parents[2] / "mjcf"))
+def mjcf_dir() -> Path:
+    """Folder of the shipped MJCF models: the package data ``jaxocp.mjcf`` (``$JAXOCP_MJCF_DIR`` overrides)."""
+    if os.environ.get("JAXOCP_MJCF_DIR"):
+        return Path(os.environ["JAXOCP_MJCF_DIR"])
+    return Path(str(importlib.resources.files("jaxocp.mjcf")))
 
 
 def mjcf_path(name: str) -> Path:
     """Path of a shipped MJCF model by stem (e.g. ``manutec_r3m2``)."""
-    path = MJCF_DIR / f"{name}.xml"
+    folder = mjcf_dir()
+    path = folder / f"{name}.xml"
     if not path.is_file():
-        available = sorted(p.stem for p in MJCF_DIR.glob("*.xml"))
-        raise JaxocpInputError(f"no shipped MJCF model {name!r} in {MJCF_DIR}; available: {available}")
+        available = sorted(p.stem for p in folder.glob("*.xml"))
+        raise JaxocpInputError(f"no shipped MJCF model {name!r} in {folder}; available: {available}")
     return path
 
 
@@ -91,6 +97,13 @@ PRESETS = {
 
 
 _TABLE_OF = {"r3m2": "manutec_r3m2", "r3m1": "manutec_r3m1_msl", "r3m1-r3": "manutec_r3m1_r3", "rocr6": "rocr6"}
+
+
+def model_of(robot: str) -> str:
+    """The stem of the shipped MJCF file behind a preset."""
+    if robot not in _TABLE_OF:
+        raise JaxocpInputError(f"unknown robot {robot!r}; available: {sorted(_TABLE_OF)}")
+    return _TABLE_OF[robot]
 
 
 def table_of(robot: str):

@@ -103,7 +103,7 @@ def write_all(out_dir: Path) -> list[Path]:
 
 
 if __name__ == "__main__":
-    from jaxocp.robots import MJCF_DIR
+    from jaxocp.robots import mjcf_dir
 
-    for p in write_all(Path(sys.argv[1]) if len(sys.argv) > 1 else MJCF_DIR):
+    for p in write_all(Path(sys.argv[1]) if len(sys.argv) > 1 else mjcf_dir()):
         print("wrote", p)

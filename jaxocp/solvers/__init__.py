@@ -23,8 +23,8 @@ def warm_start_point(tr: Transcription, previous: Solution) -> np.ndarray:
     X = interpolate(tau_old, x_old, tr.lgl.tau)
     U = interpolate(tau_old, previous.u, tr.lgl.tau)
     prob = tr.problem
-    X = np.clip(X, -prob.x_max, prob.x_max)
-    U = np.clip(U, -prob.u_max, prob.u_max)
+    X = np.clip(X, prob.x_lower, prob.x_upper)
+    U = np.clip(U, prob.u_lower, prob.u_upper)
     X[0], X[-1] = prob.x0, prob.xf
     return tr.pack(float(np.clip(previous.tf, *prob.tf_bounds)), X, U)
 

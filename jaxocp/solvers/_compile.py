@@ -12,7 +12,7 @@ _EXECUTABLES: dict = {}
 
 def structure_key(problem) -> tuple:
     """What a compiled solve depends on: the model object, node count and bounds (tasks are traced)."""
-    return (id(problem.dynamics), problem.nodes, tuple(problem.x_max), tuple(problem.u_max), problem.tf_bounds)
+    return (id(problem.dynamics), problem.nodes, problem.bounds_key)
 
 
 def executable(key: tuple, make: Callable[[], Callable], *args) -> tuple[Callable, float]:

@@ -98,15 +98,14 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
     """
     o = options or IPMOptions()
     lo, hi = jnp.asarray(tr.z_lower), jnp.asarray(tr.z_upper)
-    g = jnp.asarray(tr.objective_grad())
     nz, m = tr.nz, tr.ncon
     mu_floor = max(o.mu_min, o.tol / (o.kappa_eps + 1.0))
 
     def barrier(z, mu):
-        return jnp.dot(g, z) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
+        return tr.objective(z) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
 
     def kkt_error(z, lam, zl, zu, c, J, mu):
-        rd = g + J.T @ lam - zl + zu
+        rd = tr.objective_grad(z) + J.T @ lam - zl + zu
         s_max = 100.0
         sd = jnp.maximum(s_max, (jnp.sum(jnp.abs(lam)) + jnp.sum(zl) + jnp.sum(zu)) / (m + 2 * nz)) / s_max
         sc = jnp.maximum(s_max, (jnp.sum(zl) + jnp.sum(zu)) / (2 * nz)) / s_max
@@ -198,6 +197,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         dl, du = z - lo, hi - z
         sigma = zl / dl + zu / du
         W = _dense_hessian(tr, d.hess_vals)
+        g = tr.objective_grad(z)
         rz = g + J.T @ lam - mu / dl + mu / du
         dz, dlam, ksolve, delta_w = newton(W, sigma, J, tr.jacobian_gram(d.jac), rz, c, state.delta_w)
         dzl = mu / dl - zl - (zl / dl) * dz
@@ -384,13 +384,7 @@ def solve_ipm(
 
 def same_structure(a: TimeOptimalProblem, b: TimeOptimalProblem) -> bool:
     """Whether two problems share one compiled solve (same model, nodes and bounds; tasks may differ)."""
-    return (
-        a.dynamics is b.dynamics
-        and a.nodes == b.nodes
-        and np.array_equal(a.x_max, b.x_max)
-        and np.array_equal(a.u_max, b.u_max)
-        and a.tf_bounds == b.tf_bounds
-    )
+    return a.dynamics is b.dynamics and a.nodes == b.nodes and a.bounds_key == b.bounds_key
 
 
 def run_ipm_batch(

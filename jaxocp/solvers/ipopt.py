@@ -55,15 +55,14 @@ class _Callbacks:
         # the executables that build() probed the sparsity with: no further compile (the cover-restricted
         # Hessian would save ~1/3 of its directions but cost a second compile, ~25 s cold for MJX R3M2)
         self._node_jac, self._node_hess = dyn.node_jacobians, dyn.node_hessians
-        self.grad = tr.objective_grad()
         self.eval_s = 0.0
         self.iterations = 0
 
     def objective(self, z):
-        return float(z[0] * self.tr.tf_scale)
+        return float(self.tr.objective(z))
 
     def gradient(self, z):
-        return self.grad
+        return self.tr.objective_grad(z)
 
     def constraints(self, z):
         t0 = time.perf_counter()
@@ -89,7 +88,7 @@ class _Callbacks:
         t0 = time.perf_counter()
         tf, X, U = self._unpack(jnp.asarray(z), self.task)
         G, H = self._node_hess(X, U, self._mu(jnp.asarray(lagrange)), self.task.load_kg)
-        out = np.asarray(self._hess(tf, G, H))
+        out = np.asarray(self._hess(tf, G, H, obj_factor))
         self.eval_s += time.perf_counter() - t0
         return out
 

@@ -1,0 +1,1 @@
+"""The robot models shipped with jaxocp (MJCF files, installed as the package data ``jaxocp.mjcf``)."""
