@@ -2,6 +2,7 @@
 
 Usage: python bench/bench_ipm_batch.py [--robot r3m2|r3m1|rocr6] [--sizes 1 64 1024 8192] [--nodes 20]
                                        [--dynamics mjx|ref] [--devices 1 2 4 8] [--batch-mode auto|vmap|map]
+                                       [--effort-weight 0]
                                        [--out bench/results/ipm_batch.json]
 For each device count and batch size: compile time, wall time after compile, solves per second, converged
 fraction, iterations (with vmap a device's slice runs until its slowest member stops), the t_f of the paper's
@@ -24,8 +25,11 @@ import jax.numpy as jnp
 import numpy as np
 
 
-def run(robot: str, size: int, nodes: int, dynamics: str, options: IPMOptions, devices: int, mode: str) -> dict:
-    problems = random_tasks(jaxocp.preset(robot, nodes=nodes, dynamics=dynamics), size)
+def run(
+    robot: str, size: int, nodes: int, dynamics: str, options: IPMOptions, devices: int, mode: str, effort: float
+) -> dict:
+    base = jaxocp.preset(robot, nodes=nodes, dynamics=dynamics).replace(effort_weight=effort)
+    problems = random_tasks(base, size)
     tr = build(problems[0])
     batch = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
@@ -37,6 +41,7 @@ def run(robot: str, size: int, nodes: int, dynamics: str, options: IPMOptions, d
     return {
         "robot": robot,
         "batch": size,
+        "effort_weight_s": effort,
         **how,
         "compile_s": compile_s,
         "first_run_s": first_s,
@@ -61,6 +66,7 @@ def main() -> None:
     ap.add_argument("--dynamics", default="mjx")
     ap.add_argument("--devices", type=int, nargs="+", default=[1], help="device counts to shard over")
     ap.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map"))
+    ap.add_argument("--effort-weight", type=float, default=0.0, help="effort weight (s) of every task")
     ap.add_argument("--out", default="bench/results/ipm_batch.json")
     args = ap.parse_args()
     options = IPMOptions()
@@ -79,7 +85,7 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     for size in args.sizes:
         for ndev in args.devices:
-            r = run(args.robot, size, args.nodes, args.dynamics, options, ndev, args.batch_mode)
+            r = run(args.robot, size, args.nodes, args.dynamics, options, ndev, args.batch_mode, args.effort_weight)
             one = [q for q in result["runs"] if q["batch"] == size and q["devices"] == 1]
             if one:
                 r["scaling_efficiency"] = r["solves_per_s"] / (ndev * one[0]["solves_per_s"])

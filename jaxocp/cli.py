@@ -6,8 +6,8 @@ import argparse
 import json
 import re
 import sys
-import warnings
 import time
+import warnings
 from pathlib import Path
 
 from jaxocp.errors import JaxocpInputError
@@ -97,12 +97,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     problem = _problem(args, q0=args.q0, qf=args.qf)
     label = args.robot or problem.name
-    for a in problem.dynamics.actuators:
-        if a.replaced:
-            _log(
-                f"jaxocp: actuator {a.name} ({a.kind} servo) planned as a direct force input on {a.target}, "
-                f"bounds {list(a.u_bounds)} from {a.bound_source}"
-            )
+    servos = [a for a in problem.dynamics.actuators if a.replaced]
+    if servos:
+        listed = ", ".join(f"{a.name} [{a.u_bounds[0]:g}, {a.u_bounds[1]:g}]" for a in servos)
+        _log(f"jaxocp: {len(servos)} servo(s) planned as direct force inputs (N m or N): {listed}")
     _log(
         f"jaxocp: {label} ({problem.dynamics.kind}), {problem.nodes} LGL nodes, load {problem.load_kg} kg, "
         f"solver {args.solver}; compiling derivatives (cached after the first run)..."

@@ -15,7 +15,8 @@ def plot_solutions(
 ) -> Path:
     """Overlay solutions (one column each of u, q, qd per joint) and save a PNG; returns the path.
 
-    Node values are marked; lines are the Lagrange interpolants on ``dense`` points.
+    Node values are marked; lines are the Lagrange interpolants on ``dense`` points; dashed lines are the bounds
+    of the first solution's problem.
     """
     import matplotlib
 
@@ -34,8 +35,13 @@ def plot_solutions(
                     (line,) = ax.plot(t, curves[key][:, j], lw=1.2, label=label if j == 0 else None)
                     ax.plot(sol.t, getattr(sol, key)[:, j], "v", ms=3, color=line.get_color())
     units = {"u": "u", "q": "q (rad)", "qd": "qd (rad/s)"}
+    prob = solutions[0].problem
+    bounds = {"u": prob.u_bounds, "q": prob.q_bounds, "qd": prob.qd_bounds}
     for j in range(nq):
         for col, key in enumerate(("u", "q", "qd")):
+            if j < bounds[key].shape[0]:  # the bound intervals, dashed
+                for v in bounds[key][j]:
+                    axes[j, col].axhline(v, color="0.5", lw=0.8, ls="--")
             axes[j, col].set_ylabel(f"{units[key]} {j + 1}")
             axes[j, col].grid(alpha=0.3)
     for col in range(3):

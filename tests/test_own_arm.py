@@ -39,7 +39,10 @@ def test_arm7_loads_without_its_mesh_files():
     assert "link2_collision.stl" in arm.removed_assets and len(arm.removed_assets) == 10
     assert arm.model.ngeom == 0  # every geom was a mesh
     # body masses exactly as written (the inertials are explicit)
-    masses = {mujoco.mj_id2name(arm.model, mujoco.mjtObj.mjOBJ_BODY, b): arm.model.body_mass[b] for b in range(arm.model.nbody)}
+    masses = {
+        mujoco.mj_id2name(arm.model, mujoco.mjtObj.mjOBJ_BODY, b): arm.model.body_mass[b]
+        for b in range(arm.model.nbody)
+    }
     assert masses["link1"] == 4.2 and masses["link7"] == 0.7 and masses["tool"] == 0.2
     np.testing.assert_array_equal(arm.keyframes["home"], [0, 0.2, 0, -1.6, 0, 1.9, 0.8])
 
@@ -52,7 +55,8 @@ def test_servos_become_force_inputs_with_their_bounds():
     m = arm.model
     assert np.all(m.actuator_biastype == int(mujoco.mjtBias.mjBIAS_NONE)) and np.all(m.actuator_gainprm[:, 0] == 1)
     assert not m.actuator_forcelimited.any() and not m.actuator_ctrllimited.any()
-    arm6 = load_arm(ARM6)
+    with pytest.warns(UserWarning, match="frictionloss of \\['shoulder_pan'\\] is dropped"):
+        arm6 = load_arm(ARM6)
     wrist1 = arm6.actuators[3]
     assert wrist1.u_bounds == (-28.0, 28.0) and wrist1.bound_source == "actuatorfrcrange of joint wrist1"
     assert "frictionloss of ['shoulder_pan'] is dropped" in arm6.notes[0]
@@ -67,6 +71,22 @@ def test_motor_bounds_combine_ctrlrange_forcerange_and_gear(tmp_path):
     assert info.u_bounds == (-3.0, 4.0) and info.bound_source == "ctrlrange and forcerange"
     xml2 = xml.replace('forcerange="-3 4"', "").replace('range="-1 2"', 'range="-1 2" actuatorfrcrange="-20 30"')
     assert load_arm(_write(tmp_path, xml2)).actuators[0].u_bounds == (-2.0, 3.0)  # joint torque / gear
+
+
+def test_velocity_and_intvelocity_servos_lose_their_bias_and_state(tmp_path):
+    xml = """<mujoco><worldbody><body><joint name="a" axis="0 1 0" range="-1 1"/>
+      <geom type="capsule" fromto="0 0 0 0 0 0.5" size="0.05"/>
+      <body pos="0 0 0.5"><joint name="b" axis="0 1 0" range="-1 1"/>
+      <geom type="capsule" fromto="0 0 0 0 0 0.5" size="0.05"/></body></body></worldbody>
+      <actuator><velocity name="v" joint="a" kv="30" forcerange="-5 5"/>
+      <intvelocity name="iv" joint="b" kp="50" actrange="-1 1" forcerange="-2 3"/></actuator></mujoco>"""
+    arm = load_arm(_write(tmp_path, xml))
+    assert [(a.kind, a.u_bounds) for a in arm.actuators] == [("velocity", (-5.0, 5.0)), ("intvelocity", (-2.0, 3.0))]
+    assert arm.model.na == 0  # the integrator state of intvelocity is gone: u is the joint torque
+    d = mujoco.MjData(arm.model)
+    d.qvel[:], d.ctrl[:] = [0.7, -0.3], [1.25, -0.5]
+    mujoco.mj_forward(arm.model, d)
+    np.testing.assert_allclose(d.qfrc_actuator, [1.25, -0.5])
 
 
 def test_problem_defaults_are_the_mjcf_intervals():
@@ -241,7 +261,11 @@ def _check_against_c_mujoco(path: Path, out: dict, payload_body: str) -> None:
     # qdd of the returned trajectory: derivative of the degree n-1 interpolant of qd through the nodes
     tau_s = 2 * t / out["tf"] - 1
     qdd = np.stack(
-        [np.polynomial.Legendre.fit(tau_s, qd[:, j], len(t) - 1).deriv()(tau_s) * 2 / out["tf"] for j in range(qd.shape[1])], 1
+        [
+            np.polynomial.Legendre.fit(tau_s, qd[:, j], len(t) - 1).deriv()(tau_s) * 2 / out["tf"]
+            for j in range(qd.shape[1])
+        ],
+        1,
     )
     data = mujoco.MjData(model)
     acc = []
@@ -267,7 +291,9 @@ def test_cli_solves_arm7_and_c_mujoco_agrees():
     out = json.loads(res.stdout)
     assert out["status"] == "converged" and out["max_defect"] <= 1e-8
     assert out["tf"] > 0.4666  # the speed bound of this task: joint 4, 0.6 rad at 2.6 rad/s... joint 1, 0.9 / 2.2
-    assert [a["name"] for a in out["actuation"] if a["replaced_by_force_input"]] == [f"actuator{i}" for i in range(1, 8)]
+    assert [a["name"] for a in out["actuation"] if a["replaced_by_force_input"]] == [
+        f"actuator{i}" for i in range(1, 8)
+    ]
     assert out["q_bounds"][3] == [-3.05, -0.07]
     _check_against_c_mujoco(ARM7, out, "tool")
 

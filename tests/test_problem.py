@@ -37,7 +37,10 @@ def test_preset_r3m2_matches_table_1(r3m2_ref):
         ({"load_kg": np.inf}, "load_kg"),
         ({"tf_bounds": (1.0, 0.5)}, "tf_bounds"),
         ({"tf_guess": 500.0}, "tf_guess must be in tf_bounds"),
-        ({"q_bounds": [[-1, 1], [0.5, 0.2], [-1, 1]]}, r"q_bounds\[1\] \(q2\) = \[0.5, 0.2\] must satisfy lower < upper"),
+        (
+            {"q_bounds": [[-1, 1], [0.5, 0.2], [-1, 1]]},
+            r"q_bounds\[1\] \(q2\) = \[0.5, 0.2\] must satisfy lower < upper",
+        ),
         ({"u_bounds": np.ones((3, 3))}, r"u_bounds must have shape \(3, 2\)"),
         ({"q_bounds": [[-3, 3]] * 3, "q_max": 2.0}, "give q_bounds or its shorthand q_max, not both"),
         ({"effort_weight": -1e-3}, r"effort_weight must be in \[0, 1\] s"),

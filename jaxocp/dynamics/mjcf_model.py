@@ -121,7 +121,9 @@ def lock_joints(spec: mujoco.MjSpec, names: tuple[str, ...], label: str, model: 
     joints = {j.name: j for j in spec.joints}
     missing = [n for n in names if n not in joints]
     if missing:
-        raise JaxocpInputError(f"{label}: lock names unknown joints {missing}; joints: {sorted(k for k in joints if k)}")
+        raise JaxocpInputError(
+            f"{label}: lock names unknown joints {missing}; joints: {sorted(k for k in joints if k)}"
+        )
     locked = set(names)
     dropped_tendons = set()
     for t in range(model.ntendon):
@@ -430,6 +432,9 @@ def load_arm(path: str | Path, lock: tuple[str, ...] = ()) -> ArmModel:
     for note in notes:
         warnings.warn(f"{label}: {note}", stacklevel=2)
     model.opt.disableflags |= int(DISABLED)
+    # the planner integrates nothing with the model's integrator; MJX lacks "implicit" (Menagerie's Panda uses
+    # it), and the open-loop checks use RK4
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
     # MJX's tree-sparse L^T D L of M is plain JAX arithmetic; the dense path calls LAPACK (potrf/trsm), whose
     # batched CPU kernels deadlock in jaxlib 0.10 when two of them run at once (seen in the R3M1 100-node
     # Hessian). Same values to 1e-14, same speed on the CPU for these arms.

@@ -94,7 +94,10 @@ def from_mjcf(
     arm = load_arm(path, tuple(lock))
     model = arm.model
     nq = model.nq
-    mx = mjx.put_model(model, impl="jax")
+    try:
+        mx = mjx.put_model(model, impl="jax")
+    except NotImplementedError as exc:
+        raise JaxocpInputError(f"{path}: MuJoCo MJX does not support a feature of this model: {exc}") from None
     d0 = mjx.make_data(mx)
     pid = payload_id(model, payload_body, str(path))
     base_mass = float(model.body_mass[pid]) if pid >= 0 else 0.0

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from jaxocp.errors import JaxocpInputError
 
+
 def mjcf_dir() -> Path:
     """Folder of the shipped MJCF models: the package data ``jaxocp.mjcf`` (``$JAXOCP_MJCF_DIR`` overrides)."""
     if os.environ.get("JAXOCP_MJCF_DIR"):

@@ -8,7 +8,7 @@
 -->
 <mujoco model="arm7">
   <compiler angle="radian" meshdir="assets" autolimits="true"/>
-  <option integrator="implicitfast"/>
+  <option integrator="implicit"/>
 
   <custom>
     <numeric name="jaxocp_qd_max" data="2.2 2.2 2.6 2.6 3.0 3.0 3.0"/>
