@@ -3,6 +3,7 @@
 import jaxocp._setup  # noqa: F401  (float64, XLA flags, compile cache, quiet imports: before anything else)
 from jaxocp.dynamics import Dynamics, Params, from_mjcf, r3m2_reference
 from jaxocp.errors import JaxocpInputError
+from jaxocp.io import load_solution
 from jaxocp.lgl import LGL
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.robots import preset
@@ -19,6 +20,7 @@ __all__ = [
     "TimeOptimalProblem",
     "Verification",
     "from_mjcf",
+    "load_solution",
     "preset",
     "r3m2_reference",
     "solve",

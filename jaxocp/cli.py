@@ -92,7 +92,6 @@ def _log(msg: str) -> None:
 
 def _cmd_solve(args: argparse.Namespace) -> int:
     import jaxocp
-    from jaxocp.plotting import plot_solutions
 
     t0 = time.perf_counter()
     problem = _problem(args, q0=args.q0, qf=args.qf)
@@ -105,33 +104,55 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         f"jaxocp: {label} ({problem.dynamics.kind}), {problem.nodes} LGL nodes, load {problem.load_kg} kg, "
         f"solver {args.solver}; compiling derivatives (cached after the first run)..."
     )
-    sol = jaxocp.solve(problem, solver=args.solver)
+    warm = None
+    if args.warm_start:
+        warm = jaxocp.load_solution(args.warm_start)
+        if warm.problem.dynamics.nq != problem.dynamics.nq:
+            raise JaxocpInputError(
+                f"--warm-start {args.warm_start} is for a model with {warm.problem.dynamics.nq} joints"
+            )
+    sol = jaxocp.solve(problem, solver=args.solver, warm_start=warm)
     _log(
         f"jaxocp: {sol.status}: t_f = {sol.tf:.6f} s, {sol.iterations} iterations, solve {sol.wall_s:.3f} s "
         f"(compile {sol.compile_s:.1f} s), max defect {sol.max_defect:.2e}, "
         f"max bound violation {sol.max_bound_violation:.2e}, total {time.perf_counter() - t0:.1f} s"
     )
-    if sol.open_loop:
-        _log(
-            f"jaxocp: open-loop MuJoCo RK4 terminal error: q {sol.open_loop['max_terminal_q_error_rad']:.2e} rad, "
-            f"qd {sol.open_loop['max_terminal_qd_error_rad_s']:.2e} rad/s"
-        )
+    _report_execution(sol, args.interp)
     record = sol.to_dict()
     if args.out:
         out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        stem = f"{label}_{problem.nodes}n_{problem.load_kg:g}kg_{args.solver}"
-        (out / f"{stem}.json").write_text(json.dumps(record, indent=1))
-        plot_solutions(
-            [sol],
-            [f"{args.solver} t_f={sol.tf:.5f} s"],
-            out / f"{stem}.png",
-            title=f"{label}, {problem.nodes} nodes, {problem.load_kg:g} kg",
-        )
-        _log(f"jaxocp: wrote {out / stem}.json and .png")
+        _write_member(sol, out, args.rate, args.interp, f"{label}, {problem.nodes} nodes, {problem.load_kg:g} kg")
+        _log(f"jaxocp: wrote {out}/solution.json, trajectory.csv ({args.rate:g} Hz, {args.interp}) and plot.png")
     if args.json:
         print(json.dumps(record))
     return 0 if sol.converged else 2
+
+
+def _report_execution(sol, interp: str) -> None:
+    """Say plainly what a controller gets between the nodes and how far open loop ends from the goal."""
+    bn = sol.between_nodes or {}
+    lgl = bn.get("lgl", {})
+    if interp == "lgl" and any(lgl.get(f"max_{k}_violation", 0) > 0 for k in ("q", "qd", "u")):
+        _log(
+            "jaxocp: warning: the LGL polynomial leaves the bounds between the nodes (controls up to "
+            f"{lgl['max_u_ratio']:.3g}x, velocities {lgl['max_qd_ratio']:.3g}x, positions {lgl['max_q_ratio']:.3g}x "
+            "of their range); the default --interp hermite stays inside them"
+        )
+    if sol.open_loop:
+        _log(
+            f"jaxocp: the exported trajectory stays within every bound; run open loop (MuJoCo RK4, exported "
+            f"controls) it ends {sol.open_loop['max_terminal_q_error_rad']:.2e} rad / "
+            f"{sol.open_loop['max_terminal_qd_error_rad_s']:.2e} rad/s from the goal: feedback must correct that"
+        )
+
+
+def _write_member(sol, out: Path, rate_hz: float, interp: str, title: str) -> None:
+    from jaxocp.plotting import plot_solutions
+
+    out.mkdir(parents=True, exist_ok=True)
+    sol.save(out / "solution.json")
+    sol.to_csv(out / "trajectory.csv", rate_hz, interp)
+    plot_solutions([sol], [f"{sol.solver} t_f={sol.tf:.5f} s"], out / "plot.png", title=title)
 
 
 def _devices(text: str) -> str | int:
@@ -166,6 +187,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         )
     converged = sum(s.converged for s in sols)
     how = sols[0].timings
+    if args.out:
+        _write_sweep(sols, Path(args.out), args.rate, args.interp)
     _log(
         f"jaxocp: {converged}/{len(sols)} converged; batch solve {sols[0].wall_s:.3f} s on {how['devices']} "
         f"device(s), {how['batch_mode']} (compile {sols[0].compile_s:.1f} s), total {total:.1f} s"
@@ -184,6 +207,22 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             )
         )
     return 0 if converged == len(sols) else 2
+
+
+def _write_sweep(sols, out: Path, rate_hz: float, interp: str) -> None:
+    """sweep.csv (one row per member) and member_NNN/ (each member's solution.json, trajectory.csv, plot.png)."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = ["member,load_kg,status,tf_s,iterations,max_defect,max_bound_violation,q0,qf"]
+    for i, s in enumerate(sols):
+        p = s.problem
+        q0, qf = (" ".join(f"{v:.17g}" for v in x) for x in (p.q0, p.qf))
+        rows.append(
+            f"{i},{p.load_kg:.17g},{s.status},{s.tf:.17g},{s.iterations},{s.max_defect:.3e},"
+            f'{s.max_bound_violation:.3e},"{q0}","{qf}"'
+        )
+        _write_member(s, out / f"member_{i:03d}", rate_hz, interp, f"member {i}, load {p.load_kg:g} kg")
+    (out / "sweep.csv").write_text("\n".join(rows) + "\n")
+    _log(f"jaxocp: wrote {out}/sweep.csv and member_000..{len(sols) - 1:03d}/")
 
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:
@@ -249,6 +288,17 @@ def _add_model_args(p: argparse.ArgumentParser, presets) -> None:
     p.add_argument("--dynamics", default="mjx", help="mjx (MJCF in MuJoCo MJX, default) or ref (closed form, r3m2)")
 
 
+def _add_output_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", default=None, help="folder for solution.json, trajectory.csv and plot.png")
+    p.add_argument("--rate", type=float, default=1000.0, help="trajectory.csv sample rate in Hz (default 1000)")
+    p.add_argument(
+        "--interp",
+        default="hermite",
+        choices=("hermite", "lgl"),
+        help="between the nodes: bound-preserving (hermite, default) or the LGL polynomial",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     from jaxocp.robots import PRESETS
     from jaxocp.solvers import SOLVERS
@@ -262,7 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_args(s, PRESETS)
     s.add_argument("--solver", default="ipopt", choices=SOLVERS, help="NLP solver (default ipopt)")
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
-    s.add_argument("--out", default=None, help="folder for the JSON result and a plot")
+    _add_output_args(s)
+    s.add_argument("--warm-start", default=None, help="a solution.json to start from (any node count)")
     s.set_defaults(func=_cmd_solve)
     w = sub.add_parser("sweep", help="solve several payloads (or random tasks) of one robot in one batched solve")
     _add_model_args(w, PRESETS)
@@ -272,6 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--devices", type=_devices, default=None, help="'all' or a count: shard the batch over devices")
     w.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map"), help="vmap or lax.map per device")
     w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
+    _add_output_args(w)
     w.set_defaults(func=_cmd_sweep)
     i = sub.add_parser("inspect", help="show what jaxocp reads from an MJCF arm: joints, ranges, actuators, bounds")
     i.add_argument("robot", nargs="?", default=None, help=f"robot preset: {', '.join(sorted(PRESETS))}")

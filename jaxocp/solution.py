@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from jaxocp.lgl import interpolate
+from jaxocp.trajectory import between_nodes_check, sample_states
 from jaxocp.transcription import Task, Transcription
 
 import jax.numpy as jnp
@@ -61,7 +62,10 @@ class Solution:
         tau (n, nq) joint torques in N m.
       verification: raw defect and bound violations of the returned point.
       iterations, wall_s (solve after compile), compile_s, solver: how it was obtained.
-      open_loop: terminal error of the controls integrated open loop in MuJoCo (see :func:`open_loop_check`).
+      open_loop: terminal error of the exported controls integrated open loop in MuJoCo
+        (see :func:`open_loop_check`).
+      between_nodes: bound violations between the nodes of the exported trajectory ("hermite") and of the LGL
+        polynomial ("lgl"), see :func:`jaxocp.trajectory.between_nodes_check`.
     """
 
     problem: object
@@ -81,6 +85,8 @@ class Solution:
     multipliers: np.ndarray | None = field(default=None, repr=False)
     open_loop: dict | None = None
     timings: dict = field(default_factory=dict)
+    between_nodes: dict | None = None
+    options: dict | None = None
 
     @property
     def converged(self) -> bool:
@@ -94,8 +100,28 @@ class Solution:
     def max_bound_violation(self) -> float:
         return self.verification.max_bound_violation
 
+    def sample(self, t_s, interp: str = "hermite") -> dict[str, np.ndarray]:
+        """The exported trajectory at times t_s (s): t, q, qd, qdd, u, tau, within every bound (see
+        :mod:`jaxocp.trajectory`); ``interp="lgl"`` samples the collocation polynomial instead."""
+        from jaxocp.trajectory import sample
+
+        return sample(self, t_s, interp)
+
+    def to_csv(self, path, rate_hz: float = 1000.0, interp: str = "hermite"):
+        """Write the trajectory resampled at ``rate_hz`` (Hz, ending exactly at t_f) as CSV; returns the path."""
+        from jaxocp.io import write_csv
+
+        return write_csv(self, path, rate_hz, interp)
+
+    def save(self, path):
+        """Write ``solution.json``-style JSON that :func:`jaxocp.load_solution` reads back; returns the path."""
+        from jaxocp.io import save_solution
+
+        return save_solution(self, path)
+
     def interpolate(self, t_s) -> dict[str, np.ndarray]:
-        """q, qd, u at times t_s (s) in [0, t_f] by Lagrange interpolation of the node values."""
+        """q, qd, u at times t_s (s) in [0, t_f] by Lagrange interpolation of the node values (the collocation
+        polynomial: it may leave the bounds between nodes; :meth:`sample` does not)."""
         t_s = np.atleast_1d(np.asarray(t_s, dtype=np.float64))
         tau = 2.0 * t_s / self.tf - 1.0
         nodes = 2.0 * self.t / self.tf - 1.0
@@ -132,6 +158,7 @@ class Solution:
             "compile_s": self.compile_s,
             "timings": self.timings,
             "open_loop": self.open_loop,
+            "between_nodes": self.between_nodes,
         }
         if arrays:
             out.update(
@@ -185,17 +212,19 @@ def make_solution(
         multipliers=multipliers,
         timings=timings or {},
     )
+    object.__setattr__(sol, "between_nodes", between_nodes_check(sol))
     if open_loop and prob.dynamics.mjcf_path is not None:
         object.__setattr__(sol, "open_loop", open_loop_check(sol))
     return sol
 
 
 def open_loop_check(sol: Solution, steps: int = 4000) -> dict:
-    """Integrate the interpolated controls open loop with MuJoCo's RK4 from x0 and report the terminal error.
+    """Integrate the exported controls (:mod:`jaxocp.trajectory`: piecewise linear between the nodes, never
+    outside their bounds) open loop with MuJoCo's RK4 from x0 and report the terminal error.
 
     The controls are held constant over each of ``steps`` RK4 steps of t_f / steps s (MuJoCo's own
-    integrator on the MJCF model, the payload mass set to the problem's load). Open-loop errors grow with
-    the system's instability; they measure how well the collocation polynomial represents the dynamics.
+    integrator on the model planned on, the payload mass set to the problem's load). The error is what
+    feedback must correct when the plan is executed; it grows with the system's instability.
     """
     import mujoco
 
@@ -206,7 +235,7 @@ def open_loop_check(sol: Solution, steps: int = 4000) -> dict:
     data = mujoco.MjData(model)
     data.qpos[:], data.qvel[:] = prob.q0, prob.qd0
     t_mid = (np.arange(steps) + 0.5) * model.opt.timestep
-    u = sol.interpolate(t_mid)["u"]
+    u = sample_states(sol, t_mid)["u"]  # the exported controls: piecewise linear, inside their bounds
     for k in range(steps):
         data.ctrl[:] = u[k]
         mujoco.mj_step(model, data)
@@ -214,6 +243,7 @@ def open_loop_check(sol: Solution, steps: int = 4000) -> dict:
     qd_err = np.abs(data.qvel - prob.qdf)
     return {
         "integrator": "mujoco RK4",
+        "controls": "exported: piecewise linear between the nodes, within the bounds",
         "steps": steps,
         "terminal_q_error_rad": q_err.tolist(),
         "terminal_qd_error_rad_s": qd_err.tolist(),

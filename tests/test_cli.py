@@ -21,7 +21,7 @@ def test_solve_json(tmp_path):
     assert out["nodes"] == 20 and out["load"] == 0.0 and len(out["t"]) == 20 and len(out["u"][0]) == 3
     assert out["max_defect"] <= 1e-8 and out["max_bound_violation"] <= 1e-9
     assert "converged" in res.stderr
-    assert (tmp_path / "r3m2_20n_0kg_ipopt.png").stat().st_size > 1000
+    assert (tmp_path / "plot.png").stat().st_size > 1000 and (tmp_path / "solution.json").is_file()
 
 
 def test_overrides_reach_the_problem():

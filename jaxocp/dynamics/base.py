@@ -60,6 +60,7 @@ class Dynamics:
       lock: MJCF joints held fixed at their reference position.
       notes: what loading the model dropped or changed (e.g. frictionloss).
       removed_assets: asset files that were not loaded (not needed for the dynamics).
+      source: how to build this model again ({"preset": NAME, "dynamics": KIND} or {"mjcf": PATH, ...}).
     """
 
     name: str
@@ -82,6 +83,7 @@ class Dynamics:
     lock: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
     removed_assets: tuple[str, ...] = ()
+    source: dict = field(default_factory=dict)
     _jitted: dict = field(default_factory=dict, repr=False)
 
     @property

@@ -142,4 +142,5 @@ def from_mjcf(
         lock=tuple(lock),
         notes=arm.notes,
         removed_assets=arm.removed_assets,
+        source={"mjcf": str(path.resolve()), "payload_body": payload_body, "lock": list(lock)},
     )

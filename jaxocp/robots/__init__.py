@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.resources
 import os
 from pathlib import Path
@@ -36,7 +37,7 @@ def _r3m2(nodes: int, load_kg: float, dynamics: str, **overrides):
         "ref": lambda: r3m2_reference(mjcf_path=path),
         "fmu": lambda: _fmu_dynamics("r3m2", _dynamics_cache(("r3m2", "mjx"), lambda: from_mjcf(path))),
     }
-    dyn = _dynamics_cache(("r3m2", dynamics), makers[dynamics])
+    dyn = _dynamics_cache(("r3m2", dynamics), lambda: _as_preset("r3m2", dynamics, makers[dynamics]()))
     task = {"q0": [0.0, -1.5, 0.0], "qf": [1.0, -1.95, 1.0]}
     task.update({k: v for k, v in overrides.items() if v is not None})
     return TimeOptimalProblem(dynamics=dyn, nodes=nodes, load_kg=load_kg, name="r3m2", **task)
@@ -47,7 +48,7 @@ def _six_axis(model: str, name: str, q0, qf):
         from jaxocp.dynamics import from_mjcf
         from jaxocp.problem import TimeOptimalProblem
 
-        dyn = _dynamics_cache((model, dynamics), lambda: from_mjcf(mjcf_path(model)))
+        dyn = _dynamics_cache((model, dynamics), lambda: _as_preset(name, dynamics, from_mjcf(mjcf_path(model))))
         task = {"q0": q0, "qf": qf}
         task.update({k: v for k, v in overrides.items() if v is not None})
         return TimeOptimalProblem(dynamics=dyn, nodes=nodes, load_kg=load_kg, name=name, **task)
@@ -76,6 +77,11 @@ def _dynamics_cache(key, make):
     if key not in _DYNAMICS:
         _DYNAMICS[key] = make()
     return _DYNAMICS[key]
+
+
+def _as_preset(robot: str, kind: str, dyn):
+    """The preset's model, labelled with where it comes from (so a saved solution can rebuild it)."""
+    return dataclasses.replace(dyn, source={"preset": robot, "dynamics": kind})
 
 
 R3M1_TASK = ([0.0, -1.5, 0.0, 0.0, 0.0, 0.0], [1.0, -1.95, 1.0, 0.5, 1.0, 0.5])  # paper Table A2

@@ -59,16 +59,35 @@ def solve(
         same = warm_start.problem.nodes == problem.nodes and warm_start.multipliers is not None
         lam0 = warm_start.multipliers if same and warm_start.multipliers.shape == (tr.ncon,) else None
     if solver == "al":
+        from jaxocp.solvers.al import ALOptions as kind
         from jaxocp.solvers.al import solve_al
 
-        return solve_al(tr, z0=z0, options=options, open_loop=open_loop)
-    if solver == "ipm":
+        sol = solve_al(tr, z0=z0, options=_checked(options, kind, solver), open_loop=open_loop)
+    elif solver == "ipm":
+        from jaxocp.solvers.ipm import IPMOptions as kind
         from jaxocp.solvers.ipm import solve_ipm
 
-        return solve_ipm(tr, z0=z0, lam0=lam0, options=options, open_loop=open_loop)
-    from jaxocp.solvers.ipopt import solve_ipopt
+        sol = solve_ipm(tr, z0=z0, lam0=lam0, options=_checked(options, kind, solver), open_loop=open_loop)
+    else:
+        from jaxocp.solvers.ipopt import IpoptOptions as kind
+        from jaxocp.solvers.ipopt import solve_ipopt
 
-    return solve_ipopt(tr, z0=z0, options=options, lam0=lam0, open_loop=open_loop)
+        sol = solve_ipopt(tr, z0=z0, options=_checked(options, kind, solver), lam0=lam0, open_loop=open_loop)
+    object.__setattr__(sol, "options", _options_dict(options or kind()))
+    return sol
+
+
+def _checked(options, kind, solver: str):
+    if options is not None and not isinstance(options, kind):
+        raise JaxocpInputError(f"options for solver {solver!r} must be {kind.__name__}, got {type(options).__name__}")
+    return options
+
+
+def _options_dict(options) -> dict:
+    import dataclasses
+
+    d = options._asdict() if hasattr(options, "_asdict") else dataclasses.asdict(options)
+    return {"type": type(options).__name__, **d}
 
 
 def solve_batch(

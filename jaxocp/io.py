@@ -1,0 +1,201 @@
+"""Files a user keeps: ``solution.json`` (the problem in full, how it was solved, what it achieved, versions) and
+``trajectory.csv`` (the exported trajectory at a controller's rate). :func:`load_solution` reads the JSON back
+into a :class:`~jaxocp.solution.Solution` with the same arrays, usable as a warm start."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import warnings
+from pathlib import Path
+
+from jaxocp.errors import JaxocpInputError
+from jaxocp.solution import Solution, Verification
+
+import numpy as np
+
+FORMAT = "jaxocp.solution/1"
+
+
+def versions() -> dict[str, str]:
+    """Versions of jaxocp and what it ran on."""
+    import importlib.metadata as md
+
+    import jaxocp
+
+    out = {"jaxocp": jaxocp.__version__, "python": platform.python_version()}
+    for dist in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "cyipopt-wheels", "jaxopt"):
+        try:
+            out[dist] = md.version(dist)
+        except md.PackageNotFoundError:
+            out[dist] = None
+    try:
+        import cyipopt
+
+        out["ipopt"] = ".".join(str(v) for v in cyipopt.IPOPT_VERSION)
+    except (ImportError, AttributeError):
+        out["ipopt"] = None
+    return out
+
+
+def machine() -> dict:
+    import jax
+
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "device": str(jax.devices()[0]),
+    }
+
+
+def file_sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def problem_record(prob) -> dict:
+    """Everything needed to rebuild the problem: the model's source and every field (units as in the problem)."""
+    dyn = prob.dynamics
+    source = dict(dyn.source)
+    if "mjcf" in source and Path(source["mjcf"]).is_file():
+        source["mjcf_sha256"] = file_sha256(source["mjcf"])
+    return {
+        "source": source,
+        "name": prob.name,
+        "model": dyn.name,
+        "dynamics": dyn.kind,
+        "nodes": prob.nodes,
+        "q0": prob.q0.tolist(),
+        "qf": prob.qf.tolist(),
+        "qd0": prob.qd0.tolist(),
+        "qdf": prob.qdf.tolist(),
+        "q_bounds": prob.q_bounds.tolist(),
+        "qd_bounds": prob.qd_bounds.tolist(),
+        "u_bounds": prob.u_bounds.tolist(),
+        "load_kg": prob.load_kg,
+        "tf_bounds": list(prob.tf_bounds),
+        "tf_guess": prob.tf_guess,
+        "effort_weight": prob.effort_weight,
+        "joint_names": list(dyn.joint_names),
+        "actuator_names": list(dyn.actuator_names),
+    }
+
+
+def solution_record(sol: Solution) -> dict:
+    """The JSON object :func:`save_solution` writes."""
+    rec = {"format": FORMAT, "problem": problem_record(sol.problem), **sol.to_dict(arrays=True)}
+    rec["solver_options"] = sol.options
+    rec["z"] = np.asarray(sol.z).tolist()
+    rec["multipliers"] = None if sol.multipliers is None else np.asarray(sol.multipliers).tolist()
+    rec["verification"] = {
+        "max_defect": sol.max_defect,
+        "max_bound_violation": sol.max_bound_violation,
+        "boundary_error": sol.verification.boundary_error,
+    }
+    rec["versions"] = versions()
+    rec["machine"] = machine()
+    return rec
+
+
+def save_solution(sol: Solution, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(solution_record(sol), indent=1))
+    return path
+
+
+def rebuild_problem(rec: dict):
+    """The :class:`~jaxocp.problem.TimeOptimalProblem` of a problem record."""
+    import jaxocp
+
+    src = rec.get("source") or {}
+    fields = {
+        "nodes": rec["nodes"],
+        "q0": rec["q0"],
+        "qf": rec["qf"],
+        "qd0": rec["qd0"],
+        "qdf": rec["qdf"],
+        "q_bounds": rec["q_bounds"],
+        "qd_bounds": rec["qd_bounds"],
+        "u_bounds": rec["u_bounds"],
+        "load_kg": rec["load_kg"],
+        "tf_bounds": tuple(rec["tf_bounds"]),
+        "tf_guess": rec["tf_guess"],
+        "effort_weight": rec["effort_weight"],
+        "name": rec["name"],
+    }
+    if "preset" in src:
+        base = jaxocp.preset(src["preset"], nodes=rec["nodes"], dynamics=src.get("dynamics", "mjx"))
+        return base.replace(**fields)
+    if "mjcf" in src:
+        path = Path(src["mjcf"])
+        if not path.is_file():
+            raise JaxocpInputError(f"the solution's model file {path} is missing")
+        if src.get("mjcf_sha256") and file_sha256(path) != src["mjcf_sha256"]:
+            warnings.warn(f"{path} changed since the solution was saved (sha256 differs)", stacklevel=3)
+        dyn = jaxocp.from_mjcf(path, payload_body=src.get("payload_body"), lock=tuple(src.get("lock") or ()))
+        return jaxocp.TimeOptimalProblem(dynamics=dyn, **fields)
+    raise JaxocpInputError("the solution file names no model source (a preset or an MJCF file)")
+
+
+def load_solution(path: str | Path) -> Solution:
+    """Read a ``solution.json`` written by :meth:`Solution.save` (same arrays; its problem rebuilt)."""
+    path = Path(path)
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise JaxocpInputError(f"cannot read solution file {path}: {exc}") from None
+    if rec.get("format") != FORMAT:
+        raise JaxocpInputError(f"{path} is not a jaxocp solution file (format {rec.get('format')!r}, need {FORMAT!r})")
+    prob = rebuild_problem(rec["problem"])
+    arr = {k: np.asarray(rec[k], dtype=np.float64) for k in ("t", "q", "qd", "u", "tau", "z")}
+    ver = rec["verification"]
+    return Solution(
+        problem=prob,
+        solver=rec["solver"],
+        status=rec["status"],
+        tf=float(rec["tf"]),
+        verification=Verification(ver["max_defect"], ver["max_bound_violation"], ver["boundary_error"]),
+        iterations=int(rec["iterations"]),
+        wall_s=float(rec["wall_s"]),
+        compile_s=float(rec["compile_s"]),
+        multipliers=None if rec.get("multipliers") is None else np.asarray(rec["multipliers"], dtype=np.float64),
+        open_loop=rec.get("open_loop"),
+        timings=rec.get("timings") or {},
+        between_nodes=rec.get("between_nodes"),
+        options=rec.get("solver_options"),
+        **arr,
+    )
+
+
+def csv_columns(sol: Solution) -> list[str]:
+    dyn = sol.problem.dynamics
+    cols = ["t"]
+    for key in ("q", "qd", "qdd"):
+        cols += [f"{key}_{j}" for j in dyn.joint_names]
+    cols += [f"u_{a}" for a in dyn.actuator_names]
+    cols += [f"tau_{j}" for j in dyn.joint_names]
+    return cols
+
+
+def write_csv(sol: Solution, path: str | Path, rate_hz: float = 1000.0, interp: str = "hermite") -> Path:
+    """The trajectory at ``rate_hz`` (samples at k / rate_hz and at t_f) as CSV with a header row; columns:
+    t (s), q (rad), qd (rad/s), qdd (rad/s^2) per joint, u per actuator, tau (N m) per joint."""
+    from jaxocp.trajectory import sample, sample_times
+
+    s = sample(sol, sample_times(sol.tf, rate_hz), interp)
+    table = np.concatenate([s["t"][:, None], s["q"], s["qd"], s["qdd"], s["u"], s["tau"]], axis=1)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savetxt(path, table, delimiter=",", header=",".join(csv_columns(sol)), comments="", fmt="%.17g")
+    return path
+
+
+def read_csv(path: str | Path) -> tuple[list[str], np.ndarray]:
+    """(column names, rows) of a trajectory CSV."""
+    path = Path(path)
+    with path.open() as f:
+        header = f.readline().strip().split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)

@@ -1,0 +1,128 @@
+"""The executable trajectory: what a controller receives between the collocation nodes, and how far it is from
+the bounds and from the model's dynamics.
+
+The LGL polynomial through the nodes leaves the bounds between them where controls switch (bang-bang arcs):
+on the Table 1 task its controls reach 1.36x the voltage bound at 20 nodes. The exported trajectory is
+therefore bound-preserving by construction:
+
+* u(t): piecewise linear between the node controls (a box is convex, so every sample is inside its bounds);
+* q(t): the cubic Hermite interpolant of the node positions with the node velocities as slopes, clamped to
+  the position bounds; qd(t): its derivative, clamped to the velocity bounds;
+* qdd(t) and the joint torques: the model's forward dynamics and actuation at (q, qd, u) of each sample.
+
+It passes through every node exactly, so it starts at (q0, qd0) and ends at (qf, qdf). How well it obeys the
+dynamics is measured by :func:`jaxocp.solution.open_loop_check` under exactly these controls.
+Units: t in s, q in rad (m), qd in rad/s, qdd in rad/s^2, u in control units, torques in N m (N).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+INTERPOLATIONS = ("hermite", "lgl")
+_CHUNK = 256  # samples per dynamics evaluation: one compiled shape for any trajectory length
+
+
+def _intervals(t_nodes: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Index k of the node interval [t_k, t_k+1] holding each t, its length h (s) and s = (t - t_k) / h."""
+    k = np.clip(np.searchsorted(t_nodes, t, side="right") - 1, 0, len(t_nodes) - 2)
+    h = t_nodes[k + 1] - t_nodes[k]
+    return k, h, (t - t_nodes[k]) / h
+
+
+def piecewise_linear(t_nodes: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Linear interpolation of node values (n, m) at times t (s), (len(t), m)."""
+    k, _, s = _intervals(t_nodes, t)
+    return values[k] * (1 - s)[:, None] + values[k + 1] * s[:, None]
+
+
+def hermite(t_nodes: np.ndarray, q: np.ndarray, qd: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cubic Hermite interpolant of positions q (n, m) with slopes qd (n, m): (q(t), dq/dt(t))."""
+    k, h, s = _intervals(t_nodes, t)
+    s, h = s[:, None], h[:, None]
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+    q0, q1, v0, v1 = q[k], q[k + 1], qd[k], qd[k + 1]
+    pos = h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
+    vel = (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1
+    return pos, vel
+
+
+def sample_states(sol, t: np.ndarray, interp: str = "hermite") -> dict[str, np.ndarray]:
+    """q, qd, u of a solution at times t (s) in [0, t_f] (see the module docstring); ``interp="lgl"`` gives the
+    collocation polynomial instead (not bound-preserving)."""
+    if interp not in INTERPOLATIONS:
+        from jaxocp.errors import JaxocpInputError
+
+        raise JaxocpInputError(f"interp must be one of {list(INTERPOLATIONS)}, got {interp!r}")
+    t = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, sol.tf)
+    if interp == "lgl":
+        return sol.interpolate(t)
+    prob = sol.problem
+    q, qd = hermite(sol.t, sol.q, sol.qd, t)
+    return {
+        "q": np.clip(q, prob.q_bounds[:, 0], prob.q_bounds[:, 1]),
+        "qd": np.clip(qd, prob.qd_bounds[:, 0], prob.qd_bounds[:, 1]),
+        "u": np.clip(piecewise_linear(sol.t, sol.u, t), prob.u_bounds[:, 0], prob.u_bounds[:, 1]),
+    }
+
+
+def dynamics_at(dyn, q: np.ndarray, qd: np.ndarray, u: np.ndarray, load_kg: float) -> tuple[np.ndarray, np.ndarray]:
+    """qdd (rad/s^2) and joint torques (N m) of the model at samples (len, nq), evaluated in fixed-size chunks."""
+    import jax.numpy as jnp
+
+    count = q.shape[0]
+    pad = (-count) % _CHUNK
+    X = np.concatenate([np.concatenate([q, qd], axis=1), np.repeat(np.concatenate([q, qd], axis=1)[-1:], pad, 0)])
+    U = np.concatenate([u, np.repeat(u[-1:], pad, 0)])
+    load = jnp.float64(load_kg)
+    qdd, tau = [], []
+    for i in range(0, count + pad, _CHUNK):
+        xs, us = jnp.asarray(X[i : i + _CHUNK]), jnp.asarray(U[i : i + _CHUNK])
+        qdd.append(np.asarray(dyn.node_rhs(xs, us, load))[:, dyn.nq :])
+        tau.append(np.asarray(dyn.node_torques(xs, us, load)))
+    return np.concatenate(qdd)[:count], np.concatenate(tau)[:count]
+
+
+def sample(sol, t, interp: str = "hermite", with_dynamics: bool = True) -> dict[str, np.ndarray]:
+    """The trajectory at times t (s): t, q, qd, u and, with ``with_dynamics``, qdd and tau from the model."""
+    t = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, sol.tf)
+    out = {"t": t, **sample_states(sol, t, interp)}
+    if with_dynamics:
+        out["qdd"], out["tau"] = dynamics_at(sol.problem.dynamics, out["q"], out["qd"], out["u"], sol.problem.load_kg)
+    return out
+
+
+def sample_times(tf: float, rate_hz: float) -> np.ndarray:
+    """0, 1/rate, 2/rate, ... < t_f, then t_f itself (s): a controller's grid that ends exactly at the goal."""
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        from jaxocp.errors import JaxocpInputError
+
+        raise JaxocpInputError(f"rate_hz must be a finite number > 0 Hz, got {rate_hz!r}")
+    count = int(np.floor(tf * rate_hz * (1 - 1e-12))) + 1
+    return np.append(np.arange(count) / rate_hz, tf)
+
+
+def bound_violations(sol, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> dict[str, float]:
+    """Worst violation of each bound kind over samples (rad, rad/s, control units; 0 inside) and the worst
+    excursion |value - centre| / half-width of each (<= 1 inside; for symmetric bounds |value| / bound)."""
+    prob = sol.problem
+    out = {}
+    for key, vals, b in (("q", q, prob.q_bounds), ("qd", qd, prob.qd_bounds), ("u", u, prob.u_bounds)):
+        over = np.maximum(vals - b[:, 1], b[:, 0] - vals)
+        out[f"max_{key}_violation"] = float(max(np.max(over), 0.0))
+        centre, half = b.mean(axis=1), 0.5 * (b[:, 1] - b[:, 0])
+        out[f"max_{key}_ratio"] = float(np.max(np.abs(vals - centre) / half))
+    return out
+
+
+def between_nodes_check(sol, per_interval: int = 20) -> dict:
+    """Bound violations of the exported (Hermite) trajectory and of the LGL polynomial, sampled at
+    ``per_interval`` points inside every node interval."""
+    s = np.linspace(0.0, 1.0, per_interval + 2)[1:-1]
+    t = (sol.t[:-1, None] + s[None] * np.diff(sol.t)[:, None]).ravel()
+    report = {"samples": int(t.size)}
+    for interp in INTERPOLATIONS:
+        v = sample_states(sol, t, interp)
+        report[interp] = bound_violations(sol, v["q"], v["qd"], v["u"])
+    return report
