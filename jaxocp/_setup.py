@@ -3,7 +3,8 @@
 * float64 everywhere (collocation defects need it);
 * the XLA CPU flag ``--xla_cpu_use_fusion_emitters=false`` on jaxlib 0.10.x only: it removes a ~3x-per-link
   slowdown of MJX kinematics on the CPU, and it is an unknown (fatal) flag on jaxlib >= 0.11;
-* a persistent compilation cache (``$JAXOCP_CACHE_DIR``, default ``~/.cache/jaxocp/xla``);
+* a persistent compilation cache (``$JAXOCP_CACHE_DIR``, default ``~/.cache/jaxocp/xla``; ``off`` disables it
+  and the store of traced functions beside it, see :mod:`jaxocp.compile_cache`);
 * the deprecation warning that unmaintained jaxopt emits on import is filtered, and MJX's optional-Warp
   import message is kept off stdout.
 """
@@ -46,7 +47,10 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 _cache_dir = os.environ.get("JAXOCP_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "jaxocp", "xla"))
+CACHE_DIR: str | None = None
+"""XLA's persistent compile cache folder (None: off); traced functions are kept beside it (``-export``)."""
 if _cache_dir and _cache_dir.lower() != "off":
+    CACHE_DIR = _cache_dir.rstrip("/")
     jax.config.update("jax_compilation_cache_dir", _cache_dir)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

@@ -91,10 +91,15 @@ def _log(msg: str) -> None:
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
+    t_start = time.perf_counter()
     import jaxocp
 
     t0 = time.perf_counter()
+    import_s = t0 - t_start
     problem = _problem(args, q0=args.q0, qf=args.qf)
+    model_load_s = time.perf_counter() - t0
+    if args.tasks:
+        return _solve_tasks(args, problem, jaxocp.solve)
     label = args.robot or problem.name
     servos = [a for a in problem.dynamics.actuators if a.replaced]
     if servos:
@@ -118,6 +123,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         f"max bound violation {sol.max_bound_violation:.2e}, total {time.perf_counter() - t0:.1f} s"
     )
     _report_execution(sol, args.interp)
+    sol.timings.update(import_s=import_s, model_load_s=model_load_s, total_s=time.perf_counter() - t_start)
     record = sol.to_dict()
     if args.out:
         out = Path(args.out)
@@ -126,6 +132,69 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(record))
     return 0 if sol.converged else 2
+
+
+def _read_tasks(path: str) -> list[dict]:
+    """Tasks from CSV (header with q0, qf and optional load, qd0, qdf, tf_guess; vectors space-separated) or
+    JSON lines (one object per line with the same keys)."""
+    file = Path(path)
+    if not file.is_file():
+        raise JaxocpInputError(f"--tasks file not found: {file}")
+    lines = [line for line in file.read_text().splitlines() if line.strip()]
+    known = {"q0", "qf", "qd0", "qdf", "load", "load_kg", "tf_guess"}
+    tasks = []
+    if lines and lines[0].lstrip().startswith("{"):
+        for i, line in enumerate(lines, 1):
+            try:
+                tasks.append(json.loads(line))
+            except json.JSONDecodeError as exc:
+                raise JaxocpInputError(f"--tasks {file}, line {i}: not JSON ({exc.msg})") from None
+    else:
+        import csv
+
+        for row in csv.DictReader(lines):
+            task = {}
+            for key, value in row.items():
+                if key is None or value is None or not value.strip():
+                    continue
+                key = key.strip()
+                task[key] = [float(v) for v in value.replace(",", " ").split()] if key.startswith("q") else value
+            tasks.append(task)
+    for i, task in enumerate(tasks, 1):
+        unknown = set(task) - known
+        if unknown:
+            raise JaxocpInputError(
+                f"--tasks {file}, task {i}: unknown fields {sorted(unknown)}; allowed: {sorted(known)}"
+            )
+        if "load" in task:
+            task["load_kg"] = task.pop("load")
+        for key in ("load_kg", "tf_guess"):
+            if key in task:
+                try:
+                    task[key] = float(task[key])
+                except (TypeError, ValueError):
+                    raise JaxocpInputError(f"--tasks {file}, task {i}: {key} must be a number") from None
+    if not tasks:
+        raise JaxocpInputError(f"--tasks {file} holds no task")
+    return tasks
+
+
+def _solve_tasks(args: argparse.Namespace, problem, solve) -> int:
+    """One JSON object per task on stdout (compiled once: tasks are traced), progress on stderr."""
+    problems = [problem.replace(**task) for task in _read_tasks(args.tasks)]  # all validated before solving
+    ok = 0
+    for i, p in enumerate(problems):
+        t0 = time.perf_counter()
+        sol = solve(p, solver=args.solver)
+        ok += sol.converged
+        sol.timings["total_s"] = time.perf_counter() - t0
+        _log(f"jaxocp: task {i + 1}/{len(problems)}: {sol.status}, t_f = {sol.tf:.6f} s, {sol.iterations} it, "
+             f"{sol.timings['total_s']:.2f} s")  # fmt: skip
+        if args.out:
+            _write_member(sol, Path(args.out) / f"task_{i:03d}", args.rate, args.interp, f"task {i + 1}")
+        print(json.dumps({"task": i, **sol.to_dict()}), flush=True)
+    _log(f"jaxocp: {ok}/{len(problems)} tasks converged")
+    return 0 if ok == len(problems) else 2
 
 
 def _report_execution(sol, interp: str) -> None:
@@ -314,6 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
     _add_output_args(s)
     s.add_argument("--warm-start", default=None, help="a solution.json to start from (any node count)")
+    s.add_argument("--tasks", default=None, help="CSV or JSON-lines file of tasks (q0, qf, load, ...): one JSON each")
     s.set_defaults(func=_cmd_solve)
     w = sub.add_parser("sweep", help="solve several payloads (or random tasks) of one robot in one batched solve")
     _add_model_args(w, PRESETS)

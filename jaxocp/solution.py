@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 from jaxocp.lgl import interpolate
@@ -183,6 +184,7 @@ def make_solution(
     open_loop: bool = True,
 ) -> Solution:
     """Unpack z, verify it and decide the status honestly: "converged" needs the solver's word and the check."""
+    t_verify = time.perf_counter()
     prob = tr.problem
     tf, X, U = (np.asarray(a) for a in tr.unpack(jnp.asarray(z), task))
     check = verify(tr, z, task)
@@ -213,8 +215,11 @@ def make_solution(
         timings=timings or {},
     )
     object.__setattr__(sol, "between_nodes", between_nodes_check(sol))
+    sol.timings["verification_s"] = time.perf_counter() - t_verify
     if open_loop and prob.dynamics.mjcf_path is not None:
+        t0 = time.perf_counter()
         object.__setattr__(sol, "open_loop", open_loop_check(sol))
+        sol.timings["open_loop_s"] = time.perf_counter() - t0
     return sol
 
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 import numpy as np
 
 INTERPOLATIONS = ("hermite", "lgl")
-_CHUNK = 256  # samples per dynamics evaluation: one compiled shape for any trajectory length
 
 
 def _intervals(t_nodes: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -67,18 +66,21 @@ def sample_states(sol, t: np.ndarray, interp: str = "hermite") -> dict[str, np.n
     }
 
 
-def dynamics_at(dyn, q: np.ndarray, qd: np.ndarray, u: np.ndarray, load_kg: float) -> tuple[np.ndarray, np.ndarray]:
-    """qdd (rad/s^2) and joint torques (N m) of the model at samples (len, nq), evaluated in fixed-size chunks."""
+def dynamics_at(
+    dyn, q: np.ndarray, qd: np.ndarray, u: np.ndarray, load_kg: float, chunk: int = 256
+) -> tuple[np.ndarray, np.ndarray]:
+    """qdd (rad/s^2) and joint torques (N m) of the model at samples (len, nq), evaluated ``chunk`` samples at a
+    time (with chunk = the node count the solver's own node functions serve, so nothing new is traced)."""
     import jax.numpy as jnp
 
     count = q.shape[0]
-    pad = (-count) % _CHUNK
+    pad = (-count) % chunk
     X = np.concatenate([np.concatenate([q, qd], axis=1), np.repeat(np.concatenate([q, qd], axis=1)[-1:], pad, 0)])
     U = np.concatenate([u, np.repeat(u[-1:], pad, 0)])
     load = jnp.float64(load_kg)
     qdd, tau = [], []
-    for i in range(0, count + pad, _CHUNK):
-        xs, us = jnp.asarray(X[i : i + _CHUNK]), jnp.asarray(U[i : i + _CHUNK])
+    for i in range(0, count + pad, chunk):
+        xs, us = jnp.asarray(X[i : i + chunk]), jnp.asarray(U[i : i + chunk])
         qdd.append(np.asarray(dyn.node_rhs(xs, us, load))[:, dyn.nq :])
         tau.append(np.asarray(dyn.node_torques(xs, us, load)))
     return np.concatenate(qdd)[:count], np.concatenate(tau)[:count]
@@ -89,7 +91,8 @@ def sample(sol, t, interp: str = "hermite", with_dynamics: bool = True) -> dict[
     t = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, sol.tf)
     out = {"t": t, **sample_states(sol, t, interp)}
     if with_dynamics:
-        out["qdd"], out["tau"] = dynamics_at(sol.problem.dynamics, out["q"], out["qd"], out["u"], sol.problem.load_kg)
+        p = sol.problem
+        out["qdd"], out["tau"] = dynamics_at(p.dynamics, out["q"], out["qd"], out["u"], p.load_kg, chunk=p.nodes)
     return out
 
 

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
 
+from jaxocp.compile_cache import register_types
 from jaxocp.dynamics.base import RHS, Array, Dynamics, hessian_cover
 from jaxocp.lgl import LGL
 from jaxocp.problem import TimeOptimalProblem
@@ -65,6 +66,9 @@ class Derivatives(NamedTuple):
     jac: JacobianBlocks
     hess_vals: Array
     """Lagrangian Hessian values at (hess_rows, hess_cols)."""
+
+
+register_types(Task)
 
 
 def task_of(problem: TimeOptimalProblem) -> Task:
@@ -169,7 +173,8 @@ class Transcription:
     def _raw_defects(self, tf: Array, X: Array, F: Array) -> Array:
         return jnp.asarray(self.lgl.D) @ X - 0.5 * tf * F
 
-    def _scaled_defects(self, tf: Array, X: Array, F: Array) -> Array:
+    def scaled_defects(self, tf: Array, X: Array, F: Array) -> Array:
+        """Scaled defects (n nx,) from t_f (s), the node states X and the node values F of f."""
         return (self._raw_defects(tf, X, F) / self.x_scale).ravel()
 
     def constraints(self, z: Array, task: Task) -> Array:
@@ -296,7 +301,7 @@ class Transcription:
         tf, X, U = self.unpack(z, task)
         mu = self.multipliers_raw(lam)
         F, JX, JU, G, H = self.problem.dynamics.node_derivatives(X, U, mu, task.load_kg, self.hess_cover)
-        c = self._scaled_defects(tf, X, F)
+        c = self.scaled_defects(tf, X, F)
         return Derivatives(c, self.jacobian_blocks(tf, F, JX, JU), self.hessian_from_nodes(tf, G, H))
 
     def jacobian_values(self, z: Array, task: Task) -> Array:
@@ -307,7 +312,7 @@ class Transcription:
         """Scaled defects (n nx,) and the Jacobian blocks at z."""
         tf, X, U = self.unpack(z, task)
         F, JX, JU = self.problem.dynamics.node_jacobians(X, U, task.load_kg)
-        return self._scaled_defects(tf, X, F), self.jacobian_blocks(tf, F, JX, JU)
+        return self.scaled_defects(tf, X, F), self.jacobian_blocks(tf, F, JX, JU)
 
     def multipliers_raw(self, lam: Array) -> Array:
         """Constraint multipliers (n * nx,) -> multipliers of the raw defects (n, nx)."""

@@ -19,6 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 
 Array = jax.Array
+TRACE_COUNTS = {"second_order": 0}
+"""How often this process traced a node Hessian pass (a warm start from the export cache traces none)."""
 
 
 class Params(NamedTuple):
@@ -61,6 +63,8 @@ class Dynamics:
       notes: what loading the model dropped or changed (e.g. frictionloss).
       removed_assets: asset files that were not loaded (not needed for the dynamics).
       source: how to build this model again ({"preset": NAME, "dynamics": KIND} or {"mjcf": PATH, ...}).
+      cache_key: a hash of everything ``rhs`` computes from (the compiled model): its traced node functions are
+        kept on disk under it (:mod:`jaxocp.compile_cache`); None keeps them in this process only.
     """
 
     name: str
@@ -84,6 +88,7 @@ class Dynamics:
     notes: tuple[str, ...] = ()
     removed_assets: tuple[str, ...] = ()
     source: dict = field(default_factory=dict)
+    cache_key: str | None = None
     _jitted: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -109,8 +114,11 @@ class Dynamics:
         return model
 
     def _cached_jit(self, key: str | tuple, make: Callable) -> Callable:
+        """``jax.jit(make())``, traced once per process and, with a ``cache_key``, kept on disk across processes."""
         if key not in self._jitted:
-            self._jitted[key] = jax.jit(make())
+            from jaxocp.compile_cache import CachedFunction
+
+            self._jitted[key] = CachedFunction(None if self.cache_key is None else f"{self.cache_key}:{key}", make)
         return self._jitted[key]
 
     def node_rhs(self, X: Array, U: Array, load_kg: Array) -> Array:
@@ -163,6 +171,7 @@ class Dynamics:
         basis = np.eye(nw)
 
         def one(x, u, m, load):
+            TRACE_COUNTS["second_order"] += 1  # at trace time only: what a warm start must not do
             p = Params(load)
 
             def f(w):

@@ -9,6 +9,7 @@ traced parameter that is added to the mass of the payload body (no recompilation
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import jaxocp._setup  # noqa: F401  (x64, XLA flags, quiet MJX import)
@@ -143,4 +144,12 @@ def from_mjcf(
         notes=arm.notes,
         removed_assets=arm.removed_assets,
         source={"mjcf": str(path.resolve()), "payload_body": payload_body, "lock": list(lock)},
+        cache_key=model_key(model, pid, base_mass),
     )
+
+
+def model_key(model: mujoco.MjModel, pid: int, base_mass: float) -> str:
+    """Content hash of the compiled model (its MJB bytes) and the payload body: what the MJX RHS depends on."""
+    buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    return "mjx-" + hashlib.sha256(buf.tobytes() + f"|{pid}|{base_mass!r}".encode()).hexdigest()[:24]

@@ -101,4 +101,5 @@ def r3m2_reference(mjcf_path=None) -> Dynamics:
         has_payload=True,
         mjcf_path=mjcf_path,
         kind="reference",
+        cache_key="reference-r3m2",  # the closed form is code: compile_cache.CODE_KEY covers its changes
     )

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import time
+
+from jaxocp.compile_cache import STATS
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import interpolate
 from jaxocp.problem import TimeOptimalProblem
@@ -52,7 +55,10 @@ def solve(
         raise JaxocpInputError(f"unknown solver {solver!r}; available: {list(SOLVERS)}")
     if not isinstance(problem, TimeOptimalProblem):
         raise JaxocpInputError(f"problem must be a TimeOptimalProblem, got {type(problem).__name__}")
+    before = dict(STATS)
+    t0 = time.perf_counter()
     tr = build(problem)
+    build_s = time.perf_counter() - t0
     z0, lam0 = None, None
     if warm_start is not None:
         z0 = warm_start_point(tr, warm_start)
@@ -74,6 +80,14 @@ def solve(
 
         sol = solve_ipopt(tr, z0=z0, options=_checked(options, kind, solver), lam0=lam0, open_loop=open_loop)
     object.__setattr__(sol, "options", _options_dict(options or kind()))
+    sol.timings.update(
+        build_s=build_s,
+        solve_s=sol.wall_s,
+        solver_compile_s=sol.compile_s,
+        traced_s=STATS["trace_s"] - before["trace_s"],
+        export_loaded_s=STATS["load_s"] - before["load_s"],
+        compiled_s=STATS["compile_s"] - before["compile_s"],
+    )
     return sol
 
 

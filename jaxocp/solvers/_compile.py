@@ -1,9 +1,12 @@
-"""Ahead-of-time compiled solver executables, cached per process by problem structure and batch shape."""
+"""Compiled solver executables, cached per process and (through :mod:`jaxocp.compile_cache`) on disk, keyed by
+the problem's content: model hash, node count, bounds, options and batch shape (tasks are traced)."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+
+from jaxocp.compile_cache import CachedFunction
 
 import jax
 
@@ -11,18 +14,28 @@ _EXECUTABLES: dict = {}
 
 
 def structure_key(problem) -> tuple:
-    """What a compiled solve depends on: the model object, node count and bounds (tasks are traced)."""
-    return (id(problem.dynamics), problem.nodes, problem.bounds_key)
+    """What a compiled solve depends on besides the task: the model's content key (the model object itself
+    where it has none, which keeps it alive so its id is never reused), node count, bounds and effort weight."""
+    dyn = problem.dynamics
+    return (dyn.cache_key or dyn, problem.nodes, problem.bounds_key)
+
+
+def _content(key) -> bool:
+    """Whether a key names contents only (no live objects), so it can key files on disk."""
+    if isinstance(key, tuple | list):
+        return all(_content(k) for k in key)
+    return isinstance(key, str | int | float | bool | type(None)) or hasattr(key, "_asdict")
 
 
 def executable(key: tuple, make: Callable[[], Callable], *args) -> tuple[Callable, float]:
     """Compiled ``jax.jit(make())`` for ``args``' shapes; returns (executable, compile seconds, 0 on a hit)."""
-    shapes = tuple((a.shape, a.dtype) for a in jax.tree.leaves(args))
+    shapes = tuple((a.shape, str(a.dtype)) for a in jax.tree.leaves(args))
     full = (key, shapes)
     if full in _EXECUTABLES:
         return _EXECUTABLES[full], 0.0
     t0 = time.perf_counter()
-    exe = jax.jit(make()).lower(*args).compile()
+    fn = CachedFunction(repr(key) if _content(key) else None, make)
+    exe = fn.compile(*args)
     _EXECUTABLES[full] = exe
     return exe, time.perf_counter() - t0
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jaxocp._setup  # noqa: F401  (filters jaxopt's deprecation warning)
+from jaxocp.compile_cache import register_types
 from jaxocp.solution import DEFECT_TOL, Solution, make_solution
 from jaxocp.solvers._compile import compile_and_run, structure_key
 from jaxocp.transcription import Task, Transcription, task_of
@@ -47,6 +48,9 @@ class ALResult(NamedTuple):
     inner_total: Array
     max_raw_defect: Array
     converged: Array
+
+
+register_types(ALResult)
 
 
 def integral_form(D: np.ndarray) -> np.ndarray:

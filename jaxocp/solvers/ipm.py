@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 from typing import NamedTuple
 
+from jaxocp.compile_cache import register_types
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution, make_solution
@@ -84,6 +85,9 @@ class IPMResult(NamedTuple):
     code: Array
     kkt_error: Array
     mu: Array
+
+
+register_types(IPMResult)
 
 
 def _dense_hessian(tr: Transcription, vals: Array) -> Array:

@@ -41,20 +41,22 @@ class IpoptOptions:
 
 
 class _Callbacks:
-    """The cyipopt problem object: numpy in, numpy out, jitted JAX inside, with time accounting."""
+    """The cyipopt problem object: numpy in, numpy out, jitted JAX inside, with time accounting. The model is
+    only ever called through its node functions (kept on disk by :mod:`jaxocp.compile_cache`), so a warm start
+    traces nothing of MJX; the transcription's own small jits trace in milliseconds."""
 
     def __init__(self, tr: Transcription, task: Task):
         self.tr, self.task = tr, task
         dyn = tr.problem.dynamics
         # the task is an argument, not a closure: its start, goal and load are not baked into the executables
         self._unpack = jax.jit(tr.unpack)
-        self._con = jax.jit(tr.constraints)
+        self._defects = jax.jit(tr.scaled_defects)
         self._jac = jax.jit(tr.jacobian_from_nodes)
         self._hess = jax.jit(tr.hessian_from_nodes)
         self._mu = jax.jit(tr.multipliers_raw)
         # the executables that build() probed the sparsity with: no further compile (the cover-restricted
         # Hessian would save ~1/3 of its directions but cost a second compile, ~25 s cold for MJX R3M2)
-        self._node_jac, self._node_hess = dyn.node_jacobians, dyn.node_hessians
+        self._node_rhs, self._node_jac, self._node_hess = dyn.node_rhs, dyn.node_jacobians, dyn.node_hessians
         self.eval_s = 0.0
         self.iterations = 0
 
@@ -66,7 +68,8 @@ class _Callbacks:
 
     def constraints(self, z):
         t0 = time.perf_counter()
-        out = np.asarray(self._con(jnp.asarray(z), self.task))
+        tf, X, U = self._unpack(jnp.asarray(z), self.task)
+        out = np.asarray(self._defects(tf, X, self._node_rhs(X, U, self.task.load_kg)))
         self.eval_s += time.perf_counter() - t0
         return out
 

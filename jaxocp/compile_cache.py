@@ -1,0 +1,142 @@
+"""Keep what was traced: jit-compiled functions whose traced and lowered form (StableHLO, through ``jax.export``)
+is stored on disk under a content key, so a new process neither re-traces MJX nor recompiles (XLA's persistent
+cache holds the compiled code of the deserialised function).
+
+A key names everything the function depends on: the caller's content key (for a model, a hash of the compiled
+MjModel; for a solve, the model's key, node count, bounds and options), the argument shapes and dtypes, and
+:data:`CODE_KEY` (jaxocp's own source files and the jax, jaxlib and MuJoCo versions), so a changed model, option
+or jaxocp never reuses a stale executable. The first call always runs the deserialised (or freshly exported)
+function, so cold and warm runs give bit-identical results.
+
+Under a JAX transformation (an argument is a tracer, e.g. inside a vmapped batch solve) the function is traced
+as usual: ``jax.export`` has no batching rule.
+
+:data:`STATS` accumulates the seconds spent tracing/exporting, loading and compiling, per process.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+
+import jaxocp._setup as _setup
+
+import jax
+import numpy as np
+
+STATS = {"trace_s": 0.0, "load_s": 0.0, "compile_s": 0.0, "exported": 0, "loaded": 0, "traced_under_transform": 0}
+"""Per-process seconds spent exporting (trace + lower), loading exports, and compiling (first call of each
+executable, including XLA's persistent-cache lookup); counts of exports written and loaded."""
+
+
+def _code_key() -> str:
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(path.read_bytes())
+    for dist in ("jax", "jaxlib", "mujoco", "mujoco-mjx"):
+        try:
+            h.update(f"{dist}={metadata.version(dist)}".encode())
+        except metadata.PackageNotFoundError:
+            h.update(f"{dist}=none".encode())
+    h.update(str(jax.config.jax_enable_x64).encode())
+    return h.hexdigest()[:16]
+
+
+CODE_KEY = _code_key()
+
+
+def export_dir() -> Path | None:
+    """Folder of the stored exports (beside XLA's cache), or None when the cache is off."""
+    return None if _setup.CACHE_DIR is None else Path(_setup.CACHE_DIR + "-export")
+
+
+def _register(*types) -> None:
+    for t in types:
+        try:
+            jax.export.register_namedtuple_serialization(t, serialized_name=f"{t.__module__}.{t.__qualname__}")
+        except ValueError:  # registered already
+            pass
+
+
+def register_types(*types) -> None:
+    """Make NamedTuple argument/result types serialisable in exports (idempotent)."""
+    _register(*types)
+
+
+def _signature(args) -> tuple:
+    leaves, tree = jax.tree.flatten(args)
+    return (str(tree),) + tuple((tuple(np.shape(x)), str(jax.numpy.result_type(x))) for x in leaves)
+
+
+def _is_traced(args) -> bool:
+    return any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(args))
+
+
+class CachedFunction:
+    """``jax.jit(make())`` whose traced form is stored on disk under ``key`` (plus shapes and code)."""
+
+    def __init__(self, key: str | None, make: Callable[[], Callable]):
+        self.key, self.make = key, make
+        self._jit: Callable | None = None
+        self._calls: dict[tuple, Callable] = {}
+
+    def _plain(self) -> Callable:
+        if self._jit is None:
+            self._jit = jax.jit(self.make())
+        return self._jit
+
+    def __call__(self, *args):
+        if self.key is None:
+            return self._plain()(*args)
+        if _is_traced(args):
+            STATS["traced_under_transform"] += 1
+            return self._plain()(*args)
+        sig = _signature(args)
+        call = self._calls.get(sig)
+        if call is None:
+            call = self._calls[sig] = jax.jit(self._exported(args, sig).call)
+            t0 = time.perf_counter()
+            out = jax.block_until_ready(call(*args))
+            STATS["compile_s"] += time.perf_counter() - t0
+            return out
+        return call(*args)
+
+    def compile(self, *args) -> Callable:
+        """Ahead-of-time compiled executable for these (concrete, strongly typed) arguments."""
+        t0 = time.perf_counter()
+        if self.key is None:
+            exe = self._plain().lower(*args).compile()
+        else:
+            exe = jax.jit(self._exported(args, _signature(args)).call).lower(*args).compile()
+        STATS["compile_s"] += time.perf_counter() - t0
+        return exe
+
+    def _exported(self, args, sig: tuple):
+        digest = hashlib.sha256(f"{CODE_KEY}|{self.key}|{sig}".encode()).hexdigest()[:32]
+        folder = export_dir()
+        path = None if folder is None else folder / f"{digest}.jaxexport"
+        if path is not None and path.is_file():
+            t0 = time.perf_counter()
+            try:
+                exp = jax.export.deserialize(bytearray(path.read_bytes()))
+                STATS["load_s"] += time.perf_counter() - t0
+                STATS["loaded"] += 1
+                return exp
+            except Exception:  # noqa: BLE001  (a truncated or foreign file: export again)
+                path.unlink(missing_ok=True)
+        t0 = time.perf_counter()
+        structs = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), jax.numpy.result_type(x)), args)
+        exp = jax.export.export(self._plain())(*structs)
+        STATS["trace_s"] += time.perf_counter() - t0
+        STATS["exported"] += 1
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".tmp{time.monotonic_ns()}")
+            tmp.write_bytes(exp.serialize())
+            tmp.replace(path)  # atomic: a concurrent reader sees a whole file or none
+        return exp
