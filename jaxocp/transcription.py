@@ -27,11 +27,14 @@ node Hessians (probed at random points). Dense solvers get J = A + N (A constant
 
 from __future__ import annotations
 
+import hashlib
+import os
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 from typing import NamedTuple
 
-from jaxocp.compile_cache import register_types
+from jaxocp.compile_cache import CODE_KEY, export_dir, register_types
 from jaxocp.dynamics.base import RHS, Array, Dynamics, hessian_cover
 from jaxocp.lgl import LGL
 from jaxocp.problem import TimeOptimalProblem
@@ -79,19 +82,43 @@ def _probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale)
     """Structural nonzeros of df/dx (nx, nx), df/du (nx, nu) and of the Hessian of mu . f over w = (x, u).
 
     Probed at n random nodes with the same compiled node functions the solvers use (so it costs no extra
-    compile); an entry is kept if it is nonzero at any of them.
+    compile); an entry is kept if it is nonzero at any of them. Kept on disk beside the traced functions, so a
+    warm ipm or al start loads no derivative executable it does not use.
     """
     rng = np.random.default_rng(12345)
     nx, nu = dyn.nx, dyn.nu
-    X = jnp.asarray(x_center + rng.uniform(-0.9, 0.9, (n, nx)) * x_scale)
-    U = jnp.asarray(u_center + rng.uniform(-0.9, 0.9, (n, nu)) * u_scale)
-    mu = jnp.asarray(rng.normal(size=(n, nx)))
-    load = jnp.float64(rng.uniform(0.5, 10.0))
+    X = x_center + rng.uniform(-0.9, 0.9, (n, nx)) * x_scale
+    U = u_center + rng.uniform(-0.9, 0.9, (n, nu)) * u_scale
+    mu = rng.normal(size=(n, nx))
+    load = rng.uniform(0.5, 10.0)
+    stored = pattern_file(dyn, X, U, mu, load)
+    if stored is not None and stored.is_file():
+        with np.load(stored) as f:
+            return f["jx"], f["ju"], f["h"]
+    X, U, mu, load = jnp.asarray(X), jnp.asarray(U), jnp.asarray(mu), jnp.float64(load)
     _, JX, JU = dyn.node_jacobians(X, U, load)
+    px, pu = (np.asarray(JX) != 0).any(0), (np.asarray(JU) != 0).any(0)
     if not dyn.exact_hessian:  # no second derivatives: dense node blocks (unused by quasi-Newton solvers)
-        return (np.asarray(JX) != 0).any(0), (np.asarray(JU) != 0).any(0), np.ones((nx + nu, nx + nu), bool)
+        return px, pu, np.ones((nx + nu, nx + nu), bool)
     _, H = dyn.node_hessians(X, U, mu, load)
-    return (np.asarray(JX) != 0).any(0), (np.asarray(JU) != 0).any(0), (np.asarray(H) != 0).any(0)
+    ph = (np.asarray(H) != 0).any(0)
+    if stored is not None:
+        stored.parent.mkdir(parents=True, exist_ok=True)
+        tmp = stored.with_suffix(f".tmp{os.getpid()}.npz")
+        np.savez(tmp, jx=px, ju=pu, h=ph)
+        tmp.replace(stored)
+    return px, pu, ph
+
+
+def pattern_file(dyn: Dynamics, *probe) -> Path | None:
+    """Where the probed sparsity of this model at these probe points is kept (None: not kept)."""
+    folder = export_dir()
+    if folder is None or dyn.cache_key is None or not dyn.exact_hessian:
+        return None
+    h = hashlib.sha256(f"{CODE_KEY}|{dyn.cache_key}".encode())
+    for arr in probe:
+        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    return folder / f"pattern-{h.hexdigest()[:32]}.npz"
 
 
 @dataclass(frozen=True, eq=False)

@@ -61,3 +61,21 @@ def test_bad_input_errors(args, message):
     res = run_cli(*args, timeout=120)
     assert res.returncode == 1
     assert message in res.stderr and "Traceback" not in res.stderr
+
+
+def test_tasks_file_one_json_per_task(tmp_path):
+    tasks = tmp_path / "tasks.csv"
+    tasks.write_text('q0,qf,load\n"0 -1.5 0","1 -1.95 1",0\n"-0.5 -1 0.2","0.3 -1.4 -0.6",5\n')
+    res = run_cli("solve", "r3m2", "--dynamics", "ref", "--nodes", "10", "--tasks", str(tasks))
+    assert res.returncode == 0, res.stderr
+    lines = [json.loads(line) for line in res.stdout.splitlines()]
+    assert [r["task"] for r in lines] == [0, 1] and [r["load"] for r in lines] == [0.0, 5.0]
+    assert lines[1]["q0"] == [-0.5, -1.0, 0.2] and all(r["status"] == "converged" for r in lines)
+    assert "2/2 tasks converged" in res.stderr
+    jsonl = tmp_path / "tasks.jsonl"
+    jsonl.write_text('{"q0": [0, -1.5, 0], "qf": [1, -1.95, 1], "load": 2}\n{"q0": [0, 3, 0], "qf": [1, -1.95, 1]}\n')
+    res = run_cli("solve", "r3m2", "--dynamics", "ref", "--nodes", "10", "--tasks", str(jsonl), timeout=120)
+    assert res.returncode == 1 and "q0[1] (q2) = 3 is outside [-2.01, 2.01]" in res.stderr and res.stdout == ""
+    jsonl.write_text('{"q0": [0, -1.5, 0], "goal": [1, -1.95, 1]}\n')
+    res = run_cli("solve", "r3m2", "--tasks", str(jsonl), timeout=120)
+    assert res.returncode == 1 and "unknown fields ['goal']" in res.stderr
