@@ -49,8 +49,11 @@ def test_solution_carries_its_verification(sol_mjx):
     np.testing.assert_allclose(sol.tau, sol.u * np.array([-126.0, 252.0, 72.0]), rtol=1e-12)
     mid = sol.interpolate([0.0, sol.t[7], sol.tf])
     np.testing.assert_allclose(mid["q"][1], sol.q[7], atol=1e-12)
-    # open loop in MuJoCo's RK4: the interpolated controls reach the goal closely
-    assert sol.open_loop["max_terminal_q_error_rad"] < 1e-3
+    # open loop in MuJoCo's RK4 under the exported controls (piecewise linear, inside the bounds): they are not
+    # the bang-bang switching the LGL polynomial's controls represent, so the run ends 2.4e-2 rad from the goal
+    # (measured; the unbounded LGL controls gave 2e-5 rad but leave the voltage bound by 36 %)
+    assert sol.open_loop["controls"].startswith("exported")
+    assert 5e-3 < sol.open_loop["max_terminal_q_error_rad"] < 5e-2
     d = sol.to_dict()
     for key in (
         "robot",

@@ -196,6 +196,7 @@ def test_equality_needs_lock_and_lock_welds_the_joints(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
+        (("--q0", "0,0,-1", "--qf", "key:ready"), "q0 must have 7 entries"),
         (("--q0", "key:home", "--qf", "0,0,0"), "qf must have 7 entries"),
         (
             ("--q0", "0,0.2,0,0.0,0,1.9,0.8", "--qf", "key:ready"),
