@@ -294,6 +294,23 @@ def _write_sweep(sols, out: Path, rate_hz: float, interp: str) -> None:
     _log(f"jaxocp: wrote {out}/sweep.csv and member_000..{len(sols) - 1:03d}/")
 
 
+def _cmd_plot(args: argparse.Namespace) -> int:
+    import jaxocp
+    from jaxocp.plotting import plot_solutions
+
+    sols = [jaxocp.load_solution(p) for p in args.solutions]
+    first = sols[0].problem
+    for path, s in zip(args.solutions, sols, strict=True):
+        if s.problem.dynamics.joint_names != first.dynamics.joint_names:
+            raise JaxocpInputError(f"{path} is for another robot than {args.solutions[0]}; overlay one robot's plans")
+    labels = args.labels.split(",") if args.labels else None
+    if labels is not None and len(labels) != len(sols):
+        raise JaxocpInputError(f"--labels needs {len(sols)} names, got {len(labels)}")
+    out = plot_solutions(sols, labels, args.out, title=args.title or "", interp=args.interp)
+    _log(f"jaxocp: wrote {out}")
+    return 0
+
+
 def _cmd_crosscheck(args: argparse.Namespace) -> int:
     import jaxocp
     from jaxocp.fmu import build_fmu, crosscheck
@@ -402,6 +419,13 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--payload-body", default=None, help="body that carries the load")
     i.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
     i.set_defaults(func=_cmd_inspect)
+    f = sub.add_parser("plot", help="figure of saved solutions: controls in % of limit, q, qd, bounds, active arcs")
+    f.add_argument("solutions", nargs="+", help="solution.json files (overlaid; one robot)")
+    f.add_argument("--out", default="plot.png", help="PNG to write (default plot.png)")
+    f.add_argument("--labels", default=None, help="legend entries, comma-separated (default: solver, load, t_f)")
+    f.add_argument("--title", default=None, help="figure title")
+    f.add_argument("--interp", default="hermite", choices=("hermite", "lgl"), help="lines between the nodes")
+    f.set_defaults(func=_cmd_plot)
     c = sub.add_parser("crosscheck", help="compare an FMU's forward dynamics with the MJX model")
     c.add_argument("robot", help=f"robot preset: {', '.join(sorted(PRESETS))}")
     c.add_argument("--fmu", default=None, help="FMU path (default: build one from the robot's tabulated data)")

@@ -1,4 +1,6 @@
-"""Figures in the style of the paper's Figures 4 and 5: controls, joint positions and joint velocities."""
+"""Figures in the style of the paper's Figures 4 and 5: per joint, the control effort in % of its limit, the
+position and the velocity over time, with the bounds drawn and the arcs where a bound is active marked; several
+solutions (a payload sweep) overlaid with a legend."""
 
 from __future__ import annotations
 
@@ -9,49 +11,117 @@ from jaxocp.solution import Solution
 
 import numpy as np
 
+ACTIVE_TOL = 1e-3
+"""A node value within this fraction of its range's half-width of a bound counts as on the bound."""
+
+
+def _percent(values: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """Values as % of their limit: 100 at the upper bound, -100 at the lower one (through the range's centre)."""
+    centre, half = bounds.mean(axis=1), 0.5 * (bounds[:, 1] - bounds[:, 0])
+    return 100.0 * (values - centre) / half
+
+
+def _active_spans(t: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
+    """Time spans (s) of consecutive nodes that are on a bound."""
+    spans, start = [], None
+    for k, flag in enumerate(on):
+        if flag and start is None:
+            start = k
+        if start is not None and (not flag or k == len(on) - 1):
+            end = k if flag else k - 1
+            if end > start:
+                spans.append((t[start], t[end]))
+            start = None
+    return spans
+
 
 def plot_solutions(
-    solutions: Sequence[Solution], labels: Sequence[str], path: str | Path, title: str = "", dense: int = 300
-) -> Path:
-    """Overlay solutions (one column each of u, q, qd per joint) and save a PNG; returns the path.
+    solutions: Sequence[Solution],
+    labels: Sequence[str] | None = None,
+    path: str | Path | None = None,
+    title: str = "",
+    dense: int = 400,
+    interp: str = "hermite",
+):
+    """Overlay solutions (rows: joints; columns: control in % of its limit, q, qd) and save a PNG if ``path``.
 
-    Node values are marked; lines are the Lagrange interpolants on ``dense`` points; dashed lines are the bounds
-    of the first solution's problem.
+    Lines are the exported trajectory (``interp="lgl"``: the collocation polynomial), markers the nodes, dashed
+    lines the bounds (of the first solution's problem), shaded spans the arcs where a bound is active.
+    Returns the path (or the matplotlib figure when ``path`` is None).
     """
     import matplotlib
 
-    matplotlib.use("Agg")
+    if path is not None:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    nq = solutions[0].q.shape[1]
-    fig, axes = plt.subplots(nq, 3, figsize=(12, 2.4 * nq), sharex="col", squeeze=False)
+    if not solutions:
+        from jaxocp.errors import JaxocpInputError
+
+        raise JaxocpInputError("plot needs at least one solution")
+    labels = labels or [f"{s.solver}, {s.problem.load_kg:g} kg: t_f = {s.tf:.5f} s" for s in solutions]
+    prob = solutions[0].problem
+    dyn = prob.dynamics
+    nq, nu = dyn.nq, dyn.nu
+    rows = max(nq, nu)
+    fig, axes = plt.subplots(rows, 3, figsize=(13, 2.3 * rows + 0.8), sharex=True, squeeze=False)
+    bounds = {"q": prob.q_bounds, "qd": prob.qd_bounds}
     for sol, label in zip(solutions, labels, strict=True):
         t = np.linspace(0.0, sol.tf, dense)
-        curves = sol.interpolate(t)
-        for j in range(nq):
-            for col, key in enumerate(("u", "q", "qd")):
+        curve = sol.sample(t, interp=interp)
+        u_pct, u_nodes = _percent(curve["u"], sol.problem.u_bounds), _percent(sol.u, sol.problem.u_bounds)
+        color = None
+        for j in range(rows):
+            if j < nu:
+                (line,) = axes[j, 0].plot(t, u_pct[:, j], lw=1.2, label=label if j == 0 else None, color=color)
+                color = line.get_color()
+                axes[j, 0].plot(sol.t, u_nodes[:, j], "v", ms=3, color=color)
+                _shade(axes[j, 0], sol.t, np.abs(u_nodes[:, j]) >= 100 * (1 - ACTIVE_TOL), color)
+            for col, key in ((1, "q"), (2, "qd")):
+                if j >= nq:
+                    continue
                 ax = axes[j, col]
-                if j < curves[key].shape[1]:
-                    (line,) = ax.plot(t, curves[key][:, j], lw=1.2, label=label if j == 0 else None)
-                    ax.plot(sol.t, getattr(sol, key)[:, j], "v", ms=3, color=line.get_color())
-    units = {"u": "u", "q": "q (rad)", "qd": "qd (rad/s)"}
-    prob = solutions[0].problem
-    bounds = {"u": prob.u_bounds, "q": prob.q_bounds, "qd": prob.qd_bounds}
-    for j in range(nq):
-        for col, key in enumerate(("u", "q", "qd")):
-            if j < bounds[key].shape[0]:  # the bound intervals, dashed
-                for v in bounds[key][j]:
-                    axes[j, col].axhline(v, color="0.5", lw=0.8, ls="--")
-            axes[j, col].set_ylabel(f"{units[key]} {j + 1}")
+                (line,) = ax.plot(t, curve[key][:, j], lw=1.2, color=color)
+                color = line.get_color()
+                nodes = getattr(sol, key)[:, j]
+                ax.plot(sol.t, nodes, "v", ms=3, color=color)
+                b = sol.problem.q_bounds if key == "q" else sol.problem.qd_bounds
+                half = 0.5 * (b[j, 1] - b[j, 0])
+                on = (nodes >= b[j, 1] - ACTIVE_TOL * half) | (nodes <= b[j, 0] + ACTIVE_TOL * half)
+                _shade(ax, sol.t, on, color)
+    units = {"q": "rad", "qd": "rad/s"}
+    for j in range(rows):
+        if j < nu:
+            axes[j, 0].axhline(100, color="0.5", lw=0.8, ls="--")
+            axes[j, 0].axhline(-100, color="0.5", lw=0.8, ls="--")
+            axes[j, 0].set_ylabel(f"{dyn.actuator_names[j]}\n% of limit")
+        else:
+            axes[j, 0].set_visible(False)
+        for col, key in ((1, "q"), (2, "qd")):
+            ax = axes[j, col]
+            if j >= nq:
+                ax.set_visible(False)
+                continue
+            for v in bounds[key][j]:
+                ax.axhline(v, color="0.5", lw=0.8, ls="--")
+            ax.set_ylabel(f"{dyn.joint_names[j]}\n{key} ({units[key]})")
+        for col in range(3):
             axes[j, col].grid(alpha=0.3)
-    for col in range(3):
+    for col, name in enumerate(("control effort", "position", "velocity")):
+        axes[0, col].set_title(name)
         axes[-1, col].set_xlabel("t (s)")
-    axes[0, 0].legend(fontsize=8)
-    if title:
-        fig.suptitle(title)
+    axes[0, 0].legend(fontsize=8, loc="best")
+    fig.suptitle(title or f"{prob.name}: {prob.nodes} nodes (shaded: a bound is active; dashed: the bounds)")
     fig.tight_layout()
+    if path is None:
+        return fig
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _shade(ax, t: np.ndarray, on: np.ndarray, color) -> None:
+    for a, b in _active_spans(t, on):
+        ax.axvspan(a, b, color=color, alpha=0.12, lw=0)

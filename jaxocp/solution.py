@@ -114,6 +114,14 @@ class Solution:
 
         return write_csv(self, path, rate_hz, interp)
 
+    def plot(self, path=None, others=(), labels=None, interp: str = "hermite"):
+        """Figure of this solution (and ``others`` overlaid): control effort in % of its limit, q and qd per
+        joint, bounds dashed, active arcs shaded (see :func:`jaxocp.plotting.plot_solutions`). Saves a PNG at
+        ``path`` and returns it, or returns the matplotlib figure."""
+        from jaxocp.plotting import plot_solutions
+
+        return plot_solutions([self, *others], labels, path, interp=interp)
+
     def save(self, path):
         """Write ``solution.json``-style JSON that :func:`jaxocp.load_solution` reads back; returns the path."""
         from jaxocp.io import save_solution

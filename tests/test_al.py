@@ -18,10 +18,10 @@ def pair():
 
 def test_al_status_is_honest_and_gap_is_small(pair):
     al, ref = pair
-    if al.status == "converged":
-        assert al.max_defect <= 1e-8 and al.max_bound_violation <= 1e-9
-    else:
-        assert al.status == "max_iterations" and al.max_defect > 1e-8
+    # measured on the Table 1 task at 20 nodes: the AL stalls with a raw defect of ~4.7e-3 (the solver notes'
+    # stall) and must say so
+    assert al.status == "max_iterations" and not al.converged
+    assert 1e-3 < al.max_defect < 1e-2
     assert al.timings["max_raw_defect"] == pytest.approx(al.max_defect, rel=1e-6)
     assert abs(al.tf - ref.tf) / ref.tf < 0.02  # within the 0.5-2 % stall band of the solver notes
     assert al.max_bound_violation <= 1e-9  # L-BFGS-B keeps the box exactly
