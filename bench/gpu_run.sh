@@ -1,6 +1,12 @@
 #!/usr/bin/env bash
 # One GPU call: install the carried cp312 wheels (no network there), then run the batched-ipm benchmark.
 # Usage (on the device machine): bash bench/gpu_run.sh ROBOT EFFORT SIZES...   (JSON to $OUT, else bench/results)
+# The wheels (cp312, manylinux), fetched here into wheels/ (gitignored) and carried with the call:
+#   pip download --only-binary=:all: --python-version 3.12 --platform manylinux_2_28_x86_64 \
+#     --platform manylinux2014_x86_64 --platform manylinux_2_17_x86_64 --platform any --no-deps -d wheels \
+#     mujoco==4.0.1 mujoco-core==4.0.1 mujoco-studio==4.0.1 mujoco-studio-wasm==4.0.1 mujoco-mjx==3.17.0 \
+#     jaxopt==0.8.5 optax==0.2.9 fmpy==0.3.32 cyipopt-wheels flatbuffers glfw pyopengl websockets absl-py etils \
+#     trimesh importlib_resources zipp fsspec
 set -uo pipefail
 robot=$1; effort=$2; shift 2
 out=${OUT:-bench/results}

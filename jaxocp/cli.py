@@ -27,6 +27,16 @@ def _position(text: str) -> list[float] | str:
     return text if text.startswith("key:") else _floats(text)
 
 
+def _rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a sample rate > 0 Hz, got {text!r}")
+    return value
+
+
 def _names(text: str) -> tuple[str, ...]:
     return tuple(v.strip() for v in text.split(",") if v.strip())
 
@@ -376,7 +386,7 @@ def _add_model_args(p: argparse.ArgumentParser, presets) -> None:
 
 def _add_output_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="folder for solution.json, trajectory.csv and plot.png")
-    p.add_argument("--rate", type=float, default=1000.0, help="trajectory.csv sample rate in Hz (default 1000)")
+    p.add_argument("--rate", type=_rate, default=1000.0, help="trajectory.csv sample rate in Hz (default 1000)")
     p.add_argument(
         "--interp",
         default="hermite",
