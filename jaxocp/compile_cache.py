@@ -55,17 +55,13 @@ def export_dir() -> Path | None:
     return None if _setup.CACHE_DIR is None else Path(_setup.CACHE_DIR + "-export")
 
 
-def _register(*types) -> None:
+def register_types(*types) -> None:
+    """Make NamedTuple argument/result types serialisable in exports (idempotent)."""
     for t in types:
         try:
             jax.export.register_namedtuple_serialization(t, serialized_name=f"{t.__module__}.{t.__qualname__}")
         except ValueError:  # registered already
             pass
-
-
-def register_types(*types) -> None:
-    """Make NamedTuple argument/result types serialisable in exports (idempotent)."""
-    _register(*types)
 
 
 def _signature(args) -> tuple:

@@ -129,12 +129,12 @@ def lock_joints(spec: mujoco.MjSpec, names: tuple[str, ...], label: str, model: 
     for t in range(model.ntendon):
         adr, num = model.tendon_adr[t], model.tendon_num[t]
         members = {
-            _name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.wrap_objid[w]))
+            object_name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.wrap_objid[w]))
             for w in range(adr, adr + num)
             if int(model.wrap_type[w]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
         }
         if members & locked:
-            tname = _name(model, mujoco.mjtObj.mjOBJ_TENDON, t)
+            tname = object_name(model, mujoco.mjtObj.mjOBJ_TENDON, t)
             if members - locked:
                 raise JaxocpInputError(
                     f"{label}: tendon {tname!r} couples locked joints {sorted(members & locked)} with free ones "
@@ -221,7 +221,8 @@ def compile_spec(spec: mujoco.MjSpec, label: str) -> mujoco.MjModel:
         raise JaxocpInputError(f"{label}: MuJoCo cannot compile the model: {str(exc).strip()}") from None
 
 
-def _name(model: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str:
+def object_name(model: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str:
+    """The name of object ``i`` of a kind, or "joint #3" style for unnamed ones."""
     return mujoco.mj_id2name(model, obj, i) or f"{obj.name.removeprefix('mjOBJ_').lower()} #{i}"
 
 
@@ -250,13 +251,13 @@ def analyse_actuators(model: mujoco.MjModel, label: str) -> tuple[ActuatorInfo, 
         if int(model.actuator_trntype[i]) in (int(_TRN.mjTRN_JOINT), int(_TRN.mjTRN_JOINTINPARENT)):
             njnt_act[model.actuator_trnid[i, 0]] += 1
     for i in range(model.nu):
-        name = _name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i)
+        name = object_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i)
         trn = int(model.actuator_trntype[i])
         tid = int(model.actuator_trnid[i, 0])
         if trn in (int(_TRN.mjTRN_JOINT), int(_TRN.mjTRN_JOINTINPARENT)):
-            target = f"joint {_name(model, mujoco.mjtObj.mjOBJ_JOINT, tid)}"
+            target = f"joint {object_name(model, mujoco.mjtObj.mjOBJ_JOINT, tid)}"
         elif trn == int(_TRN.mjTRN_TENDON):
-            target = f"tendon {_name(model, mujoco.mjtObj.mjOBJ_TENDON, tid)}"
+            target = f"tendon {object_name(model, mujoco.mjtObj.mjOBJ_TENDON, tid)}"
         else:
             kind = {
                 int(_TRN.mjTRN_SITE): "site",
@@ -356,7 +357,7 @@ def check_model(model: mujoco.MjModel, label: str) -> list[str]:
         raise JaxocpInputError(f"{label}: the model has no joints")
     bad = [i for i in range(model.njnt) if int(model.jnt_type[i]) not in _SUPPORTED_JOINTS]
     if bad:
-        names = [_name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in bad]
+        names = [object_name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in bad]
         kinds = [mujoco.mjtJoint(int(model.jnt_type[i])).name.removeprefix("mjJNT_").lower() for i in bad]
         raise JaxocpInputError(
             f"{label}: joints {names} are {kinds} joints; jaxocp plans fixed-base arms of hinge and slide joints "
@@ -365,7 +366,7 @@ def check_model(model: mujoco.MjModel, label: str) -> list[str]:
     if model.nq != model.nv:
         raise JaxocpInputError(f"{label}: nq ({model.nq}) != nv ({model.nv})")
     if model.neq:
-        names = [_name(model, mujoco.mjtObj.mjOBJ_EQUALITY, i) for i in range(model.neq)]
+        names = [object_name(model, mujoco.mjtObj.mjOBJ_EQUALITY, i) for i in range(model.neq)]
         raise JaxocpInputError(
             f"{label}: equality constraints {names} couple joints, which jaxocp does not model; hold the joints "
             "they involve fixed with lock=[...] (CLI: --lock j1,j2) or remove the <equality> elements"
@@ -381,25 +382,20 @@ def check_model(model: mujoco.MjModel, label: str) -> list[str]:
     for what, arr in unsupported.items():
         if np.any(np.asarray(arr) != 0):
             raise JaxocpInputError(f"{label}: {what} is set, which MuJoCo MJX does not implement; remove it")
-    moved = np.zeros(model.nv, bool)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    for i in range(model.nu):
-        moved |= data.actuator_moment[i] != 0 if data.actuator_moment.ndim == 2 else False
-    if data.actuator_moment.ndim != 2:  # sparse moment storage (MuJoCo >= 3.2)
-        dense = np.zeros((model.nu, model.nv))
-        mujoco.mju_sparse2dense(dense, data.actuator_moment, data.moment_rownnz, data.moment_rowadr, data.moment_colind)
-        moved = (dense != 0).any(axis=0)
-    idle = [_name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.dof_jntid[d])) for d in np.nonzero(~moved)[0]]
+    moment = np.zeros((model.nu, model.nv))  # actuator_moment is stored sparse (MuJoCo >= 3.2)
+    mujoco.mju_sparse2dense(moment, data.actuator_moment, data.moment_rownnz, data.moment_rowadr, data.moment_colind)
+    moved = (moment != 0).any(axis=0)
+    idle = [object_name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.dof_jntid[d])) for d in np.nonzero(~moved)[0]]
     if idle:
         raise JaxocpInputError(
             f"{label}: joints {idle} have no actuator, so no trajectory can move them at will; add actuators or "
             "hold them fixed with lock=[...] (CLI: --lock)"
         )
     notes = []
-    friction = [
-        _name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.dof_jntid[d])) for d in np.nonzero(model.dof_frictionloss)[0]
-    ]
+    joint = mujoco.mjtObj.mjOBJ_JOINT
+    friction = [object_name(model, joint, int(model.dof_jntid[d])) for d in np.nonzero(model.dof_frictionloss)[0]]
     if friction or np.any(model.tendon_frictionloss != 0):
         notes.append(
             f"frictionloss of {friction or 'tendons'} is dropped: dry friction is not smooth, so the planned "
@@ -444,15 +440,15 @@ def load_arm(path: str | Path, lock: tuple[str, ...] = ()) -> ArmModel:
 
 def _keyframes(model: mujoco.MjModel) -> dict:
     """name -> qpos of each keyframe, plus "__joints__": joint name -> qpos address (to re-map after locking)."""
-    keys = {_name(model, mujoco.mjtObj.mjOBJ_KEY, i): model.key_qpos[i].copy() for i in range(model.nkey)}
+    keys = {object_name(model, mujoco.mjtObj.mjOBJ_KEY, i): model.key_qpos[i].copy() for i in range(model.nkey)}
     keys["__joints__"] = {
-        _name(model, mujoco.mjtObj.mjOBJ_JOINT, j): int(model.jnt_qposadr[j]) for j in range(model.njnt)
+        object_name(model, mujoco.mjtObj.mjOBJ_JOINT, j): int(model.jnt_qposadr[j]) for j in range(model.njnt)
     }
     return keys
 
 
 def _select_joints(qpos: np.ndarray, adr: dict[str, int], model: mujoco.MjModel) -> np.ndarray:
-    return np.array([qpos[adr[_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)]] for j in range(model.njnt)])
+    return np.array([qpos[adr[object_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)]] for j in range(model.njnt)])
 
 
 def custom_numeric(model: mujoco.MjModel, name: str, size: int) -> np.ndarray | None:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import jaxocp._setup  # noqa: F401  (x64, XLA flags, quiet MJX import)
 from jaxocp.dynamics.base import Array, Dynamics, Params
-from jaxocp.dynamics.mjcf_model import QD_MAX_FIELD, custom_numeric, load_arm
+from jaxocp.dynamics.mjcf_model import QD_MAX_FIELD, custom_numeric, load_arm, object_name
 from jaxocp.errors import JaxocpInputError
 
 import jax.numpy as jnp
@@ -30,7 +30,7 @@ def load_mjmodel(path: str | Path, lock: tuple[str, ...] = ()) -> mujoco.MjModel
 
 
 def _names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> tuple[str, ...]:
-    return tuple(mujoco.mj_id2name(model, obj, i) or f"{obj.name}{i}" for i in range(count))
+    return tuple(object_name(model, obj, i) for i in range(count))
 
 
 def payload_id(model: mujoco.MjModel, payload_body: str | None, label: str) -> int:
@@ -38,7 +38,7 @@ def payload_id(model: mujoco.MjModel, payload_body: str | None, label: str) -> i
     name = payload_body or "payload"
     pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
     if pid < 0 and payload_body is not None:
-        bodies = [b for b in _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)[1:]]
+        bodies = list(_names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)[1:])
         raise JaxocpInputError(f"{label}: payload_body {payload_body!r} is not a body of the model; bodies: {bodies}")
     return pid
 
