@@ -4,18 +4,21 @@ Usage: python bench/bench_ipm_batch.py [--robot r3m2|r3m1|rocr6] [--sizes 1 64 1
                                        [--dynamics mjx|ref] [--devices 1 2 4 8] [--batch-mode auto|vmap|map]
                                        [--effort-weight 0]
                                        [--out bench/results/ipm_batch.json]
-For each device count and batch size: compile time, wall time after compile, solves per second, converged
-fraction, iterations (with vmap a device's slice runs until its slowest member stops), the t_f of the paper's
-task (member 0), and the scaling efficiency against one device at the same batch size.
+For each device count and batch size: compile time, wall time after compile, solves per second, the converged
+and verified fractions (verified: converged, defect <= 1e-8 and bounds to 1e-9 at the nodes), verified solves
+per minute, iterations (with vmap a device's slice runs until its slowest member stops), the t_f of the
+paper's task (member 0), and the scaling efficiency against one device at the same batch size.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
+from jaxocp.solution import BOUND_TOL, DEFECT_TOL, verification_arrays
 from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions, run_ipm_batch
 from jaxocp.sweep import random_tasks
 from jaxocp.transcription import build, task_of
@@ -35,7 +38,13 @@ def run(
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
     _, compile_s, first_s, how = run_ipm_batch(tr, batch, z0, options, devices, mode)  # compile + warm-up
     res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode)
+    check = jax.jit(jax.vmap(lambda z, t: verification_arrays(tr, z, t)))
+    jax.block_until_ready(check(res.z, batch))  # compile
+    t0 = time.perf_counter()
+    defect, viol, _ = (np.asarray(a) for a in jax.block_until_ready(check(res.z, batch)))
+    verify_s = time.perf_counter() - t0
     codes = np.asarray(res.code)
+    verified = (codes == 0) & (defect <= DEFECT_TOL) & (viol <= BOUND_TOL)
     its = np.asarray(res.iterations)
     tf = np.asarray(res.z[:, 0]) * tr.tf_scale
     return {
@@ -48,7 +57,11 @@ def run(
         "wall_s": wall_s,
         "solves_per_s": size / wall_s,
         "us_per_solve": 1e6 * wall_s / size,
+        "verify_s": verify_s,
         "converged_fraction": float(np.mean(codes == 0)),
+        "verified_fraction": float(np.mean(verified)),
+        "verified_per_min": 60.0 * float(np.sum(verified)) / (wall_s + verify_s),
+        "max_defect_converged": float(defect[codes == 0].max()) if np.any(codes == 0) else None,
         "status_counts": {STATUS_CODES[int(c)]: int(np.sum(codes == c)) for c in np.unique(codes)},
         "iterations_max": int(its.max()),
         "iterations_median": float(np.median(its)),

@@ -323,22 +323,49 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:
     import jaxocp
-    from jaxocp.fmu import build_fmu, crosscheck
+    from jaxocp.fmu import VariableMap, build_fmu, crosscheck
     from jaxocp.fmu.builder import default_fmu_path
     from jaxocp.robots import table_of
 
-    problem = jaxocp.preset(args.robot, load_kg=args.load)
+    variables = VariableMap.parse(args.map) if args.map else None
+    if args.mjcf is not None and (args.q0 is None or args.qf is None):
+        from jaxocp.dynamics.mjx import from_mjcf
+
+        dyn = from_mjcf(args.mjcf, payload_body=args.payload_body, lock=tuple(args.lock or ()))
+        rng = np.where(np.isfinite(dyn.q_range), dyn.q_range, 0.0) if dyn.q_range is not None else None
+        mid = rng.mean(axis=1) if rng is not None else np.zeros(dyn.nq)  # any task: only samples are compared
+        args.q0 = mid if args.q0 is None else args.q0
+        args.qf = mid if args.qf is None else args.qf
+    problem = _problem(args, q0=args.q0, qf=args.qf)
+    control_unit = None
     path = args.fmu
-    if path is None:
+    if args.robot is not None:
         table = table_of(args.robot)
-        path = default_fmu_path(table)
-        _log(f"jaxocp: building {path} from the tabulated data of {table.name}...")
-        build_fmu(table, path)
+        control_unit = table.control_unit
+        if path is None:
+            path = default_fmu_path(table)
+            _log(f"jaxocp: building {path} from the tabulated data of {table.name}...")
+            build_fmu(table, path)
+    elif path is None:
+        raise JaxocpInputError("--mjcf needs --fmu PATH (jaxocp builds FMUs only for the presets' tabulated data)")
     solution = None
     if args.trajectory:
-        _log("jaxocp: solving the preset task for the trajectory check...")
+        _log("jaxocp: solving the task for the trajectory check...")
         solution = jaxocp.solve(problem, open_loop=False)
-    report = crosscheck(problem, path, samples=args.samples, rel_tol=args.rel_tol, solution=solution)
+    report = crosscheck(
+        problem,
+        path,
+        samples=args.samples,
+        rel_tol=args.rel_tol,
+        solution=solution,
+        variables=variables,
+        control_unit=control_unit,
+    )
+    m = report["mapping"]
+    _log(
+        f"jaxocp: FMU variables ({m['how']}): q = {', '.join(m['q'])}; qd = {', '.join(m['qd'])}; "
+        f"u = {', '.join(m['u'])}; load = {m['load']}" + "".join(f"\njaxocp:   {note}" for note in m["notes"])
+    )
     if "open_loop" in report:
         ol = report["open_loop"]
         _log(
@@ -437,9 +464,14 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--interp", default="hermite", choices=("hermite", "lgl"), help="lines between the nodes")
     f.set_defaults(func=_cmd_plot)
     c = sub.add_parser("crosscheck", help="compare an FMU's forward dynamics with the MJX model")
-    c.add_argument("robot", help=f"robot preset: {', '.join(sorted(PRESETS))}")
-    c.add_argument("--fmu", default=None, help="FMU path (default: build one from the robot's tabulated data)")
-    c.add_argument("--load", type=float, default=0.0, help="payload mass in kg (default 0)")
+    _add_model_args(c, PRESETS)
+    c.add_argument("--fmu", default=None, help="FMU path (default for presets: build one from their tabulated data)")
+    c.add_argument(
+        "--map",
+        default=None,
+        help="FMU variable names, e.g. q=axis[{i}].q,qd=axis[{i}].w,u=voltage[{i}],load=loadMass "
+        "(default: jaxocp's names, else inferred from the FMU's model structure)",
+    )
     c.add_argument("--samples", type=int, default=1000, help="random states/controls within the bounds")
     c.add_argument("--rel-tol", type=float, default=1e-9, help="relative qdd tolerance per joint")
     c.add_argument(

@@ -35,20 +35,32 @@ class Verification:
         return bool(self.max_defect <= defect_tol and self.max_bound_violation <= bound_tol)
 
 
+def verification_arrays(tr: Transcription, z, task: Task) -> tuple:
+    """(max raw defect, max bound violation (>= 0), max boundary error) of z as JAX scalars.
+
+    A pure function of (z, task), so it vmaps over a batch; :func:`verify` is its eager form for one point.
+    """
+    prob = tr.problem
+    tf, X, U = tr.unpack(jnp.asarray(z), task)
+    defect = jnp.max(jnp.abs(tr.raw_defects(jnp.asarray(z), task)))
+    viol = jnp.max(
+        jnp.stack(
+            [
+                jnp.max(jnp.maximum(prob.x_lower - X, X - prob.x_upper)),
+                jnp.max(jnp.maximum(prob.u_lower - U, U - prob.u_upper)),
+                prob.tf_bounds[0] - tf,
+                tf - prob.tf_bounds[1],
+                jnp.zeros(()),
+            ]
+        )
+    )
+    bnd = jnp.maximum(jnp.max(jnp.abs(X[0] - task.x0)), jnp.max(jnp.abs(X[-1] - task.xf)))
+    return defect, viol, bnd
+
+
 def verify(tr: Transcription, z: np.ndarray, task: Task) -> Verification:
     """Evaluate the raw defects and bound violations of z (an eager, exact check)."""
-    prob = tr.problem
-    tf, X, U = (np.asarray(a) for a in tr.unpack(jnp.asarray(z), task))
-    F = np.asarray(prob.dynamics.node_rhs(jnp.asarray(X), jnp.asarray(U), task.load_kg))
-    defect = float(np.max(np.abs(tr.lgl.D @ X - 0.5 * float(tf) * F)))
-    viol = max(
-        float(np.max(np.maximum(prob.x_lower - X, X - prob.x_upper))),
-        float(np.max(np.maximum(prob.u_lower - U, U - prob.u_upper))),
-        prob.tf_bounds[0] - float(tf),
-        float(tf) - prob.tf_bounds[1],
-        0.0,
-    )
-    bnd = float(max(np.max(np.abs(X[0] - np.asarray(task.x0))), np.max(np.abs(X[-1] - np.asarray(task.xf)))))
+    defect, viol, bnd = (float(a) for a in verification_arrays(tr, z, task))
     return Verification(max_defect=defect, max_bound_violation=viol, boundary_error=bnd)
 
 

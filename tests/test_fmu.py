@@ -102,3 +102,121 @@ def test_trajectory_and_open_loop_report(fmus):
     report = crosscheck(p, fmus["r3m2"], samples=100, solution=sol)
     assert report["agrees"] and report["trajectory"]["samples"] == 20
     assert max(report["open_loop"]["terminal_q_error_rad"]) < 1e-3
+
+
+MODELICA_NAMES = VariableMap(q="axis[{i}].phi", qd="axis[{i}].w", u="drive[{i}].v_ref", load="payload.m")
+
+
+@pytest.fixture(scope="module")
+def modelica_fmus(tmp_path_factory):
+    """The project's R3M2 FMU written with another tool's names: der(phi) an alias of w, and without aliases."""
+    root = tmp_path_factory.mktemp("fmu_names")
+    table = table_of("r3m2")
+    return {
+        "alias": build_fmu(table, root / "alias.fmu", names=MODELICA_NAMES, alias_derivatives=True),
+        "plain": build_fmu(
+            table, root / "plain.fmu", names=VariableMap(q="j{i}.angle", qd="j{i}.speed", u="cmd{i}", load=None)
+        ),
+    }
+
+
+def test_mapping_is_inferred_from_the_model_structure(modelica_fmus):
+    report = crosscheck(preset("r3m2", load_kg=7.0), modelica_fmus["alias"], samples=300)
+    m = report["mapping"]
+    assert m["how"] == "inferred"
+    assert m["q"] == [f"axis[{i}].phi" for i in (1, 2, 3)] and m["qd"] == [f"axis[{i}].w" for i in (1, 2, 3)]
+    assert m["u"] == [f"drive[{i}].v_ref" for i in (1, 2, 3)] and m["load"] == "payload.m"
+    assert "aliases" in m["notes"][0]
+    assert report["agrees"] and report["max_rel_error"] <= 1e-9  # the load reached the FMU: 7 kg agrees
+
+    plain = crosscheck(preset("r3m2"), modelica_fmus["plain"], samples=300)
+    assert plain["mapping"]["q"] == [f"j{i}.angle" for i in (1, 2, 3)] and plain["mapping"]["load"] is None
+    assert "no derivative aliases" in plain["mapping"]["notes"][0] and plain["agrees"]
+    with pytest.raises(JaxocpInputError, match="no payload parameter"):
+        crosscheck(preset("r3m2", load_kg=7.0), modelica_fmus["plain"], samples=10)
+
+
+def test_map_overrides_and_bad_maps_are_named(modelica_fmus):
+    vm = VariableMap.parse("q=axis[{i}].phi, qd=axis[{i}].w, u=drive[{i}].v_ref, load=none")
+    assert vm == VariableMap("axis[{i}].phi", "axis[{i}].w", "drive[{i}].v_ref", None)
+    report = crosscheck(preset("r3m2"), modelica_fmus["alias"], samples=100, variables=vm)
+    assert report["mapping"]["how"] == "--map" and report["mapping"]["load"] is None and report["agrees"]
+    # positions given as velocities: the declared units give it away before any comparison
+    swapped = VariableMap(q="axis[{i}].w", qd="axis[{i}].phi", u="drive[{i}].v_ref", load="payload.m")
+    with pytest.raises(JaxocpInputError, match=r"position variable 'axis\[1\].w' is in 'rad/s'"):
+        crosscheck(preset("r3m2"), modelica_fmus["alias"], samples=100, variables=swapped)
+    for text, match in (("q=axis.phi", "must contain"), ("speed=x{i}", "KEY=TEMPLATE"), ("q", "KEY=TEMPLATE")):
+        with pytest.raises(JaxocpInputError, match=match):
+            VariableMap.parse(text)
+
+
+def _rewritten(src, tmp_path, *edits):
+    with zipfile.ZipFile(src) as zf:
+        text = zf.read("modelDescription.xml").decode()
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "edited.fmu"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", text)
+    return path
+
+
+def test_units_and_sizes_that_cannot_match_are_refused(modelica_fmus, tmp_path):
+    deg = _rewritten(
+        modelica_fmus["alias"],
+        tmp_path,
+        ('unit="rad"/>', 'unit="deg"/>'),
+        (
+            "<UnitDefinitions>",
+            '<UnitDefinitions><Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/></Unit>',
+        ),
+    )
+    with pytest.raises(JaxocpInputError, match=r"'axis\[1\].phi' is in 'deg'"):
+        FMUModel(deg, 3)
+    amps = _rewritten(
+        modelica_fmus["alias"], tmp_path, ('unit="V"/>', 'unit="A"/>'), ('<Unit name="V">', '<Unit name="A">')
+    )
+    with pytest.raises(JaxocpInputError, match="input variable .* is in 'A'"):
+        FMUModel(amps, 3, control_unit="V")
+    with pytest.raises(JaxocpInputError, match="exactly 12"):
+        FMUModel(modelica_fmus["alias"], 6)  # a three-axis FMU for a six-axis model
+    one_input = _rewritten(
+        modelica_fmus["plain"],
+        tmp_path,
+        (
+            'name="cmd3" valueReference="14" causality="input" variability="continuous"',
+            'name="cmd3" valueReference="14" causality="parameter" variability="tunable" initial="exact"',
+        ),
+    )
+    with pytest.raises(JaxocpInputError, match="2 Real inputs"):
+        FMUModel(one_input, 3)
+
+
+def test_cli_crosscheck_of_another_tools_fmu(modelica_fmus):
+    import json
+    import subprocess
+    import sys
+
+    from jaxocp.robots import mjcf_dir
+
+    def cli(*args):
+        cmd = [sys.executable, "-m", "jaxocp.cli", "crosscheck", *args]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+
+    fmu = str(modelica_fmus["alias"])
+    res = cli("r3m2", "--fmu", fmu, "--load", "7", "--samples", "200", "--json")
+    assert res.returncode == 0, res.stderr
+    report = json.loads(res.stdout)
+    assert report["agrees"] and report["mapping"]["how"] == "inferred" and report["load"] == 7.0
+    assert "FMU variables (inferred): q = axis[1].phi, axis[2].phi, axis[3].phi" in res.stderr
+    res = cli("--mjcf", str(mjcf_dir() / "manutec_r3m2.xml"), "--fmu", fmu, "--samples", "200", "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["agrees"]
+    for args, message in (
+        (("r3m2", "--fmu", fmu, "--map", "q=axis.phi"), "must contain {i}"),
+        (("r3m2", "--fmu", fmu, "--map", "q=j{i}"), "not found in the FMU"),
+        (("--mjcf", str(mjcf_dir() / "manutec_r3m2.xml")), "--mjcf needs --fmu"),
+    ):
+        res = cli(*args)
+        assert res.returncode == 1 and message in res.stderr and "Traceback" not in res.stderr, res.stderr

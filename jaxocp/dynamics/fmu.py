@@ -24,9 +24,9 @@ def fmu_dynamics(path: str | Path, template: Dynamics, variables=None, fd_step: 
 
     Raises JaxocpInputError (from :class:`~jaxocp.fmu.crosscheck.FMUModel`) for a bad FMU.
     """
-    from jaxocp.fmu.crosscheck import FMUModel, VariableMap
+    from jaxocp.fmu.crosscheck import FMUModel
 
-    model = FMUModel(Path(path), template.nq, variables or VariableMap())
+    model = FMUModel(Path(path), template.nq, variables)
     nx = template.nx
     out_shape = jax.ShapeDtypeStruct((nx,), jnp.float64)
 

@@ -1,6 +1,6 @@
 """FMUs of the robots: a builder from tabulated data, and a cross-check of any FMU against the MJX dynamics."""
 
 from jaxocp.fmu.builder import build_fmu
-from jaxocp.fmu.crosscheck import FMUModel, VariableMap, crosscheck
+from jaxocp.fmu.crosscheck import FMUMapping, FMUModel, VariableMap, crosscheck, resolve_mapping
 
-__all__ = ["FMUModel", "VariableMap", "build_fmu", "crosscheck"]
+__all__ = ["FMUMapping", "FMUModel", "VariableMap", "build_fmu", "crosscheck", "resolve_mapping"]

@@ -29,36 +29,55 @@ def _c_array(values, fmt="{:.17g}") -> str:
     return ", ".join(fmt.format(float(v)) for v in np.ravel(values))
 
 
-def model_description(table: RobotTable, identifier: str, guid: str) -> str:
-    """modelDescription.xml text (FMI 2.0, Model Exchange, source code)."""
+_BASE_UNITS = {
+    "V": '<BaseUnit kg="1" m="2" s="-3" A="-1"/>',
+    "A": '<BaseUnit A="1"/>',
+    "N.m": '<BaseUnit kg="1" m="2" s="-2"/>',
+}
+
+
+def model_description(
+    table: RobotTable, identifier: str, guid: str, names=None, alias_derivatives: bool = False
+) -> str:
+    """modelDescription.xml text (FMI 2.0, Model Exchange, source code).
+
+    ``names`` (a :class:`jaxocp.fmu.VariableMap`) renames the variables, e.g. in a Modelica tool's style;
+    ``alias_derivatives`` declares der(q) as an alias of the velocity state (same value reference), as such
+    tools export it. The value references, and so the C code, stay the same.
+    """
+    from jaxocp.fmu.crosscheck import VariableMap
+
+    names = names or VariableMap()
     n = len(table.links)
     unit = table.control_unit
     rows = []
-    for kind, label, unit_ in (("q", "joint position", "rad"), ("qd", "joint velocity", "rad/s")):
+    for template, label, unit_ in ((names.q, "joint position", "rad"), (names.qd, "joint velocity", "rad/s")):
         for i in range(n):
             rows.append(
-                f'    <ScalarVariable name="{kind}{i + 1}" valueReference="{len(rows)}" causality="local" '
-                f'variability="continuous" initial="exact" description="{label} {i + 1} ({unit_})">'
-                f'<Real start="0"/></ScalarVariable>'
+                f'    <ScalarVariable name="{template.format(i=i + 1)}" valueReference="{len(rows)}" '
+                f'causality="local" variability="continuous" initial="exact" description="{label} {i + 1}">'
+                f'<Real start="0" unit="{unit_}"/></ScalarVariable>'
             )
-    for kind in ("q", "qd"):
+    for kind, template in (("q", names.q), ("qd", names.qd)):
         for i in range(n):
             state = (0 if kind == "q" else n) + i + 1
+            vr = n + i if kind == "q" and alias_derivatives else len(rows)
             rows.append(
-                f'    <ScalarVariable name="der({kind}{i + 1})" valueReference="{len(rows)}" causality="local" '
-                f'variability="continuous"><Real derivative="{state}"/></ScalarVariable>'
+                f'    <ScalarVariable name="der({template.format(i=i + 1)})" valueReference="{vr}" '
+                f'causality="local" variability="continuous"><Real derivative="{state}"/></ScalarVariable>'
             )
     for i in range(n):
         rows.append(
-            f'    <ScalarVariable name="u{i + 1}" valueReference="{len(rows)}" causality="input" '
-            f'variability="continuous" description="control {i + 1} ({unit})"><Real start="0"/>'
+            f'    <ScalarVariable name="{names.u.format(i=i + 1)}" valueReference="{4 * n + i}" causality="input" '
+            f'variability="continuous" description="control {i + 1}"><Real start="0" unit="{unit}"/>'
             "</ScalarVariable>"
         )
-    rows.append(
-        f'    <ScalarVariable name="load_kg" valueReference="{len(rows)}" causality="parameter" '
-        'variability="tunable" initial="exact" description="payload mass (kg)"><Real start="0"/>'
-        "</ScalarVariable>"
-    )
+    if names.load:
+        rows.append(
+            f'    <ScalarVariable name="{names.load}" valueReference="{5 * n}" causality="parameter" '
+            'variability="tunable" initial="exact" description="payload mass"><Real start="0" unit="kg"/>'
+            "</ScalarVariable>"
+        )
     ders = "\n".join(f'      <Unknown index="{2 * n + k + 1}"/>' for k in range(2 * n))
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{table.name}" guid="{guid}" generationTool="jaxocp.fmu.builder"
@@ -68,6 +87,12 @@ def model_description(table: RobotTable, identifier: str, guid: str) -> str:
     providesDirectionalDerivative="false">
     <SourceFiles><File name="{identifier}.c"/></SourceFiles>
   </ModelExchange>
+  <UnitDefinitions>
+    <Unit name="rad"><BaseUnit rad="1"/></Unit>
+    <Unit name="rad/s"><BaseUnit rad="1" s="-1"/></Unit>
+    <Unit name="kg"><BaseUnit kg="1"/></Unit>
+    <Unit name="{unit}">{_BASE_UNITS.get(unit, "")}</Unit>
+  </UnitDefinitions>
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
@@ -145,10 +170,17 @@ def default_fmu_path(robot_table: RobotTable) -> Path:
     return root / f"{robot_table.name}.fmu"
 
 
-def build_fmu(table: RobotTable, out_path: str | Path, mass_scale: dict[int, float] | None = None) -> Path:
+def build_fmu(
+    table: RobotTable,
+    out_path: str | Path,
+    mass_scale: dict[int, float] | None = None,
+    names=None,
+    alias_derivatives: bool = False,
+) -> Path:
     """Write ``out_path`` (.fmu) with sources and a compiled binary for this platform.
 
-    ``mass_scale`` ({link index: factor}) builds a deliberately altered variant (for testing the cross-check).
+    ``mass_scale`` ({link index: factor}) builds a deliberately altered variant (for testing the cross-check);
+    ``names`` and ``alias_derivatives`` write other variable names (see :func:`model_description`).
     """
     import fmpy
     from fmpy.build import build_platform_binary
@@ -164,7 +196,7 @@ def build_fmu(table: RobotTable, out_path: str | Path, mass_scale: dict[int, flo
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) / "fmu"
         (root / "sources").mkdir(parents=True)
-        (root / "modelDescription.xml").write_text(model_description(table, identifier, guid))
+        (root / "modelDescription.xml").write_text(model_description(table, identifier, guid, names, alias_derivatives))
         (root / "sources" / f"{identifier}.c").write_text(c_source(table, guid))
         fmpy.read_model_description(str(root / "modelDescription.xml"), validate=True)
         (Path(tmp) / "build").mkdir()
