@@ -126,12 +126,15 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             raise JaxocpInputError(
                 f"--warm-start {args.warm_start} is for a model with {warm.problem.dynamics.nq} joints"
             )
-    sol = jaxocp.solve(problem, solver=args.solver, warm_start=warm)
+    sol = jaxocp.solve(problem, solver=args.solver, warm_start=warm, effort_phase=args.effort_phase)
     _log(
         f"jaxocp: {sol.status}: t_f = {sol.tf:.6f} s, {sol.iterations} iterations, solve {sol.wall_s:.3f} s "
         f"(compile {sol.compile_s:.1f} s), max defect {sol.max_defect:.2e}, "
         f"max bound violation {sol.max_bound_violation:.2e}, total {time.perf_counter() - t0:.1f} s"
     )
+    _report_effort_phase(sol)
+    for hint in sol.hints:
+        _log(f"jaxocp: hint: {hint}")
     _report_execution(sol, args.interp)
     sol.timings.update(import_s=import_s, model_load_s=model_load_s, total_s=time.perf_counter() - t_start)
     record = sol.to_dict()
@@ -195,7 +198,7 @@ def _solve_tasks(args: argparse.Namespace, problem, solve) -> int:
     ok = 0
     for i, p in enumerate(problems):
         t0 = time.perf_counter()
-        sol = solve(p, solver=args.solver)
+        sol = solve(p, solver=args.solver, effort_phase=args.effort_phase)
         ok += sol.converged
         sol.timings["total_s"] = time.perf_counter() - t0
         _log(f"jaxocp: task {i + 1}/{len(problems)}: {sol.status}, t_f = {sol.tf:.6f} s, {sol.iterations} it, "
@@ -205,6 +208,20 @@ def _solve_tasks(args: argparse.Namespace, problem, solve) -> int:
         print(json.dumps({"task": i, **sol.to_dict()}), flush=True)
     _log(f"jaxocp: {ok}/{len(problems)} tasks converged")
     return 0 if ok == len(problems) else 2
+
+
+def _report_effort_phase(sol) -> None:
+    e = sol.effort_phase
+    if not e:
+        return
+    if e["used"] == "phase 2":
+        _log(
+            f"jaxocp: effort phase: t_f {e['tf_phase1']:.7f} -> {e['tf_phase2']:.7f} s (tolerance {e['tol']:g} "
+            f"relative), control effort {e['effort_phase1']:.4f} -> {e['effort_phase2']:.4f}, max |du/dt| "
+            f"{e['max_du_dt_phase1']:.3g} -> {e['max_du_dt_phase2']:.3g} per s, {e['iterations_phase2']} iterations"
+        )
+    else:
+        _log(f"jaxocp: effort phase not used: returned {e['used']}")
 
 
 def _report_execution(sol, interp: str) -> None:
@@ -257,7 +274,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         problems = sweep_problems(problem, loads=loads)
         what = f"loads {loads} kg"
     _log(f"jaxocp: sweep {args.robot or problem.name}, {problem.nodes} LGL nodes, {what}: one batched ipm solve...")
-    sols = jaxocp.solve_batch(problems, devices=args.devices, batch_mode=args.batch_mode)
+    sols = jaxocp.solve_batch(
+        problems, devices=args.devices, batch_mode=args.batch_mode, effort_phase=args.effort_phase
+    )
     total = time.perf_counter() - t0
     for s in sols if len(sols) <= 20 else []:
         _log(
@@ -411,6 +430,16 @@ def _add_model_args(p: argparse.ArgumentParser, presets) -> None:
     p.add_argument("--dynamics", default="mjx", help="mjx (MJCF in MuJoCo MJX, default) or ref (closed form, r3m2)")
 
 
+def _add_effort_phase_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--effort-phase",
+        default="auto",
+        choices=("auto", "on", "off"),
+        help="second phase at t_f* (within 1e-6 relative) minimising control effort: unique, smooth controls "
+        "(auto: on for six or more joints)",
+    )
+
+
 def _add_output_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="folder for solution.json, trajectory.csv and plot.png")
     p.add_argument("--rate", type=_rate, default=1000.0, help="trajectory.csv sample rate in Hz (default 1000)")
@@ -436,6 +465,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--solver", default="ipopt", choices=SOLVERS, help="NLP solver (default ipopt)")
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
     _add_output_args(s)
+    _add_effort_phase_arg(s)
     s.add_argument("--warm-start", default=None, help="a solution.json to start from (any node count)")
     s.add_argument("--tasks", default=None, help="CSV or JSON-lines file of tasks (q0, qf, load, ...): one JSON each")
     s.set_defaults(func=_cmd_solve)
@@ -447,6 +477,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--devices", type=_devices, default=None, help="'all' or a count: shard the batch over devices")
     w.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map"), help="vmap or lax.map per device")
     w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
+    _add_effort_phase_arg(w)
     _add_output_args(w)
     w.set_defaults(func=_cmd_sweep)
     i = sub.add_parser("inspect", help="show what jaxocp reads from an MJCF arm: joints, ranges, actuators, bounds")

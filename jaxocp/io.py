@@ -166,6 +166,8 @@ def load_solution(path: str | Path) -> Solution:
         timings=rec.get("timings") or {},
         between_nodes=rec.get("between_nodes"),
         options=rec.get("solver_options"),
+        effort_phase=rec.get("effort_phase"),
+        hints=tuple(rec.get("hints") or ()),
         **arr,
     )
 

@@ -215,9 +215,10 @@ class TimeOptimalProblem:
 
     @property
     def bounds_key(self) -> tuple:
-        """Every bound as one hashable tuple (what compiled solves depend on besides model and nodes)."""
+        """The state and control bounds as one hashable tuple: what compiled solves depend on besides model and
+        nodes (they scale the variables). The t_f bounds and the effort weight are traced task data."""
         x, u = (tuple(self.x_lower), tuple(self.x_upper)), (tuple(self.u_lower), tuple(self.u_upper))
-        return (x, u, self.tf_bounds, self.effort_weight)
+        return (x, u)
 
     @property
     def tf_speed_bound(self) -> float:

@@ -79,6 +79,9 @@ class Solution:
         (see :func:`open_loop_check`).
       between_nodes: bound violations between the nodes of the exported trajectory ("hermite") and of the LGL
         polynomial ("lgl"), see :func:`jaxocp.trajectory.between_nodes_check`.
+      hints: when the solve did not converge, simple causes stated in words (see :mod:`jaxocp.hints`).
+      effort_phase: with a second (effort) phase, t_f, status, iterations, control effort and the largest
+        control rate of both phases and which one was returned (see :func:`jaxocp.solve`); None without.
     """
 
     problem: object
@@ -100,6 +103,8 @@ class Solution:
     timings: dict = field(default_factory=dict)
     between_nodes: dict | None = None
     options: dict | None = None
+    effort_phase: dict | None = None
+    hints: tuple[str, ...] = ()
 
     @property
     def converged(self) -> bool:
@@ -180,6 +185,8 @@ class Solution:
             "timings": self.timings,
             "open_loop": self.open_loop,
             "between_nodes": self.between_nodes,
+            "effort_phase": self.effort_phase,
+            "hints": list(self.hints),
         }
         if arrays:
             out.update(
@@ -235,6 +242,10 @@ def make_solution(
         timings=timings or {},
     )
     object.__setattr__(sol, "between_nodes", between_nodes_check(sol))
+    if status != "converged":
+        from jaxocp.hints import infeasibility_hints
+
+        object.__setattr__(sol, "hints", tuple(infeasibility_hints(prob)))
     sol.timings["verification_s"] = time.perf_counter() - t_verify
     if open_loop and prob.dynamics.mjcf_path is not None:
         t0 = time.perf_counter()

@@ -73,6 +73,7 @@ def sweep(
     open_loop: bool = False,
     devices=None,
     batch_mode: str = "auto",
+    effort_phase: str = "auto",
 ) -> list[Solution]:
     """Solve a batch of variants of ``problem`` in one compiled ipm call (see :func:`sweep_problems`).
 
@@ -84,12 +85,20 @@ def sweep(
         batch is sharded over them with ``jax.shard_map``.
       batch_mode: "auto" (vmap on accelerators, lax.map on CPUs), "vmap" or "map"
         (see :mod:`jaxocp.solvers.batching`).
+      effort_phase: "auto" (on for six or more joints), "on" or "off": see :func:`jaxocp.solve`.
     """
-    from jaxocp.solvers.ipm import solve_ipm_batch
+    from jaxocp.solvers import solve_batch
 
     problems = sweep_problems(problem, loads=loads, q0=q0, qf=qf)
     t0 = time.perf_counter()
-    sols = solve_ipm_batch(problems, options=options, open_loop=open_loop, devices=devices, batch_mode=batch_mode)
+    sols = solve_batch(
+        problems,
+        options=options,
+        devices=devices,
+        batch_mode=batch_mode,
+        effort_phase=effort_phase,
+        open_loop=open_loop,
+    )
     for s in sols:
         s.timings["sweep_total_s"] = time.perf_counter() - t0
     return sols

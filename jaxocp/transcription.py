@@ -44,11 +44,15 @@ import numpy as np
 
 
 class Task(NamedTuple):
-    """Traced task data: start and goal states (nx,) in rad, rad/s and the payload mass (kg)."""
+    """Traced task data: start and goal states (nx,) in rad, rad/s, the payload mass (kg), the t_f bounds (2,)
+    in s and the effort weight (s). Compiled solves take these as arguments, so tasks that differ only in them
+    share one executable."""
 
     x0: Array
     xf: Array
     load_kg: Array
+    tf_bounds: Array
+    effort_weight: Array
 
 
 class JacobianBlocks(NamedTuple):
@@ -75,7 +79,14 @@ register_types(Task)
 
 
 def task_of(problem: TimeOptimalProblem) -> Task:
-    return Task(jnp.asarray(problem.x0), jnp.asarray(problem.xf), jnp.asarray(problem.load_kg, jnp.float64))
+    f64 = jnp.float64
+    return Task(
+        jnp.asarray(problem.x0),
+        jnp.asarray(problem.xf),
+        jnp.asarray(problem.load_kg, f64),
+        jnp.asarray(problem.tf_bounds, f64),
+        jnp.asarray(problem.effort_weight, f64),
+    )
 
 
 def _probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale):
@@ -218,14 +229,18 @@ class Transcription:
         """Weight per squared scaled control: effort_weight / (n nu)."""
         return self.effort_weight / (self.n * self.nu)
 
-    def objective(self, z: Array) -> Array:
-        """t_f in s, plus ``effort_weight`` (s) times the mean squared scaled control (0 by default): a strictly
-        convex term in the controls that makes them unique where t_f leaves them free. numpy or JAX in and out."""
-        zu = z[self._u_slice]
-        return z[0] * self.tf_scale + self.effort_scale * (zu @ zu)
+    def _effort_scale(self, task: Task | None):
+        return self.effort_scale if task is None else task.effort_weight / (self.n * self.nu)
 
-    def objective_grad(self, z: Array | None = None) -> Array:
-        """Gradient of :meth:`objective` at z (numpy for numpy z or None; constant while effort_weight is 0)."""
+    def objective(self, z: Array, task: Task | None = None) -> Array:
+        """t_f in s, plus the effort weight (s) times the mean squared scaled control (0 by default): a strictly
+        convex term in the controls that makes them unique where t_f leaves them free. The weight is the
+        task's (traced) when ``task`` is given, else the problem's. numpy or JAX in and out."""
+        zu = z[self._u_slice]
+        return z[0] * self.tf_scale + self._effort_scale(task) * (zu @ zu)
+
+    def objective_grad(self, z: Array | None = None, task: Task | None = None) -> Array:
+        """Gradient of :meth:`objective` at z (numpy for numpy z or None; constant while the weight is 0)."""
         if z is None or isinstance(z, np.ndarray):
             g = np.zeros(self.nz)
             if self.effort_weight and z is not None:
@@ -233,7 +248,19 @@ class Transcription:
             g[0] = self.tf_scale
             return g
         g = jnp.zeros(self.nz).at[0].set(self.tf_scale)
-        return g.at[self._u_slice].set(2 * self.effort_scale * z[self._u_slice]) if self.effort_weight else g
+        if task is None and not self.effort_weight:
+            return g
+        return g.at[self._u_slice].set(2 * self._effort_scale(task) * z[self._u_slice])
+
+    def objective_hess_diag(self, task: Task) -> Array:
+        """Diagonal of the objective's Hessian (nz,): 2 x the task's effort scale on the controls."""
+        return jnp.zeros(self.nz).at[self._u_slice].set(2 * self._effort_scale(task))
+
+    def z_bounds(self, task: Task) -> tuple[Array, Array]:
+        """Bounds of z with the t_f entry from the task (traced): (lower, upper) (nz,)."""
+        lo = jnp.asarray(self.z_lower).at[0].set(task.tf_bounds[0] / self.tf_scale)
+        hi = jnp.asarray(self.z_upper).at[0].set(task.tf_bounds[1] / self.tf_scale)
+        return lo, hi
 
     @cached_property
     def effort_hess_index(self) -> np.ndarray:

@@ -32,12 +32,21 @@ def warm_start_point(tr: Transcription, previous: Solution) -> np.ndarray:
     return tr.pack(float(np.clip(previous.tf, *prob.tf_bounds)), X, U)
 
 
+EFFORT_PHASES = ("auto", "on", "off")
+EFFORT_PHASE_WEIGHT = 1.0
+"""Weight (s) of the mean squared scaled control in phase 2, where t_f is held within its tolerance."""
+EFFORT_PHASE_TOL = 1e-6
+"""Default relative tolerance on t_f in phase 2: t_f may rise to t_f* (1 + tol) and no further."""
+
+
 def solve(
     problem: TimeOptimalProblem,
     solver: str = "ipopt",
     warm_start: Solution | None = None,
     options=None,
     open_loop: bool = True,
+    effort_phase: str = "auto",
+    effort_tol: float = EFFORT_PHASE_TOL,
 ) -> Solution:
     """Solve a minimum-time problem.
 
@@ -50,11 +59,29 @@ def solve(
         count its multipliers are reused as well.
       options: solver options (``IpoptOptions`` for IPOPT, ``IPMOptions`` for ipm, ``ALOptions`` for al).
       open_loop: also integrate the controls open loop in MuJoCo and report the terminal error.
+      effort_phase: "on", "off" or "auto" (on for arms with six or more joints, ipopt and ipm). Phase 2 holds
+        t_f in [t_f*, t_f* (1 + effort_tol)] (t_f* from phase 1) and minimises the mean squared scaled control
+        under the same constraints: the controls a time-optimal solution leaves free (non-critical joints)
+        become unique and smooth. Phase 2 starts from a phase 1 that converged or stopped at the acceptable
+        level (IPOPT's, or ipm's: KKT error <= 1e-6 over its last 15 iterations: t_f optimal to that level,
+        the controls wandering along the directions that t_f leaves free) with a verified point. The result
+        is phase 2's when it converges and verifies (status "converged"), else phase 1's with its own status;
+        ``Solution.effort_phase`` reports t_f, status and effort of both phases and the largest control rates.
+      effort_tol: relative t_f tolerance of phase 2 (default 1e-6).
     """
     if solver not in SOLVERS:
         raise JaxocpInputError(f"unknown solver {solver!r}; available: {list(SOLVERS)}")
     if not isinstance(problem, TimeOptimalProblem):
         raise JaxocpInputError(f"problem must be a TimeOptimalProblem, got {type(problem).__name__}")
+    _check_effort_args(effort_phase, effort_tol)
+    two_phase = effort_phase == "on" or (effort_phase == "auto" and solver != "al" and problem.dynamics.nq >= 6)
+    sol = _solve_once(problem, solver, warm_start, options, open_loop and not two_phase)
+    if not two_phase:
+        return sol
+    return _effort_phase(sol, solver, options, open_loop, effort_tol)
+
+
+def _solve_once(problem, solver, warm_start, options, open_loop) -> Solution:
     before = dict(STATS)
     t0 = time.perf_counter()
     tr = build(problem)
@@ -91,6 +118,85 @@ def solve(
     return sol
 
 
+def control_effort(sol: Solution) -> float:
+    """Mean squared scaled control (dimensionless, 0..1): the quantity phase 2 minimises."""
+    prob = sol.problem
+    zu = (sol.u - 0.5 * (prob.u_lower + prob.u_upper)) / (0.5 * (prob.u_upper - prob.u_lower))
+    return float(np.mean(zu**2))
+
+
+def max_control_rate(sol: Solution) -> float:
+    """Largest |du/dt| of the exported (piecewise-linear) controls, in control units per s."""
+    return float(np.max(np.abs(np.diff(sol.u, axis=0)) / np.diff(sol.t)[:, None]))
+
+
+def _qualifies(first: Solution) -> bool:
+    """Whether phase 2 may start from this phase-1 result: t_f optimal to the solver's (acceptable) tolerance
+    and a verified point."""
+    return first.status in ("converged", "acceptable") and first.verification.meets()
+
+
+def _pinned(first: Solution, tol: float) -> TimeOptimalProblem:
+    prob = first.problem
+    hi = min(first.tf * (1.0 + tol), prob.tf_bounds[1])
+    return prob.replace(tf_bounds=(max(first.tf, prob.tf_bounds[0]), hi), effort_weight=EFFORT_PHASE_WEIGHT)
+
+
+def _phase1_report(first: Solution, tol: float) -> dict:
+    return {
+        "tol": tol,
+        "tf_phase1": first.tf,
+        "status_phase1": first.status,
+        "iterations_phase1": first.iterations,
+        "effort_phase1": control_effort(first),
+        "max_du_dt_phase1": max_control_rate(first),
+        "used": f"phase 1 (phase 2 skipped: phase 1 ended {first.status})",
+    }
+
+
+def _phase2_report(report: dict, second: Solution) -> None:
+    report.update(
+        tf_phase2=second.tf,
+        status_phase2=second.status,
+        iterations_phase2=second.iterations,
+        effort_phase2=control_effort(second),
+        max_du_dt_phase2=max_control_rate(second),
+        solve_s_phase2=second.wall_s,
+        used="phase 2" if second.converged else f"phase 1 (phase 2 ended {second.status})",
+    )
+
+
+def _effort_phase(first: Solution, solver: str, options, open_loop: bool, tol: float) -> Solution:
+    """Phase 2: t_f held within tol of phase 1's, the control effort minimised from phase 1's point."""
+    report = _phase1_report(first, tol)
+    if not _qualifies(first):
+        return _finish(first, first, report, open_loop)
+    second = _solve_once(_pinned(first, tol), solver, first, options, False)
+    _phase2_report(report, second)
+    return _finish(first, second if second.converged else first, report, open_loop)
+
+
+def _finish(first: Solution, chosen: Solution, report: dict, open_loop: bool) -> Solution:
+    """The chosen phase's solution, on the user's problem, with both phases' figures and the open-loop check."""
+    from jaxocp.solution import open_loop_check
+
+    if chosen is not first:
+        # the user's problem (its own t_f bounds and effort weight); phase 2's bounds lie inside them
+        object.__setattr__(chosen, "problem", first.problem)
+        for key in ("build_s", "traced_s", "export_loaded_s", "compiled_s"):
+            chosen.timings[key] = chosen.timings.get(key, 0.0) + first.timings.get(key, 0.0)
+        chosen.timings["solve_s"] = first.wall_s + chosen.wall_s
+        object.__setattr__(chosen, "wall_s", first.wall_s + chosen.wall_s)
+        object.__setattr__(chosen, "iterations", first.iterations + chosen.iterations)
+    if report is not None:
+        object.__setattr__(chosen, "effort_phase", report)
+    if open_loop:
+        t0 = time.perf_counter()
+        object.__setattr__(chosen, "open_loop", open_loop_check(chosen))
+        chosen.timings["open_loop_s"] = time.perf_counter() - t0
+    return chosen
+
+
 def _checked(options, kind, solver: str):
     if options is not None and not isinstance(options, kind):
         raise JaxocpInputError(f"options for solver {solver!r} must be {kind.__name__}, got {type(options).__name__}")
@@ -105,12 +211,49 @@ def _options_dict(options) -> dict:
 
 
 def solve_batch(
-    problems: list[TimeOptimalProblem], options=None, devices=None, batch_mode: str = "auto"
+    problems: list[TimeOptimalProblem],
+    options=None,
+    devices=None,
+    batch_mode: str = "auto",
+    effort_phase: str = "auto",
+    effort_tol: float = EFFORT_PHASE_TOL,
+    open_loop: bool = False,
 ) -> list[Solution]:
     """Solve many tasks of one robot structure (same model, nodes, bounds) in one compiled ipm call.
 
-    ``devices`` and ``batch_mode`` as in :func:`jaxocp.sweep` (sharding over devices; vmap or lax.map).
+    ``devices`` and ``batch_mode`` as in :func:`jaxocp.sweep` (sharding over devices; vmap or lax.map);
+    ``effort_phase``/``effort_tol`` as in :func:`solve`: phase 2 runs as a second batch through the same
+    executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
     """
     from jaxocp.solvers.ipm import solve_ipm_batch
 
-    return solve_ipm_batch(list(problems), options=options, devices=devices, batch_mode=batch_mode)
+    problems = list(problems)
+    _check_effort_args(effort_phase, effort_tol)
+    firsts = solve_ipm_batch(problems, options=options, devices=devices, batch_mode=batch_mode)
+    two_phase = effort_phase == "on" or (effort_phase == "auto" and problems[0].dynamics.nq >= 6)
+    if not two_phase:
+        if open_loop:
+            for s in firsts:
+                _finish(s, s, None, True)
+        return firsts
+    reports = [_phase1_report(s, effort_tol) for s in firsts]
+    go = [i for i, s in enumerate(firsts) if _qualifies(s)]
+    out = list(firsts)
+    if go:
+        pinned = [_pinned(firsts[i], effort_tol) for i in go]
+        z0 = np.stack([firsts[i].z for i in go])
+        lam0 = np.stack([firsts[i].multipliers for i in go])
+        seconds = solve_ipm_batch(pinned, options=options, z0=z0, devices=devices, batch_mode=batch_mode, lam0=lam0)
+        for i, second in zip(go, seconds, strict=True):
+            _phase2_report(reports[i], second)
+            out[i] = second if second.converged else firsts[i]
+    for i, s in enumerate(firsts):
+        out[i] = _finish(s, out[i], reports[i], open_loop)
+    return out
+
+
+def _check_effort_args(effort_phase, effort_tol) -> None:
+    if effort_phase not in EFFORT_PHASES:
+        raise JaxocpInputError(f"effort_phase must be one of {list(EFFORT_PHASES)}, got {effort_phase!r}")
+    if not (isinstance(effort_tol, int | float) and 0.0 < effort_tol <= 1e-2):
+        raise JaxocpInputError(f"effort_tol must be a relative tolerance in (0, 1e-2], got {effort_tol!r}")

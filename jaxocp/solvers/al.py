@@ -68,14 +68,13 @@ def make_al(tr: Transcription, options: ALOptions | None = None):
 
     o = options or ALOptions()
     Q = jnp.asarray(integral_form(tr.lgl.D))
-    lo, hi = jnp.asarray(tr.z_lower), jnp.asarray(tr.z_upper)
 
     def cons(z, task):
         return (Q @ tr.raw_defects(z, task) / tr.x_scale).ravel()
 
     def lagrangian(z, lam, task):
         c = cons(z, task)
-        return tr.objective(z) + jnp.dot(lam, c) + 0.5 * o.rho * jnp.dot(c, c)
+        return tr.objective(z, task) + jnp.dot(lam, c) + 0.5 * o.rho * jnp.dot(c, c)
 
     inner = jaxopt.LBFGSB(
         fun=lagrangian, maxiter=o.inner_iter, tol=o.inner_tol, history_size=o.history_size, implicit_diff=False
@@ -85,6 +84,7 @@ def make_al(tr: Transcription, options: ALOptions | None = None):
         return jnp.max(jnp.abs(tr.raw_defects(z, task)))
 
     def solve(task: Task, z0: Array, lam0: Array) -> ALResult:
+        lo, hi = tr.z_bounds(task)  # the t_f bounds are the task's (traced)
         z0 = jnp.clip(z0, lo, hi)
 
         def cond(s):

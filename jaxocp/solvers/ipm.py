@@ -40,7 +40,16 @@ import numpy as np
 Array = jax.Array
 
 EPS = float(np.finfo(np.float64).eps)
-STATUS_CODES = {0: "converged", 1: "max_iterations", 2: "failed: line search", 3: "failed: non-finite"}
+STATUS_CODES = {
+    0: "converged",
+    1: "max_iterations",
+    2: "failed: line search",
+    3: "failed: non-finite",
+    4: "acceptable",
+    5: "infeasible",
+}
+"""4: the iteration cap was reached after ``acceptable_iter`` consecutive iterates within the acceptable
+tolerances (IPOPT's "solved to acceptable level"); the point is feasible, t_f optimal to ``acceptable_tol``."""
 
 
 class IPMOptions(NamedTuple):
@@ -62,6 +71,11 @@ class IPMOptions(NamedTuple):
     max_backtracks: int = 40
     armijo: float = 1e-8
     filter_size: int = 64
+    acceptable_tol: float = 1e-6  # scaled KKT error of an acceptable iterate (IPOPT's acceptable_tol)
+    acceptable_constr_tol: float = 1e-10  # max |c| of an acceptable iterate
+    acceptable_iter: int = 15  # consecutive acceptable iterates that make a capped run "acceptable"
+    stall_iter: int = 60  # iterations without a 10 % lower constraint violation that end a run "infeasible"
+    stall_theta: float = 1e-4  # ... while the smallest max |c| seen stays above this
 
 
 class IPMState(NamedTuple):
@@ -76,6 +90,9 @@ class IPMState(NamedTuple):
     code: Array  # -1 running, else STATUS_CODES
     filt: Array  # (F, 2) filter entries (theta, phi); +inf = empty
     theta_init: Array
+    n_acceptable: Array  # consecutive iterates within the acceptable tolerances
+    theta_best: Array  # max |c| at the last 10 % improvement of the constraint violation
+    it_best: Array  # the iteration of that improvement
 
 
 class IPMResult(NamedTuple):
@@ -101,15 +118,19 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
     mu0 is the initial barrier parameter (``options.mu_init`` cold, smaller for a warm start).
     """
     o = options or IPMOptions()
-    lo, hi = jnp.asarray(tr.z_lower), jnp.asarray(tr.z_upper)
+    # the effort weight and the t_f bounds come from the (traced) task; the Hessian values from the nodes
+    # carry the dynamics only, the objective's diagonal is added from the task
+    tr = dataclasses.replace(tr, effort_weight=0.0)
     nz, m = tr.nz, tr.ncon
     mu_floor = max(o.mu_min, o.tol / (o.kappa_eps + 1.0))
 
-    def barrier(z, mu):
-        return tr.objective(z) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
+    def barrier(z, mu, task):
+        lo, hi = tr.z_bounds(task)
+        return tr.objective(z, task) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
 
-    def kkt_error(z, lam, zl, zu, c, J, mu):
-        rd = tr.objective_grad(z) + J.T @ lam - zl + zu
+    def kkt_error(z, lam, zl, zu, c, J, mu, task):
+        lo, hi = tr.z_bounds(task)
+        rd = tr.objective_grad(z, task) + J.T @ lam - zl + zu
         s_max = 100.0
         sd = jnp.maximum(s_max, (jnp.sum(jnp.abs(lam)) + jnp.sum(zl) + jnp.sum(zu)) / (m + 2 * nz)) / s_max
         sc = jnp.maximum(s_max, (jnp.sum(zl) + jnp.sum(zu)) / (2 * nz)) / s_max
@@ -181,10 +202,14 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
     def step(state: IPMState, task: Task) -> IPMState:
         z, lam, zl, zu, mu = state.z, state.lam, state.zl, state.zu, state.mu
+        lo, hi = tr.z_bounds(task)
         d = tr.derivatives(z, lam, task)
         c, J = d.c, tr.dense_jacobian(d.jac)
-        err0 = kkt_error(z, lam, zl, zu, c, J, 0.0)
+        err0 = kkt_error(z, lam, zl, zu, c, J, 0.0, task)
         done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)
+        cmax0 = jnp.max(jnp.abs(c))
+        acceptable = (err0 <= o.acceptable_tol) & (cmax0 <= o.acceptable_constr_tol)
+        improved = cmax0 < 0.9 * state.theta_best
 
         # barrier update (possibly several at once, as IPOPT does)
         def mu_next(mu_):
@@ -192,7 +217,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
         def dec_cond(s):
             mu_, k = s
-            return (kkt_error(z, lam, zl, zu, c, J, mu_) <= o.kappa_eps * mu_) & (mu_ > mu_floor) & (k < 5)
+            return (kkt_error(z, lam, zl, zu, c, J, mu_, task) <= o.kappa_eps * mu_) & (mu_ > mu_floor) & (k < 5)
 
         mu_old = mu
         mu, _ = jax.lax.while_loop(dec_cond, lambda s: (mu_next(s[0]), s[1] + 1), (mu, 0))
@@ -200,8 +225,8 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
         dl, du = z - lo, hi - z
         sigma = zl / dl + zu / du
-        W = _dense_hessian(tr, d.hess_vals)
-        g = tr.objective_grad(z)
+        W = _dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
+        g = tr.objective_grad(z, task)
         rz = g + J.T @ lam - mu / dl + mu / du
         dz, dlam, ksolve, delta_w = newton(W, sigma, J, tr.jacobian_gram(d.jac), rz, c, state.delta_w)
         dzl = mu / dl - zl - (zl / dl) * dz
@@ -219,7 +244,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         # ---- filter line search (Waechter & Biegler 2006) on (theta = |c|_1, phi = barrier objective) ----
         filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
         theta0 = jnp.sum(jnp.abs(c))
-        phi0 = barrier(z, mu)
+        phi0 = barrier(z, mu, task)
         dphi = jnp.dot(g - mu / dl + mu / du, dz)
         theta_max = 1e4 * jnp.maximum(1.0, state.theta_init)
         theta_min = 1e-4 * jnp.maximum(1.0, state.theta_init)
@@ -229,7 +254,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
         def judge(zt, a):
             ct = tr.constraints(zt, task)
-            theta_t, phi_t = jnp.sum(jnp.abs(ct)), barrier(zt, mu)
+            theta_t, phi_t = jnp.sum(jnp.abs(ct)), barrier(zt, mu, task)
             finite = jnp.isfinite(theta_t) & jnp.isfinite(phi_t)
             in_filter = jnp.any((theta_t >= filt[:, 0]) & ~le(phi_t, filt[:, 1], filt[:, 1]))
             switching = (dphi < 0) & (a * (-dphi) ** 2.3 > theta0**1.1) & (theta0 <= theta_min)
@@ -287,7 +312,10 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         zu_new = jnp.clip(zu_new, mu / (k_s * du_n), k_s * mu / du_n)
 
         finite = jnp.all(jnp.isfinite(z_new)) & jnp.all(jnp.isfinite(lam_new))
-        code = jnp.where(finite, -1, 3)
+        # the constraint violation has stalled far from feasibility: a locally infeasible task (IPOPT would
+        # end in restoration); ends the run with "infeasible"
+        stalled = (state.it - state.it_best > o.stall_iter) & (state.theta_best > o.stall_theta)
+        code = jnp.where(finite, jnp.where(stalled, 5, -1), 3)
         new = IPMState(
             jnp.where(finite, z_new, z),
             jnp.where(finite, lam_new, lam),
@@ -300,6 +328,9 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             code,
             filt,
             state.theta_init,
+            jnp.where(acceptable, state.n_acceptable + 1, 0),
+            jnp.where(improved, cmax0, state.theta_best),
+            jnp.where(improved, state.it, state.it_best),
         )
         # a converged point stays as it is (only its status changes)
         kept = state._replace(err=err0, code=jnp.asarray(0))
@@ -308,11 +339,15 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
     def converged(state: IPMState, task: Task):
         c, jac = tr.first_derivatives(state.z, task)
         J = tr.dense_jacobian(jac)
-        err = kkt_error(state.z, state.lam, state.zl, state.zu, c, J, 0.0)
-        return (err <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol), err
+        err = kkt_error(state.z, state.lam, state.zl, state.zu, c, J, 0.0, task)
+        cmax = jnp.max(jnp.abs(c))
+        acceptable = (err <= o.acceptable_tol) & (cmax <= o.acceptable_constr_tol)
+        acceptable &= state.n_acceptable >= o.acceptable_iter
+        return (err <= o.tol) & (cmax <= o.constr_tol), err, acceptable
 
     def init(task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMState:
         """Start point; a warm start passes mu0 < mu_init: smaller bound push, centred bound multipliers."""
+        lo, hi = tr.z_bounds(task)
         width = hi - lo
         warm = mu0 < o.mu_init
         bp = o.bound_push * jnp.minimum(1.0, mu0 / o.mu_init)
@@ -332,6 +367,9 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             jnp.asarray(-1),
             jnp.full((o.filter_size, 2), jnp.inf),
             theta_init,
+            jnp.asarray(0),
+            jnp.asarray(jnp.inf),
+            jnp.asarray(0),
         )
 
     def solve(task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMResult:
@@ -341,8 +379,9 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             return (s.code < 0) & (s.it < o.max_iter)
 
         s = jax.lax.while_loop(cond, lambda s: step(s, task), s0)
-        done, err = converged(s, task)
-        code = jnp.where(done, 0, jnp.where(s.code < 0, 1, s.code))
+        done, err, acceptable = converged(s, task)
+        capped = jnp.where(acceptable, 4, 1)
+        code = jnp.where(done, 0, jnp.where(s.code < 0, capped, s.code))
         return IPMResult(s.z, s.lam, s.it, code, err, s.mu)
 
     solve.init, solve.step, solve.converged = init, step, converged  # for step-by-step inspection
@@ -398,8 +437,10 @@ def run_ipm_batch(
     options: IPMOptions | None = None,
     devices=None,
     batch_mode: str = "auto",
+    lam0: Array | None = None,
 ) -> tuple[IPMResult, float, float, dict]:
-    """Run the compiled batched ipm on stacked ``tasks`` (leading axis B) from cold starts ``z0`` (B, nz).
+    """Run the compiled batched ipm on stacked ``tasks`` (leading axis B) from ``z0`` (B, nz): cold starts, or
+    warm starts with multipliers ``lam0`` (B, ncon) (barrier from ``options.warm_mu``).
 
     ``devices`` (None, "all", a count or a list) shards the batch with ``jax.shard_map``; ``batch_mode``
     ("auto", "vmap", "map") is how each device runs its slice (see :mod:`jaxocp.solvers.batching`).
@@ -409,7 +450,10 @@ def run_ipm_batch(
     devs = batching.resolve_devices(devices)
     mode = batching.resolve_mode(batch_mode, devs)
     size = z0.shape[0]
-    args = (tasks, z0, jnp.zeros((size, tr.ncon)), jnp.full(size, options.mu_init))
+    if lam0 is None:
+        args = (tasks, z0, jnp.zeros((size, tr.ncon)), jnp.full(size, options.mu_init))
+    else:
+        args = (tasks, z0, jnp.asarray(lam0), jnp.full(size, options.warm_mu))
     args, size = batching.pad_to_multiple(args, len(devs))
     args = batching.place(args, devs)
     key = ("ipm-batch", structure_key(tr.problem), options, mode, tuple(d.id for d in devs))
@@ -427,11 +471,13 @@ def solve_ipm_batch(
     open_loop: bool = False,
     devices=None,
     batch_mode: str = "auto",
+    lam0: np.ndarray | None = None,
 ) -> list[Solution]:
-    """Solve tasks of one structure (start, goal, load may differ) in one compiled, batched call.
+    """Solve tasks of one structure (start, goal, load, t_f bounds and effort weight may differ) in one
+    compiled, batched call.
 
-    ``devices``/``batch_mode`` as in :func:`run_ipm_batch`. ``wall_s`` of each solution is the wall time of
-    the whole batch; ``compile_s`` likewise.
+    ``devices``/``batch_mode``/``lam0`` as in :func:`run_ipm_batch`. ``wall_s`` of each solution is the wall
+    time of the whole batch; ``compile_s`` likewise.
     """
     if not problems:
         raise JaxocpInputError("problems must be a non-empty list")
@@ -440,12 +486,12 @@ def solve_ipm_batch(
         if not same_structure(first, p):
             raise JaxocpInputError(
                 f"problems[{i}] differs from problems[0] in model, nodes or bounds; a batch "
-                "shares them (only q0, qf, qd0, qdf, load_kg and tf_guess may vary)"
+                "shares them (only q0, qf, qd0, qdf, load_kg, tf_guess, tf_bounds and effort_weight may vary)"
             )
     tr = build(first)
     tasks = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
-    res, compile_s, wall_s, how = run_ipm_batch(tr, tasks, z0, options, devices, batch_mode)
+    res, compile_s, wall_s, how = run_ipm_batch(tr, tasks, z0, options, devices, batch_mode, lam0)
     res = jax.device_get(res)
     out = []
     for i, p in enumerate(problems):

@@ -1,0 +1,62 @@
+"""Plain-language reasons why a task cannot be solved, when the cause is simple to state.
+
+Checked after a solve that did not converge (and by :func:`infeasibility_hints` on demand): a t_f upper bound
+below what the speed limits allow, and a start or goal at rest that the actuators cannot hold against gravity
+(and the other passive forces) within their bounds.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+
+def speed_limit_time(problem) -> tuple[float, int]:
+    """(s, joint index): the shortest t_f the joint speed limits allow for the distance each joint travels."""
+    dq = problem.qf - problem.q0
+    vmax = np.where(dq >= 0, problem.qd_bounds[:, 1], -problem.qd_bounds[:, 0])
+    times = np.abs(dq) / np.maximum(vmax, 1e-300)
+    j = int(np.argmax(times))
+    return float(times[j]), j
+
+
+def holding_controls(problem) -> np.ndarray:
+    """Controls (2, nu) that hold the start and the goal state with zero acceleration (least squares).
+
+    Evaluated on the problem's own node count, so the model's compiled node Jacobians are reused.
+    """
+    dyn, n, nq = problem.dynamics, problem.nodes, problem.dynamics.nq
+    X = np.repeat(np.stack([problem.x0, problem.xf]), [n // 2, n - n // 2], axis=0)
+    F, _, JU = (np.asarray(a) for a in dyn.node_jacobians(jnp.asarray(X), jnp.zeros((n, dyn.nu)), problem.load_kg))
+    rows = (0, n - 1)
+    return np.stack([np.linalg.lstsq(JU[k, nq:], -F[k, nq:], rcond=None)[0] for k in rows])
+
+
+def infeasibility_hints(problem) -> list[str]:
+    """Reasons, in words, why ``problem`` may have no solution (empty when none of the simple causes holds)."""
+    hints = []
+    names = problem.dynamics.joint_names
+    t_speed, j = speed_limit_time(problem)
+    if problem.tf_bounds[1] < t_speed:
+        hints.append(
+            f"t_f is bounded by {problem.tf_bounds[1]:g} s, but joint {names[j]} needs at least {t_speed:.4g} s "
+            f"to travel {abs(problem.qf[j] - problem.q0[j]):.4g} rad at its speed limit"
+        )
+    try:
+        held = holding_controls(problem)
+    except Exception:  # noqa: BLE001  (a hint must never hide the solver's own result)
+        return hints
+    actuators = problem.dynamics.actuator_names
+    for label, u, qd in (("start", held[0], problem.qd0), ("goal", held[1], problem.qdf)):
+        if np.any(qd != 0):
+            continue
+        lo, hi = problem.u_bounds[:, 0], problem.u_bounds[:, 1]
+        over = np.maximum(u - hi, lo - u)
+        k = int(np.argmax(over))
+        if over[k] > 1e-9 * max(1.0, abs(hi[k])):
+            hints.append(
+                f"holding the {label} at rest against gravity needs {actuators[k]} = {u[k]:.4g}, outside its "
+                f"bounds [{lo[k]:g}, {hi[k]:g}]: the actuator is too weak for this pose and load "
+                f"({problem.load_kg:g} kg)"
+            )
+    return hints

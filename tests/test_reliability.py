@@ -1,0 +1,83 @@
+"""Reliability: the effort phase makes controls unique without moving t_f beyond its tolerance; infeasible
+tasks end "infeasible" with a reason; batch modes agree; a seeded robustness subset converges and verifies."""
+
+from __future__ import annotations
+
+import jaxocp
+from jaxocp.hints import holding_controls, infeasibility_hints
+from jaxocp.sweep import random_tasks
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope="module")
+def r3m1_phases():
+    p = jaxocp.preset("r3m1", nodes=20, load_kg=7.0)
+    return p, jaxocp.solve(p, effort_phase="off", open_loop=False), jaxocp.solve(p, open_loop=False)
+
+
+def test_effort_phase_keeps_tf_and_lowers_the_effort(r3m1_phases):
+    p, off, on = r3m1_phases
+    assert off.effort_phase is None and off.converged
+    e = on.effort_phase
+    assert e is not None and e["used"] == "phase 2" and on.converged  # "auto" is on for six axes
+    assert e["tf_phase1"] == off.tf  # phase 1 is the plain solve, bit for bit
+    assert off.tf <= on.tf <= off.tf * (1 + e["tol"]) + 1e-12  # t_f moved within its tolerance only
+    assert e["effort_phase2"] < e["effort_phase1"]
+    assert on.problem is p and on.verification.meets() and on.max_bound_violation == 0.0
+    assert on.iterations == e["iterations_phase1"] + e["iterations_phase2"]
+
+
+def test_effort_phase_is_off_by_default_for_three_axes_and_checked():
+    p = jaxocp.preset("r3m2", nodes=12, dynamics="ref")
+    assert jaxocp.solve(p, open_loop=False).effort_phase is None
+    on = jaxocp.solve(p, open_loop=False, effort_phase="on", effort_tol=1e-5)
+    assert on.converged and on.effort_phase["used"] == "phase 2"
+    assert on.effort_phase["tf_phase1"] <= on.tf <= on.effort_phase["tf_phase1"] * (1 + 1e-5) + 1e-12
+    for bad in ({"effort_phase": "yes"}, {"effort_tol": 0.5}, {"effort_tol": -1e-6}):
+        with pytest.raises(jaxocp.JaxocpInputError, match="effort_"):
+            jaxocp.solve(p, **bad)
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "ipm"])
+def test_a_too_tight_tf_bound_ends_infeasible_with_the_reason(solver):
+    p = jaxocp.preset("r3m2", nodes=12, dynamics="ref", tf_bounds=(0.001, 0.3))
+    sol = jaxocp.solve(p, solver=solver, open_loop=False)
+    assert sol.status == "infeasible" and not sol.converged
+    assert any("needs at least 0.3333 s" in h for h in sol.hints), sol.hints
+    assert sol.to_dict()["hints"] == list(sol.hints)
+
+
+def test_a_weak_actuator_is_named():
+    p = jaxocp.preset("r3m2", nodes=12, dynamics="ref")
+    held = holding_controls(p)
+    k = int(np.argmax(np.abs(held[0])))  # the actuator that works hardest to hold the start
+    weak = np.array(p.u_bounds)
+    weak[k] = [-0.5 * abs(held[0, k]), 0.5 * abs(held[0, k])]
+    hints = infeasibility_hints(p.replace(u_bounds=weak))
+    assert any("holding the start at rest" in h and p.dynamics.actuator_names[k] in h for h in hints), hints
+    assert infeasibility_hints(p) == []
+
+
+def test_batch_modes_and_repeats_agree_to_the_last_digit():
+    tasks = random_tasks(jaxocp.preset("r3m2", nodes=10, dynamics="ref"), 3, seed=4)
+    vm = jaxocp.solve_batch(tasks, batch_mode="vmap")
+    mp = jaxocp.solve_batch(tasks, batch_mode="map")
+    again = jaxocp.solve_batch(tasks, batch_mode="map")
+    assert [s.status for s in vm] == [s.status for s in mp] == ["converged"] * 3
+    assert [s.tf for s in mp] == [s.tf for s in again]  # same process, same input: same bits
+    np.testing.assert_allclose([s.tf for s in vm], [s.tf for s in mp], rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "ipm"])
+def test_seeded_random_tasks_converge_and_verify(solver):
+    """A small subset of bench/robustness.py: R3M2 tasks within 95 % of the ranges, loads 0-15 kg."""
+    tasks = random_tasks(jaxocp.preset("r3m2", nodes=12, dynamics="ref"), 6, seed=0, spread=0.95, keep_first=False)
+    if solver == "ipm":
+        sols = jaxocp.solve_batch(tasks)
+    else:
+        sols = [jaxocp.solve(p, open_loop=False) for p in tasks]
+    for s in sols:
+        assert s.status == "converged" and s.verification.meets(), (s.status, s.max_defect)
+        assert s.between_nodes["hermite"]["max_u_violation"] == 0.0
