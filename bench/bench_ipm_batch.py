@@ -1,8 +1,8 @@
 """Batched ipm throughput: B seeded random tasks (start, goal, load) of one robot solved in one compiled call.
 
 Usage: python bench/bench_ipm_batch.py [--robot r3m2|r3m1|rocr6] [--sizes 1 64 1024 8192] [--nodes 20]
-                                       [--dynamics mjx|ref] [--devices 1 2 4 8] [--batch-mode auto|vmap|map]
-                                       [--effort-weight 0]
+                                       [--dynamics mjx|ref] [--devices 1 2 4 8] [--batch-mode auto|vmap|map|continuous]
+                                       [--effort-weight 0] [--slots 64]
                                        [--out bench/results/ipm_batch.json]
 For each device count and batch size: compile time, wall time after compile, solves per second, the converged
 and verified fractions (verified: converged, defect <= 1e-8 and bounds to 1e-9 at the nodes), verified solves
@@ -29,15 +29,23 @@ import numpy as np
 
 
 def run(
-    robot: str, size: int, nodes: int, dynamics: str, options: IPMOptions, devices: int, mode: str, effort: float
+    robot: str,
+    size: int,
+    nodes: int,
+    dynamics: str,
+    options: IPMOptions,
+    devices: int,
+    mode: str,
+    effort: float,
+    slots: int = 64,
 ) -> dict:
     base = jaxocp.preset(robot, nodes=nodes, dynamics=dynamics).replace(effort_weight=effort)
     problems = random_tasks(base, size)
     tr = build(problems[0])
     batch = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
-    _, compile_s, first_s, how = run_ipm_batch(tr, batch, z0, options, devices, mode)  # compile + warm-up
-    res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode)
+    _, compile_s, first_s, how = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots)  # compile
+    res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots)
     check = jax.jit(jax.vmap(lambda z, t: verification_arrays(tr, z, t)))
     jax.block_until_ready(check(res.z, batch))  # compile
     t0 = time.perf_counter()
@@ -78,7 +86,8 @@ def main() -> None:
     ap.add_argument("--nodes", type=int, default=20)
     ap.add_argument("--dynamics", default="mjx")
     ap.add_argument("--devices", type=int, nargs="+", default=[1], help="device counts to shard over")
-    ap.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map"))
+    ap.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map", "continuous"))
+    ap.add_argument("--slots", type=int, default=64, help="members in flight with --batch-mode continuous")
     ap.add_argument("--effort-weight", type=float, default=0.0, help="effort weight (s) of every task")
     ap.add_argument("--out", default="bench/results/ipm_batch.json")
     args = ap.parse_args()
@@ -98,7 +107,8 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     for size in args.sizes:
         for ndev in args.devices:
-            r = run(args.robot, size, args.nodes, args.dynamics, options, ndev, args.batch_mode, args.effort_weight)
+            a = args
+            r = run(a.robot, size, a.nodes, a.dynamics, options, ndev, a.batch_mode, a.effort_weight, a.slots)
             one = [q for q in result["runs"] if q["batch"] == size and q["devices"] == 1]
             if one:
                 r["scaling_efficiency"] = r["solves_per_s"] / (ndev * one[0]["solves_per_s"])

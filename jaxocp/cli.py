@@ -275,7 +275,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         what = f"loads {loads} kg"
     _log(f"jaxocp: sweep {args.robot or problem.name}, {problem.nodes} LGL nodes, {what}: one batched ipm solve...")
     sols = jaxocp.solve_batch(
-        problems, devices=args.devices, batch_mode=args.batch_mode, effort_phase=args.effort_phase
+        problems,
+        devices=args.devices,
+        batch_mode=args.batch_mode,
+        effort_phase=args.effort_phase,
+        slots=args.slots,
     )
     total = time.perf_counter() - t0
     for s in sols if len(sols) <= 20 else []:
@@ -475,7 +479,13 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--random", type=int, default=0, help="instead of loads: N seeded random starts, goals and loads")
     w.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
     w.add_argument("--devices", type=_devices, default=None, help="'all' or a count: shard the batch over devices")
-    w.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map"), help="vmap or lax.map per device")
+    w.add_argument(
+        "--batch-mode",
+        default="auto",
+        choices=("auto", "vmap", "map", "continuous"),
+        help="vmap, lax.map per device, or continuous batching (--slots tasks in flight)",
+    )
+    w.add_argument("--slots", type=int, default=64, help="tasks in flight with --batch-mode continuous")
     w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
     _add_effort_phase_arg(w)
     _add_output_args(w)

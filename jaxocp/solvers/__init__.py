@@ -218,10 +218,12 @@ def solve_batch(
     effort_phase: str = "auto",
     effort_tol: float = EFFORT_PHASE_TOL,
     open_loop: bool = False,
+    slots: int = 64,
 ) -> list[Solution]:
     """Solve many tasks of one robot structure (same model, nodes, bounds) in one compiled ipm call.
 
-    ``devices`` and ``batch_mode`` as in :func:`jaxocp.sweep` (sharding over devices; vmap or lax.map);
+    ``devices`` and ``batch_mode`` as in :func:`jaxocp.sweep` (sharding over devices; vmap, lax.map, or
+    "continuous": ``slots`` tasks in flight, a stopped one's slot taking the next task from the queue);
     ``effort_phase``/``effort_tol`` as in :func:`solve`: phase 2 runs as a second batch through the same
     executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
     """
@@ -229,7 +231,7 @@ def solve_batch(
 
     problems = list(problems)
     _check_effort_args(effort_phase, effort_tol)
-    firsts = solve_ipm_batch(problems, options=options, devices=devices, batch_mode=batch_mode)
+    firsts = solve_ipm_batch(problems, options=options, devices=devices, batch_mode=batch_mode, slots=slots)
     two_phase = effort_phase == "on" or (effort_phase == "auto" and problems[0].dynamics.nq >= 6)
     if not two_phase:
         if open_loop:
@@ -243,7 +245,9 @@ def solve_batch(
         pinned = [_pinned(firsts[i], effort_tol) for i in go]
         z0 = np.stack([firsts[i].z for i in go])
         lam0 = np.stack([firsts[i].multipliers for i in go])
-        seconds = solve_ipm_batch(pinned, options=options, z0=z0, devices=devices, batch_mode=batch_mode, lam0=lam0)
+        seconds = solve_ipm_batch(
+            pinned, options=options, z0=z0, devices=devices, batch_mode=batch_mode, lam0=lam0, slots=slots
+        )
         for i, second in zip(go, seconds, strict=True):
             _phase2_report(reports[i], second)
             out[i] = second if second.converged else firsts[i]

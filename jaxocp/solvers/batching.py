@@ -7,6 +7,9 @@
   kernels: with vmapped batches of >= 128 members the batched Cholesky/triangular-solve kernels split their
   batch over the 2-thread intra-op pool while both threads are already inside such a kernel (seen with
   ``gdb``: both workers wait in ``jax::ParallelBatchMap``), and the solve never returns.
+* ``"continuous"``: a fixed number of vmapped slots, each running one task; a slot whose task stops takes the
+  next one from the queue (:func:`jaxocp.solvers.ipm.make_continuous_ipm`), so the batch never waits for its
+  slowest member. One device.
 * ``"auto"``: ``"vmap"`` on accelerators, ``"map"`` on CPUs.
 
 ``devices`` shards the batch axis over a 1-D mesh with ``jax.shard_map``: each device runs the batched solve
@@ -25,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-BATCH_MODES = ("auto", "vmap", "map")
+BATCH_MODES = ("auto", "vmap", "map", "continuous")
 BATCH_AXIS = "batch"
 
 
@@ -49,7 +52,7 @@ def resolve_devices(devices: str | int | Sequence | None) -> list:
 
 
 def resolve_mode(mode: str, devices: Sequence) -> str:
-    """The concrete batch mode ("vmap" or "map") for ``mode`` on ``devices``."""
+    """The concrete batch mode ("vmap", "map" or "continuous") for ``mode`` on ``devices``."""
     if mode not in BATCH_MODES:
         raise JaxocpInputError(f"batch_mode must be one of {list(BATCH_MODES)}, got {mode!r}")
     if mode == "auto":

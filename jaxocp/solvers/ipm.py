@@ -380,12 +380,103 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
 
         s = jax.lax.while_loop(cond, lambda s: step(s, task), s0)
         done, err, acceptable = converged(s, task)
-        capped = jnp.where(acceptable, 4, 1)
-        code = jnp.where(done, 0, jnp.where(s.code < 0, capped, s.code))
+        code = final_code(s, done, acceptable)
         return IPMResult(s.z, s.lam, s.it, code, err, s.mu)
 
-    solve.init, solve.step, solve.converged = init, step, converged  # for step-by-step inspection
+    def final_code(s: IPMState, done, acceptable):
+        return jnp.where(done, 0, jnp.where(s.code < 0, jnp.where(acceptable, 4, 1), s.code))
+
+    def running(s: IPMState):
+        return (s.code < 0) & (s.it < o.max_iter)
+
+    # for step-by-step inspection and for continuous batching (:func:`make_continuous_ipm`)
+    solve.init, solve.step, solve.converged, solve.final_code, solve.running = (
+        init,
+        step,
+        converged,
+        final_code,
+        running,
+    )
     return solve
+
+
+def make_continuous_ipm(tr: Transcription, options: IPMOptions | None = None, slots: int = 64):
+    """Continuous batching: ``run(tasks, z0, lam0, mu0) -> IPMResult`` over N queued tasks with ``slots``
+    members in flight (vmapped). When a member stops (converged, failed or at the iteration cap), its result
+    is written at its task's index and its slot takes the next task from the queue, so the batch never
+    waits for its slowest member. Each task follows exactly the iterations of its own solve.
+    """
+    solve = make_ipm(tr, options)
+    v_init, v_step = jax.vmap(solve.init), jax.vmap(solve.step)
+    v_converged, v_running = jax.vmap(solve.converged), jax.vmap(solve.running)
+    v_final = jax.vmap(solve.final_code)
+
+    def take(tree, idx):
+        return jax.tree.map(lambda a: a[idx], tree)
+
+    def run(tasks: Task, z0: Array, lam0: Array, mu0: Array) -> IPMResult:
+        n = z0.shape[0]
+        k = min(slots, n)
+        first = jnp.arange(k)
+        state = v_init(take(tasks, first), z0[:k], lam0[:k], mu0[:k])
+        out = IPMResult(
+            jnp.zeros((n + 1,) + z0.shape[1:]),  # row n: where idle slots write
+            jnp.zeros((n + 1,) + lam0.shape[1:]),
+            jnp.zeros(n + 1, jnp.int32),
+            jnp.zeros(n + 1, jnp.int32),
+            jnp.zeros(n + 1),
+            jnp.zeros(n + 1),
+        )
+
+        def cond(c):
+            return jnp.any(c[1] >= 0)
+
+        def body(c):
+            state, slot_task, next_task, out = c
+            active = slot_task >= 0
+            task = take(tasks, jnp.maximum(slot_task, 0))
+            stepped = v_step(state, task)
+            state = jax.tree.map(lambda a, b: jnp.where(_rows(active, a), a, b), stepped, state)
+            stopping = active & ~v_running(state)
+
+            def record(out):
+                done, err, acceptable = v_converged(state, task)
+                code = v_final(state, done, acceptable)
+                at = jnp.where(stopping, slot_task, n)
+                return IPMResult(
+                    out.z.at[at].set(state.z),
+                    out.lam.at[at].set(state.lam),
+                    out.iterations.at[at].set(state.it.astype(jnp.int32)),
+                    out.code.at[at].set(code.astype(jnp.int32)),
+                    out.kkt_error.at[at].set(err),
+                    out.mu.at[at].set(state.mu),
+                )
+
+            out = jax.lax.cond(jnp.any(stopping), record, lambda o: o, out)
+            # refill the stopped slots from the queue, in order
+            rank = jnp.cumsum(stopping) - 1
+            new_task = jnp.where(stopping, next_task + rank, slot_task)
+            refill = stopping & (new_task < n)
+            new_task = jnp.where(stopping & ~refill, -1, new_task)
+            idx = jnp.clip(new_task, 0, n - 1)
+
+            def fresh(state):
+                init = v_init(take(tasks, idx), z0[idx], lam0[idx], mu0[idx])
+                return jax.tree.map(lambda a, b: jnp.where(_rows(refill, a), a, b), init, state)
+
+            state = jax.lax.cond(jnp.any(refill), fresh, lambda s: s, state)
+            return state, new_task, next_task + jnp.sum(stopping), out
+
+        carry = (state, first, jnp.asarray(k), out)
+        _, _, _, out = jax.lax.while_loop(cond, body, carry)
+        return jax.tree.map(lambda a: a[:n], out)
+
+    return run
+
+
+def _rows(mask: Array, like: Array) -> Array:
+    """``mask`` (slots,) broadcast against an array whose leading axis is the slots."""
+    return mask.reshape(mask.shape + (1,) * (like.ndim - 1))
 
 
 def solve_ipm(
@@ -438,12 +529,14 @@ def run_ipm_batch(
     devices=None,
     batch_mode: str = "auto",
     lam0: Array | None = None,
+    slots: int = 64,
 ) -> tuple[IPMResult, float, float, dict]:
     """Run the compiled batched ipm on stacked ``tasks`` (leading axis B) from ``z0`` (B, nz): cold starts, or
     warm starts with multipliers ``lam0`` (B, ncon) (barrier from ``options.warm_mu``).
 
     ``devices`` (None, "all", a count or a list) shards the batch with ``jax.shard_map``; ``batch_mode``
-    ("auto", "vmap", "map") is how each device runs its slice (see :mod:`jaxocp.solvers.batching`).
+    ("auto", "vmap", "map", "continuous" with ``slots`` members in flight) is how each device runs its slice
+    (see :mod:`jaxocp.solvers.batching`).
     Returns (result with the padding dropped, compile s, wall s, {"devices", "batch_mode"}).
     """
     options = options or IPMOptions()
@@ -454,6 +547,15 @@ def run_ipm_batch(
         args = (tasks, z0, jnp.zeros((size, tr.ncon)), jnp.full(size, options.mu_init))
     else:
         args = (tasks, z0, jnp.asarray(lam0), jnp.full(size, options.warm_mu))
+    if mode == "continuous":
+        if len(devs) > 1:
+            raise JaxocpInputError("batch_mode 'continuous' runs on one device; shard with 'vmap' or 'map'")
+        if not isinstance(slots, int) or slots < 1:
+            raise JaxocpInputError(f"slots must be a positive integer, got {slots!r}")
+        args = batching.place(args, devs)
+        key = ("ipm-continuous", structure_key(tr.problem), options, slots, devs[0].id)
+        res, compile_s, wall_s = compile_and_run(key, lambda: make_continuous_ipm(tr, options, slots), *args)
+        return res, compile_s, wall_s, {"devices": 1, "batch_mode": mode, "slots": min(slots, size)}
     args, size = batching.pad_to_multiple(args, len(devs))
     args = batching.place(args, devs)
     key = ("ipm-batch", structure_key(tr.problem), options, mode, tuple(d.id for d in devs))
@@ -472,11 +574,12 @@ def solve_ipm_batch(
     devices=None,
     batch_mode: str = "auto",
     lam0: np.ndarray | None = None,
+    slots: int = 64,
 ) -> list[Solution]:
     """Solve tasks of one structure (start, goal, load, t_f bounds and effort weight may differ) in one
     compiled, batched call.
 
-    ``devices``/``batch_mode``/``lam0`` as in :func:`run_ipm_batch`. ``wall_s`` of each solution is the wall
+    ``devices``/``batch_mode``/``lam0``/``slots`` as in :func:`run_ipm_batch`. ``wall_s`` of each solution is the wall
     time of the whole batch; ``compile_s`` likewise.
     """
     if not problems:
@@ -491,7 +594,7 @@ def solve_ipm_batch(
     tr = build(first)
     tasks = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
-    res, compile_s, wall_s, how = run_ipm_batch(tr, tasks, z0, options, devices, batch_mode, lam0)
+    res, compile_s, wall_s, how = run_ipm_batch(tr, tasks, z0, options, devices, batch_mode, lam0, slots)
     res = jax.device_get(res)
     out = []
     for i, p in enumerate(problems):
