@@ -165,13 +165,22 @@ def _read_tasks(path: str) -> list[dict]:
     else:
         import csv
 
-        for row in csv.DictReader(lines):
+        for i, row in enumerate(csv.DictReader(lines), 1):
             task = {}
             for key, value in row.items():
                 if key is None or value is None or not value.strip():
                     continue
                 key = key.strip()
-                task[key] = [float(v) for v in value.replace(",", " ").split()] if key.startswith("q") else value
+                if key.startswith("q"):
+                    try:
+                        task[key] = [float(v) for v in value.replace(",", " ").split()]
+                    except ValueError:
+                        raise JaxocpInputError(
+                            f"--tasks {file}, task {i}: {key} must be numbers (rad or rad/s, space-separated), "
+                            f"got {value!r}"
+                        ) from None
+                else:
+                    task[key] = value
             tasks.append(task)
     for i, task in enumerate(tasks, 1):
         unknown = set(task) - known
@@ -459,11 +468,12 @@ def build_parser() -> argparse.ArgumentParser:
     from jaxocp.robots import PRESETS
     from jaxocp.solvers import SOLVERS
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="jaxocp",
         description="Time-optimal robot arm trajectories (LGL pseudospectral collocation over MuJoCo MJX dynamics).",
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--debug", action="store_true", help="show the Python traceback of any error")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a robot's minimum-time point-to-point problem")
     _add_model_args(s, PRESETS)
     s.add_argument("--solver", default="ipopt", choices=SOLVERS, help="NLP solver (default ipopt)")
@@ -586,15 +596,35 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``jaxocp: error: ...`` and exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"jaxocp: error: {message} (see: {self.prog} --help)\n")
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The ``jaxocp`` command. Exit status: 0 success, 1 bad input, 2 bad arguments or a solve that did not
+    converge, 3 a cross-check that disagrees, 4 an unexpected error (``--debug`` shows its traceback)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(_join_negative_values(argv))
     warnings.formatwarning = lambda message, *_args, **_kw: f"jaxocp: warning: {message}\n"
     try:
         return args.func(args)
     except JaxocpInputError as exc:
+        if args.debug:
+            raise
         print(f"jaxocp: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("jaxocp: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001  (one line for the user; --debug shows the traceback)
+        if args.debug:
+            raise
+        detail = " ".join(str(exc).split())[:500]
+        print(f"jaxocp: error: {type(exc).__name__}: {detail} (run with --debug for the traceback)", file=sys.stderr)
+        return 4
 
 
 if __name__ == "__main__":

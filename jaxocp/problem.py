@@ -129,7 +129,10 @@ class TimeOptimalProblem:
         if isinstance(self.nodes, bool) or not isinstance(self.nodes, int | np.integer):
             raise JaxocpInputError(f"nodes must be an integer in [{MIN_POINTS}, {MAX_NODES}], got {self.nodes!r}")
         if not MIN_POINTS <= self.nodes <= MAX_NODES:
-            raise JaxocpInputError(f"nodes must be in [{MIN_POINTS}, {MAX_NODES}], got {self.nodes}")
+            raise JaxocpInputError(
+                f"nodes must be in [{MIN_POINTS}, {MAX_NODES}], got {self.nodes}"
+                + (f" ({memory_estimate(self.nodes, 2 * nq, nu)})" if self.nodes > MAX_NODES else "")
+            )
         set_ = object.__setattr__
         set_(self, "nodes", int(self.nodes))
 
@@ -276,6 +279,14 @@ class TimeOptimalProblem:
         kwargs.setdefault("name", dyn.name)
         kwargs.setdefault("effort_weight", DEFAULT_EFFORT_WEIGHT)
         return cls(dynamics=dyn, nodes=nodes, q0=q0, qf=qf, **kwargs)
+
+
+def memory_estimate(nodes: int, nx: int, nu: int) -> str:
+    """Size of the NLP at ``nodes`` LGL points, in words: variables and the ipm's dense KKT matrix (GiB)."""
+    nz = 1 + (nodes - 2) * nx + nodes * nu
+    m = nodes * nx
+    gib = 8.0 * (nz + m) ** 2 / 2**30
+    return f"{nz} variables, {m} defects; the interior point's dense KKT matrix alone would take {gib:.3g} GiB"
 
 
 def _symmetric(key: str, short: str):

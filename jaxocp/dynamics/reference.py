@@ -18,16 +18,26 @@ R3M2_QD_MAX = np.array([3.0, 1.5, 5.2])  # rad/s
 R3M2_U_MAX = 7.5  # V
 
 
-def r3m2_terms(q: Array, qd: Array, ml: Array) -> tuple[Array, Array, Array]:
-    """Mass matrix M (3, 3) in kg m^2, velocity terms h (3,) and gravity G (3,) in N m."""
+class _JaxOps:
+    sin, cos = staticmethod(jnp.sin), staticmethod(jnp.cos)
+    matrix = staticmethod(jnp.array)
+    vector = staticmethod(jnp.array)
+
+
+def r3m2_terms(q: Array, qd: Array, ml: Array, ops=_JaxOps) -> tuple[Array, Array, Array]:
+    """Mass matrix M (3, 3) in kg m^2, velocity terms h (3,) and gravity G (3,) in N m.
+
+    ``ops`` supplies sin, cos, matrix(rows) and vector(items): JAX by default; a symbolic backend (CasADi in
+    ``bench/bench_peer_casadi.py``) evaluates the same formula.
+    """
     q1, q2, q3 = q[0], q[1], q[2]
     del q1
     qd1, qd2, qd3 = qd[0], qd[1], qd[2]
-    s2, c2, s3, c3 = jnp.sin(q2), jnp.cos(q2), jnp.sin(q3), jnp.cos(q3)
-    s23, c23 = jnp.sin(q2 + q3), jnp.cos(q2 + q3)
-    c2q2, s2q2 = jnp.cos(2 * q2), jnp.sin(2 * q2)
-    c2q2q3, s2q2q3 = jnp.cos(2 * q2 + q3), jnp.sin(2 * q2 + q3)
-    c2q2_2q3, s2q2_2q3 = jnp.cos(2 * q2 + 2 * q3), jnp.sin(2 * q2 + 2 * q3)
+    s2, c2, s3, c3 = ops.sin(q2), ops.cos(q2), ops.sin(q3), ops.cos(q3)
+    s23, c23 = ops.sin(q2 + q3), ops.cos(q2 + q3)
+    c2q2, s2q2 = ops.cos(2 * q2), ops.sin(2 * q2)
+    c2q2q3, s2q2q3 = ops.cos(2 * q2 + q3), ops.sin(2 * q2 + q3)
+    c2q2_2q3, s2q2_2q3 = ops.cos(2 * q2 + 2 * q3), ops.sin(2 * q2 + 2 * q3)
 
     m11 = (
         31.84621805
@@ -42,10 +52,10 @@ def r3m2_terms(q: Array, qd: Array, ml: Array) -> tuple[Array, Array, Array]:
     m22 = 85.2298937 + 12.1806 * c3 + ml * (1.2104 + 0.98 * c3)
     m23 = 7.9484812 + 6.0903 * c3 + ml * (0.9604 + 0.49 * c3)
     m33 = 12.5504812 + 0.9604 * ml
-    M = jnp.array([[m11, m12, m13], [m12, m22, m23], [m13, m23, m33]])
+    M = ops.matrix([[m11, m12, m13], [m12, m22, m23], [m13, m23, m33]])
 
     g23 = (119.491686 + 9.6138 * ml) * s23
-    G = jnp.array([0.0 * s2, -(409.395825 + 4.905 * ml) * s2 - g23, -g23])
+    G = ops.vector([0.0 * s2, -(409.395825 + 4.905 * ml) * s2 - g23, -g23])
 
     h1 = (
         qd1
@@ -68,7 +78,7 @@ def r3m2_terms(q: Array, qd: Array, ml: Array) -> tuple[Array, Array, Array]:
         qd1**2 * ((3.04515 + 0.245 * ml) * s3 - (3.04515 + 0.245 * ml) * s2q2q3 - (3.8352406 + 0.4802 * ml) * s2q2_2q3)
         + (6.0903 + 0.49 * ml) * qd2**2 * s3
     )
-    return M, jnp.array([h1, h2, h3]), G
+    return M, ops.vector([h1, h2, h3]), G
 
 
 def r3m2_rhs(x: Array, u: Array, params: Params) -> Array:

@@ -1,0 +1,130 @@
+"""Peer baseline: the same LGL NLP of the R3M2 Table 1 task in CasADi (SX, exact Hessian) + IPOPT, beside
+jaxocp in the same process, after compile, as time ratios.
+
+Usage: python bench/bench_peer_casadi.py [--nodes 20 40 60 100] [--repeats 3] [--out bench/results/peer_casadi_cpu.json]
+(needs ``pip install casadi``; not a jaxocp dependency).
+
+Both sides solve exactly one NLP: the variables scaled alike (t_f / 0.1, interior states and all controls to
+[-1, 1] by their bounds), the same LGL points and differentiation matrix (jaxocp.lgl), the same scaled
+defects and the paper's initial guess, IPOPT with tol = constr_viol_tol = 1e-10 and the adaptive barrier.
+The CasADi side evaluates the closed-form R3M2 (:func:`jaxocp.dynamics.reference.r3m2_terms`, the same
+formula) symbolically; jaxocp runs with the closed form (``--dynamics ref``) and with MuJoCo MJX.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
+from jaxocp.dynamics.reference import R3M2_LC, r3m2_terms
+from jaxocp.transcription import build
+
+import casadi as ca
+
+
+class _CasadiOps:
+    sin, cos = staticmethod(ca.sin), staticmethod(ca.cos)
+
+    @staticmethod
+    def matrix(rows):
+        return ca.vertcat(*[ca.horzcat(*r) for r in rows])
+
+    @staticmethod
+    def vector(items):
+        return ca.vertcat(*items)
+
+
+def casadi_solver(nodes: int):
+    """(nlpsol, arguments, build seconds) of the R3M2 Table 1 NLP with jaxocp's layout and scaling."""
+    t0 = time.perf_counter()
+    problem = jaxocp.preset("r3m2", nodes=nodes, dynamics="ref")
+    tr = build(problem)
+    n, nx, nu = tr.n, tr.nx, tr.nu
+    z = ca.SX.sym("z", tr.nz)
+    tf = z[0] * tr.tf_scale
+    xi = ca.reshape(z[1 : 1 + (n - 2) * nx], nx, n - 2).T  # row-major like jaxocp
+    U = ca.reshape(z[1 + (n - 2) * nx :], nu, n).T
+    rows = [ca.DM(problem.x0).T]
+    for i in range(n - 2):
+        rows.append(xi[i, :] * ca.DM(tr.x_scale).T + ca.DM(tr.x_center).T)
+    rows.append(ca.DM(problem.xf).T)
+    X = ca.vertcat(*rows)
+    U = U * ca.repmat(ca.DM(tr.u_scale).T, n, 1) + ca.repmat(ca.DM(tr.u_center).T, n, 1)
+    F = []
+    for k in range(n):
+        q, qd = X[k, :3].T, X[k, 3:].T
+        M, h, G = r3m2_terms(q, qd, problem.load_kg, _CasadiOps)
+        qdd = ca.solve(M, ca.DM(R3M2_LC) * U[k, :].T - h - G)
+        F.append(ca.vertcat(qd, qdd).T)
+    F = ca.vertcat(*F)
+    D = ca.DM(tr.lgl.D)
+    defects = (D @ X - 0.5 * tf * F) / ca.repmat(ca.DM(tr.x_scale).T, n, 1)
+    g = ca.reshape(defects.T, -1, 1)  # row-major flatten, as jaxocp's constraints
+    opts = {
+        "ipopt.tol": 1e-10,
+        "ipopt.constr_viol_tol": 1e-10,
+        "ipopt.mu_strategy": "adaptive",
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.honor_original_bounds": "yes",
+        "print_time": False,
+    }
+    solver = ca.nlpsol("r3m2", "ipopt", {"x": z, "f": tf, "g": g}, opts)
+    args = {"x0": tr.initial_guess(), "lbx": tr.z_lower, "ubx": tr.z_upper, "lbg": 0.0, "ubg": 0.0}
+    return solver, args, time.perf_counter() - t0, tr
+
+
+def best_of(fn, repeats: int):
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def run(nodes: int, repeats: int) -> dict:
+    solver, args, build_s, tr = casadi_solver(nodes)
+    peer_s, res = best_of(lambda: solver(**args), repeats)
+    stats = solver.stats()
+    row = {
+        "nodes": nodes,
+        "peer": {
+            "build_s": build_s,
+            "solve_s": peer_s,
+            "tf": float(res["x"][0]) * tr.tf_scale,
+            "iterations": int(stats["iter_count"]),
+            "status": stats["return_status"],
+        },
+    }
+    for dyn in ("ref", "mjx"):
+        problem = jaxocp.preset("r3m2", nodes=nodes, dynamics=dyn)
+        jaxocp.solve(problem, open_loop=False)  # compile (or load) once
+        _, sol = best_of(lambda p=problem: jaxocp.solve(p, open_loop=False), repeats)
+        # the solver's own wall time (IPOPT with the JAX callbacks), as the peer's is CasADi's solver call
+        row[f"jaxocp_{dyn}"] = {"solve_s": sol.wall_s, "tf": sol.tf, "iterations": sol.iterations, "status": sol.status}
+        row[f"ratio_{dyn}_over_peer"] = sol.wall_s / peer_s
+    print(json.dumps(row), flush=True)
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 60, 100])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", default="bench/results/peer_casadi_cpu.json")
+    a = ap.parse_args()
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    result = {"casadi": ca.__version__, "machine": "cpu", "runs": []}
+    for n in a.nodes:
+        result["runs"].append(run(n, a.repeats))
+        out.write_text(json.dumps(result, indent=1))
+    print("wrote", out)
+
+
+if __name__ == "__main__":
+    main()
