@@ -62,10 +62,11 @@ def solve(
       effort_phase: "on", "off" or "auto" (on for arms with six or more joints, ipopt and ipm). Phase 2 holds
         t_f in [t_f*, t_f* (1 + effort_tol)] (t_f* from phase 1) and minimises the mean squared scaled control
         under the same constraints: the controls a time-optimal solution leaves free (non-critical joints)
-        become unique and smooth. Phase 2 starts from a phase 1 that converged or stopped at the acceptable
-        level (IPOPT's, or ipm's: KKT error <= 1e-6 over its last 15 iterations: t_f optimal to that level,
-        the controls wandering along the directions that t_f leaves free) with a verified point. The result
-        is phase 2's when it converges and verifies (status "converged"), else phase 1's with its own status;
+        become unique and smooth. Phase 2 also starts from a phase 1 that stopped at the acceptable level
+        (IPOPT's, or ipm's best iterate with KKT error <= 1e-6: t_f optimal to that level, the controls
+        wandering along the directions t_f leaves free); t_f may then also fall by ``effort_tol``, and the
+        result keeps the status "acceptable". The result is phase 2's when it converges and verifies, else
+        phase 1's with its own status;
         ``Solution.effort_phase`` reports t_f, status and effort of both phases and the largest control rates.
       effort_tol: relative t_f tolerance of phase 2 (default 1e-6).
     """
@@ -130,16 +131,25 @@ def max_control_rate(sol: Solution) -> float:
     return float(np.max(np.abs(np.diff(sol.u, axis=0)) / np.diff(sol.t)[:, None]))
 
 
+ACCEPTABLE_DEFECT = 1e-5
+"""Largest raw defect of an "acceptable" phase 1 that phase 2 may start from (phase 2 restores feasibility)."""
+
+
 def _qualifies(first: Solution) -> bool:
-    """Whether phase 2 may start from this phase-1 result: t_f optimal to the solver's (acceptable) tolerance
-    and a verified point."""
-    return first.status in ("converged", "acceptable") and first.verification.meets()
+    """Whether phase 2 may start from this phase-1 result: a converged and verified point, or one at the
+    acceptable level (t_f optimal to the acceptable tolerance, nearly feasible)."""
+    if first.status == "converged":
+        return first.verification.meets()
+    return first.status == "acceptable" and first.max_defect <= ACCEPTABLE_DEFECT and first.max_bound_violation == 0
 
 
 def _pinned(first: Solution, tol: float) -> TimeOptimalProblem:
+    """Phase 2's problem: t_f in [t_f*, t_f* (1 + tol)] (t_f* (1 - tol) below after an acceptable phase 1,
+    whose t_f is optimal to that level only), the effort weight of phase 2."""
     prob = first.problem
+    lo = first.tf if first.status == "converged" else first.tf * (1.0 - tol)
     hi = min(first.tf * (1.0 + tol), prob.tf_bounds[1])
-    return prob.replace(tf_bounds=(max(first.tf, prob.tf_bounds[0]), hi), effort_weight=EFFORT_PHASE_WEIGHT)
+    return prob.replace(tf_bounds=(max(lo, prob.tf_bounds[0]), hi), effort_weight=EFFORT_PHASE_WEIGHT)
 
 
 def _phase1_report(first: Solution, tol: float) -> dict:
@@ -183,6 +193,8 @@ def _finish(first: Solution, chosen: Solution, report: dict, open_loop: bool) ->
     if chosen is not first:
         # the user's problem (its own t_f bounds and effort weight); phase 2's bounds lie inside them
         object.__setattr__(chosen, "problem", first.problem)
+        if first.status != "converged":  # t_f is optimal to phase 1's acceptable level only: say so
+            object.__setattr__(chosen, "status", first.status)
         for key in ("build_s", "traced_s", "export_loaded_s", "compiled_s"):
             chosen.timings[key] = chosen.timings.get(key, 0.0) + first.timings.get(key, 0.0)
         chosen.timings["solve_s"] = first.wall_s + chosen.wall_s

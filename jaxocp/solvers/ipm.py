@@ -48,8 +48,8 @@ STATUS_CODES = {
     4: "acceptable",
     5: "infeasible",
 }
-"""4: the iteration cap was reached after ``acceptable_iter`` consecutive iterates within the acceptable
-tolerances (IPOPT's "solved to acceptable level"); the point is feasible, t_f optimal to ``acceptable_tol``."""
+"""4: the iteration cap was reached, and the best iterate met ``acceptable_tol`` (IPOPT's "solved to acceptable
+level"): that iterate is returned, optimal and feasible to the acceptable tolerance, not to ``tol``."""
 
 
 class IPMOptions(NamedTuple):
@@ -71,9 +71,7 @@ class IPMOptions(NamedTuple):
     max_backtracks: int = 40
     armijo: float = 1e-8
     filter_size: int = 64
-    acceptable_tol: float = 1e-6  # scaled KKT error of an acceptable iterate (IPOPT's acceptable_tol)
-    acceptable_constr_tol: float = 1e-10  # max |c| of an acceptable iterate
-    acceptable_iter: int = 15  # consecutive acceptable iterates that make a capped run "acceptable"
+    acceptable_tol: float = 1e-6  # scaled KKT error (it bounds max |c| too) of an acceptable best iterate
     stall_iter: int = 60  # iterations without a 10 % lower constraint violation that end a run "infeasible"
     stall_theta: float = 1e-4  # ... while the smallest max |c| seen stays above this
 
@@ -90,7 +88,9 @@ class IPMState(NamedTuple):
     code: Array  # -1 running, else STATUS_CODES
     filt: Array  # (F, 2) filter entries (theta, phi); +inf = empty
     theta_init: Array
-    n_acceptable: Array  # consecutive iterates within the acceptable tolerances
+    best_err: Array  # smallest KKT error seen, and its iterate
+    best_z: Array
+    best_lam: Array
     theta_best: Array  # max |c| at the last 10 % improvement of the constraint violation
     it_best: Array  # the iteration of that improvement
 
@@ -208,7 +208,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         err0 = kkt_error(z, lam, zl, zu, c, J, 0.0, task)
         done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)
         cmax0 = jnp.max(jnp.abs(c))
-        acceptable = (err0 <= o.acceptable_tol) & (cmax0 <= o.acceptable_constr_tol)
+        better = err0 < state.best_err
         improved = cmax0 < 0.9 * state.theta_best
 
         # barrier update (possibly several at once, as IPOPT does)
@@ -328,7 +328,9 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             code,
             filt,
             state.theta_init,
-            jnp.where(acceptable, state.n_acceptable + 1, 0),
+            jnp.where(better, err0, state.best_err),
+            jnp.where(better, z, state.best_z),
+            jnp.where(better, lam, state.best_lam),
             jnp.where(improved, cmax0, state.theta_best),
             jnp.where(improved, state.it, state.it_best),
         )
@@ -341,8 +343,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         J = tr.dense_jacobian(jac)
         err = kkt_error(state.z, state.lam, state.zl, state.zu, c, J, 0.0, task)
         cmax = jnp.max(jnp.abs(c))
-        acceptable = (err <= o.acceptable_tol) & (cmax <= o.acceptable_constr_tol)
-        acceptable &= state.n_acceptable >= o.acceptable_iter
+        acceptable = jnp.minimum(err, state.best_err) <= o.acceptable_tol
         return (err <= o.tol) & (cmax <= o.constr_tol), err, acceptable
 
     def init(task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMState:
@@ -367,7 +368,9 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             jnp.asarray(-1),
             jnp.full((o.filter_size, 2), jnp.inf),
             theta_init,
-            jnp.asarray(0),
+            jnp.asarray(jnp.inf),
+            z,
+            lam0,
             jnp.asarray(jnp.inf),
             jnp.asarray(0),
         )
@@ -378,25 +381,27 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         def cond(s):
             return (s.code < 0) & (s.it < o.max_iter)
 
-        s = jax.lax.while_loop(cond, lambda s: step(s, task), s0)
-        done, err, acceptable = converged(s, task)
-        code = final_code(s, done, acceptable)
-        return IPMResult(s.z, s.lam, s.it, code, err, s.mu)
+        return finish(jax.lax.while_loop(cond, lambda s: step(s, task), s0), task)
 
-    def final_code(s: IPMState, done, acceptable):
-        return jnp.where(done, 0, jnp.where(s.code < 0, jnp.where(acceptable, 4, 1), s.code))
+    def finish(s: IPMState, task: Task) -> IPMResult:
+        """The result of a stopped run; an "acceptable" run returns its best iterate."""
+        done, err, acceptable = converged(s, task)
+        code = jnp.where(done, 0, jnp.where(s.code < 0, jnp.where(acceptable, 4, 1), s.code))
+        best = (code == 4) & (s.best_err < err)
+        return IPMResult(
+            jnp.where(best, s.best_z, s.z),
+            jnp.where(best, s.best_lam, s.lam),
+            s.it,
+            code,
+            jnp.where(best, s.best_err, err),
+            s.mu,
+        )
 
     def running(s: IPMState):
         return (s.code < 0) & (s.it < o.max_iter)
 
     # for step-by-step inspection and for continuous batching (:func:`make_continuous_ipm`)
-    solve.init, solve.step, solve.converged, solve.final_code, solve.running = (
-        init,
-        step,
-        converged,
-        final_code,
-        running,
-    )
+    solve.init, solve.step, solve.converged, solve.finish, solve.running = init, step, converged, finish, running
     return solve
 
 
@@ -408,8 +413,7 @@ def make_continuous_ipm(tr: Transcription, options: IPMOptions | None = None, sl
     """
     solve = make_ipm(tr, options)
     v_init, v_step = jax.vmap(solve.init), jax.vmap(solve.step)
-    v_converged, v_running = jax.vmap(solve.converged), jax.vmap(solve.running)
-    v_final = jax.vmap(solve.final_code)
+    v_finish, v_running = jax.vmap(solve.finish), jax.vmap(solve.running)
 
     def take(tree, idx):
         return jax.tree.map(lambda a: a[idx], tree)
@@ -440,16 +444,15 @@ def make_continuous_ipm(tr: Transcription, options: IPMOptions | None = None, sl
             stopping = active & ~v_running(state)
 
             def record(out):
-                done, err, acceptable = v_converged(state, task)
-                code = v_final(state, done, acceptable)
+                res = v_finish(state, task)
                 at = jnp.where(stopping, slot_task, n)
                 return IPMResult(
-                    out.z.at[at].set(state.z),
-                    out.lam.at[at].set(state.lam),
-                    out.iterations.at[at].set(state.it.astype(jnp.int32)),
-                    out.code.at[at].set(code.astype(jnp.int32)),
-                    out.kkt_error.at[at].set(err),
-                    out.mu.at[at].set(state.mu),
+                    out.z.at[at].set(res.z),
+                    out.lam.at[at].set(res.lam),
+                    out.iterations.at[at].set(res.iterations.astype(jnp.int32)),
+                    out.code.at[at].set(res.code.astype(jnp.int32)),
+                    out.kkt_error.at[at].set(res.kkt_error),
+                    out.mu.at[at].set(res.mu),
                 )
 
             out = jax.lax.cond(jnp.any(stopping), record, lambda o: o, out)
