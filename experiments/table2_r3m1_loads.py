@@ -2,7 +2,8 @@
 
 Usage: python experiments/table2_r3m1_loads.py [--nodes 20 100] [--out experiments/results]
 20 nodes: one vmapped ipm sweep over the three loads, for both candidate geometries (MSL RobotR3, the default,
-and the original r3). 100 nodes: IPOPT per load (sparse; the dense ipm is slow at this size on a CPU).
+and the original r3). 100 nodes: IPOPT per load (sparse; the dense ipm is slow at this size on a CPU), each
+load solved from the cold guess and warm-started from the previous load, the better converged t_f reported.
 Writes table2_r3m1.json and table2_r3m1_<nodes>n.png (overlays per load).
 """
 
@@ -38,15 +39,31 @@ def main() -> None:
             if nodes <= 40:
                 sols = jaxocp.sweep(problem, loads=LOADS)
             else:
-                sols, prev = [], None
+                # each load from the paper's cold guess and warm-started from the previous load: the better
+                # converged one is reported (a warm start can settle in a worse local optimum)
+                sols, prev, choice = [], None, {}
                 for load in LOADS:
-                    prev = jaxocp.solve(problem.replace(load_kg=load), solver="ipopt", warm_start=prev, open_loop=False)
+                    p = problem.replace(load_kg=load)
+                    cold = jaxocp.solve(p, solver="ipopt", open_loop=False)
+                    warm = cold if prev is None else jaxocp.solve(p, solver="ipopt", warm_start=prev, open_loop=False)
+                    ok = [s for s in (cold, warm) if s.converged] or [cold]
+                    prev = min(ok, key=lambda s: s.tf)
+                    choice[load] = {
+                        "tf_cold": cold.tf,
+                        "status_cold": cold.status,
+                        "iterations_cold": cold.iterations,
+                        "tf_warm": warm.tf,
+                        "status_warm": warm.status,
+                        "iterations_warm": warm.iterations,
+                        "chosen": "cold" if prev is cold else "warm",
+                    }
                     sols.append(prev)
             for s in sols:
                 cpu, tf_paper = PAPER[nodes][s.problem.load_kg]
                 rows.append(
                     {
                         **s.to_dict(arrays=False),
+                        **(choice.get(s.problem.load_kg, {}) if nodes > 40 else {}),
                         "geometry": robot,
                         "paper_tf": tf_paper,
                         "paper_cpu_s": cpu,

@@ -98,10 +98,14 @@ def test_trajectory_and_open_loop_report(fmus):
     from jaxocp import solve
 
     p = preset("r3m2", nodes=20, dynamics="ref")
-    sol = solve(p, open_loop=False)
+    sol = solve(p)
     report = crosscheck(p, fmus["r3m2"], samples=100, solution=sol)
     assert report["agrees"] and report["trajectory"]["samples"] == 20
-    assert max(report["open_loop"]["terminal_q_error_rad"]) < 1e-3
+    # the FMU runs open loop under the exported controls (inside +-7.5 V), as MuJoCo does: the same terminal
+    # error, 2.4e-2 rad, not the 2e-5 rad of the LGL polynomial's controls, which leave the bound by 36 %
+    fmu_err = max(report["open_loop"]["terminal_q_error_rad"])
+    mujoco_err = sol.open_loop["max_terminal_q_error_rad"]
+    assert 1e-2 < fmu_err < 5e-2 and abs(fmu_err - mujoco_err) <= 0.05 * mujoco_err, (fmu_err, mujoco_err)
 
 
 MODELICA_NAMES = VariableMap(q="axis[{i}].phi", qd="axis[{i}].w", u="drive[{i}].v_ref", load="payload.m")
