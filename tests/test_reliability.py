@@ -81,3 +81,13 @@ def test_seeded_random_tasks_converge_and_verify(solver):
     for s in sols:
         assert s.status == "converged" and s.verification.meets(), (s.status, s.max_defect)
         assert s.between_nodes["hermite"]["max_u_violation"] == 0.0
+
+
+def test_ipopt_success_just_above_the_defect_check_is_polished():
+    """R3M2 random task 72 (95 % spread): IPOPT reported success with a raw defect of 1.03e-8 (> 1e-8); a
+    warm-started polish with constr_viol_tol 1e-12 makes it converge and verify."""
+    p = random_tasks(jaxocp.preset("r3m2", nodes=20), 200, seed=0, spread=0.95, keep_first=False)[72]
+    s = jaxocp.solve(p, open_loop=False)
+    assert s.status == "converged" and s.verification.meets()
+    if "polished" in s.timings:
+        assert 1e-8 < s.timings["polished"]["defect_before"] <= 1e-6

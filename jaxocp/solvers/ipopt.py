@@ -168,7 +168,7 @@ def solve_ipopt(
         if isinstance(info["status_msg"], bytes)
         else str(info["status_msg"]),
     }
-    return make_solution(
+    sol = make_solution(
         tr,
         z,
         task,
@@ -182,3 +182,19 @@ def solve_ipopt(
         timings=timings,
         open_loop=open_loop,
     )
+    if sol.status == "tolerance_not_met" and sol.max_defect <= POLISH_DEFECT and options.constr_viol_tol > 1e-12:
+        # IPOPT reported success with a defect just above jaxocp's check (its termination test runs on its
+        # own scaling): one warm-started polish with a 1e-12 constraint tolerance (measured: R3M2 random task
+        # with defect 1.03e-8 -> 2.8e-14 in 20 iterations, t_f moved 1.8e-10 s)
+        tight = IpoptOptions(**{**options.__dict__, "constr_viol_tol": 1e-12})
+        again = solve_ipopt(tr, z0=z, options=tight, lam0=np.asarray(info["mult_g"]), open_loop=open_loop)
+        if again.converged:
+            object.__setattr__(again, "iterations", sol.iterations + again.iterations)
+            object.__setattr__(again, "wall_s", sol.wall_s + again.wall_s)
+            again.timings["polished"] = {"defect_before": sol.max_defect, "iterations_before": sol.iterations}
+            return again
+    return sol
+
+
+POLISH_DEFECT = 1e-6
+"""Largest raw defect of an IPOPT success that a polish solve (constr_viol_tol 1e-12) may repair."""
