@@ -247,11 +247,18 @@ def make_solution(
 
         object.__setattr__(sol, "hints", tuple(infeasibility_hints(prob)))
     sol.timings["verification_s"] = time.perf_counter() - t_verify
-    if open_loop and prob.dynamics.mjcf_path is not None:
-        t0 = time.perf_counter()
-        object.__setattr__(sol, "open_loop", open_loop_check(sol))
-        sol.timings["open_loop_s"] = time.perf_counter() - t0
+    if open_loop:
+        attach_open_loop(sol)
     return sol
+
+
+def attach_open_loop(sol: Solution) -> None:
+    """Run :func:`open_loop_check` (models with an MJCF file only) and store it and its time on ``sol``."""
+    if sol.problem.dynamics.mjcf_path is None:
+        return
+    t0 = time.perf_counter()
+    object.__setattr__(sol, "open_loop", open_loop_check(sol))
+    sol.timings["open_loop_s"] = time.perf_counter() - t0
 
 
 def open_loop_check(sol: Solution, steps: int = 4000) -> dict:

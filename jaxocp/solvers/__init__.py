@@ -188,7 +188,7 @@ def _effort_phase(first: Solution, solver: str, options, open_loop: bool, tol: f
 
 def _finish(first: Solution, chosen: Solution, report: dict, open_loop: bool) -> Solution:
     """The chosen phase's solution, on the user's problem, with both phases' figures and the open-loop check."""
-    from jaxocp.solution import open_loop_check
+    from jaxocp.solution import attach_open_loop
 
     if chosen is not first:
         # the user's problem (its own t_f bounds and effort weight); phase 2's bounds lie inside them
@@ -203,9 +203,7 @@ def _finish(first: Solution, chosen: Solution, report: dict, open_loop: bool) ->
     if report is not None:
         object.__setattr__(chosen, "effort_phase", report)
     if open_loop:
-        t0 = time.perf_counter()
-        object.__setattr__(chosen, "open_loop", open_loop_check(chosen))
-        chosen.timings["open_loop_s"] = time.perf_counter() - t0
+        attach_open_loop(chosen)
     return chosen
 
 
