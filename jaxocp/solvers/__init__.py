@@ -200,6 +200,7 @@ def _finish(first: Solution, chosen: Solution, report: dict, open_loop: bool) ->
         chosen.timings["solve_s"] = first.wall_s + chosen.wall_s
         object.__setattr__(chosen, "wall_s", first.wall_s + chosen.wall_s)
         object.__setattr__(chosen, "iterations", first.iterations + chosen.iterations)
+        object.__setattr__(chosen, "compile_s", first.compile_s + chosen.compile_s)
     if report is not None:
         object.__setattr__(chosen, "effort_phase", report)
     if open_loop:
