@@ -38,14 +38,17 @@ def run(
     mode: str,
     effort: float,
     slots: int = 64,
+    runs: int = 2,
 ) -> dict:
     base = jaxocp.preset(robot, nodes=nodes, dynamics=dynamics).replace(effort_weight=effort)
     problems = random_tasks(base, size)
     tr = build(problems[0])
     batch = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
-    _, compile_s, first_s, how = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots)  # compile
-    res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots)
+    res, compile_s, first_s, how = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots)  # compile
+    wall_s = first_s
+    if runs > 1:  # the figure is the second run (the first one's wall time already excludes the compile)
+        res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots)
     check = jax.jit(jax.vmap(lambda z, t: verification_arrays(tr, z, t)))
     jax.block_until_ready(check(res.z, batch))  # compile
     t0 = time.perf_counter()
@@ -58,6 +61,7 @@ def run(
     return {
         "robot": robot,
         "batch": size,
+        "timed_run": "second" if runs > 1 else "first",
         "effort_weight_s": effort,
         **how,
         "compile_s": compile_s,
@@ -88,6 +92,7 @@ def main() -> None:
     ap.add_argument("--devices", type=int, nargs="+", default=[1], help="device counts to shard over")
     ap.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map", "continuous"))
     ap.add_argument("--slots", type=int, default=64, help="members in flight with --batch-mode continuous")
+    ap.add_argument("--runs", type=int, default=2, help="1: report the first run after the compile (big batches)")
     ap.add_argument("--effort-weight", type=float, default=0.0, help="effort weight (s) of every task")
     ap.add_argument("--out", default="bench/results/ipm_batch.json")
     args = ap.parse_args()
@@ -108,7 +113,7 @@ def main() -> None:
     for size in args.sizes:
         for ndev in args.devices:
             a = args
-            r = run(a.robot, size, a.nodes, a.dynamics, options, ndev, a.batch_mode, a.effort_weight, a.slots)
+            r = run(a.robot, size, a.nodes, a.dynamics, options, ndev, a.batch_mode, a.effort_weight, a.slots, a.runs)
             one = [q for q in result["runs"] if q["batch"] == size and q["devices"] == 1]
             if one:
                 r["scaling_efficiency"] = r["solves_per_s"] / (ndev * one[0]["solves_per_s"])

@@ -7,6 +7,7 @@ from jaxocp.io import load_solution
 from jaxocp.lgl import LGL
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.robots import preset
+from jaxocp.sensitivity import Sensitivity, optimal_tf, sensitivities, sensitivity
 from jaxocp.solution import Solution, Verification
 from jaxocp.solvers import solve, solve_batch
 from jaxocp.sweep import sweep
@@ -16,13 +17,17 @@ __all__ = [
     "Dynamics",
     "JaxocpInputError",
     "Params",
+    "Sensitivity",
     "Solution",
     "TimeOptimalProblem",
     "Verification",
     "from_mjcf",
     "load_solution",
+    "optimal_tf",
     "preset",
     "r3m2_reference",
+    "sensitivities",
+    "sensitivity",
     "solve",
     "solve_batch",
     "sweep",

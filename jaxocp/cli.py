@@ -126,6 +126,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             raise JaxocpInputError(
                 f"--warm-start {args.warm_start} is for a model with {warm.problem.dynamics.nq} joints"
             )
+    if args.sensitivity:
+        from jaxocp.sensitivity import parameter_names
+
+        parameter_names(problem, args.sensitivity)  # a bad name fails before the solve
     sol = jaxocp.solve(problem, solver=args.solver, warm_start=warm, effort_phase=args.effort_phase)
     _log(
         f"jaxocp: {sol.status}: t_f = {sol.tf:.6f} s, {sol.iterations} iterations, solve {sol.wall_s:.3f} s "
@@ -136,8 +140,11 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     for hint in sol.hints:
         _log(f"jaxocp: hint: {hint}")
     _report_execution(sol, args.interp)
+    sens = _report_sensitivity(sol, args.sensitivity) if args.sensitivity else None
     sol.timings.update(import_s=import_s, model_load_s=model_load_s, total_s=time.perf_counter() - t_start)
     record = sol.to_dict()
+    if sens is not None:
+        record["sensitivity"] = sens.to_dict()
     if args.out:
         out = Path(args.out)
         _write_member(sol, out, args.rate, args.interp, f"{label}, {problem.nodes} nodes, {problem.load_kg:g} kg")
@@ -145,6 +152,23 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(record))
     return 0 if sol.converged else 2
+
+
+def _report_sensitivity(sol, names: tuple[str, ...]):
+    """Derivatives of t_f* (logged, returned) when the solve reached an optimum; None otherwise."""
+    from jaxocp.sensitivity import sensitivity
+
+    if sol.status not in ("converged", "acceptable"):
+        _log(f"jaxocp: no sensitivities: the solve ended {sol.status}")
+        return None
+    sens = sensitivity(sol, names)
+    units = {"load_kg": "s/kg", "u": "s per control unit", "qd": "s/(rad/s)", "q": "s/rad"}
+    for name, value in sens.values.items():
+        text = np.array2string(np.asarray(value), separator=", ", formatter={"float_kind": lambda v: f"{v:.5g}"})
+        unit = units.get(name, units.get(name.split("_")[0], "s per unit of the MJCF field"))
+        _log(f"jaxocp: d {sens.of.split(' (')[0].split(':')[0]} / d {name} = {text} {unit}")
+    _log(f"jaxocp: (KKT stationarity at the point {sens.stationarity:.1e}; {sens.active_bounds} variables on bounds)")
+    return sens
 
 
 def _read_tasks(path: str) -> list[dict]:
@@ -482,6 +506,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_effort_phase_arg(s)
     s.add_argument("--warm-start", default=None, help="a solution.json to start from (any node count)")
     s.add_argument("--tasks", default=None, help="CSV or JSON-lines file of tasks (q0, qf, load, ...): one JSON each")
+    s.add_argument(
+        "--sensitivity",
+        type=_names,
+        default=None,
+        help="derivatives of t_f* after the solve, comma-separated: load_kg, u_max, qd_max, q_max, u_bounds, "
+        "qd_bounds, q_bounds, or MJCF fields like body_mass[link3], actuator_gear[j2]",
+    )
     s.set_defaults(func=_cmd_solve)
     w = sub.add_parser("sweep", help="solve several payloads (or random tasks) of one robot in one batched solve")
     _add_model_args(w, PRESETS)

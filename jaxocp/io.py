@@ -89,6 +89,7 @@ def solution_record(sol: Solution) -> dict:
     rec["solver_options"] = sol.options
     rec["z"] = np.asarray(sol.z).tolist()
     rec["multipliers"] = None if sol.multipliers is None else np.asarray(sol.multipliers).tolist()
+    rec["phase1_z"] = None if sol.phase1_z is None else np.asarray(sol.phase1_z).tolist()
     rec["verification"] = {
         "max_defect": sol.max_defect,
         "max_bound_violation": sol.max_bound_violation,
@@ -128,6 +129,10 @@ def rebuild_problem(rec: dict):
     }
     if "preset" in src:
         base = jaxocp.preset(src["preset"], nodes=rec["nodes"], dynamics=src.get("dynamics", "mjx"))
+        if src.get("changes"):
+            from jaxocp.dynamics.mjx import with_changes
+
+            fields["dynamics"] = with_changes(base.dynamics, src["changes"])
         return base.replace(**fields)
     if "mjcf" in src:
         path = Path(src["mjcf"])
@@ -135,7 +140,8 @@ def rebuild_problem(rec: dict):
             raise JaxocpInputError(f"the solution's model file {path} is missing")
         if src.get("mjcf_sha256") and file_sha256(path) != src["mjcf_sha256"]:
             warnings.warn(f"{path} changed since the solution was saved (sha256 differs)", stacklevel=3)
-        dyn = jaxocp.from_mjcf(path, payload_body=src.get("payload_body"), lock=tuple(src.get("lock") or ()))
+        lock = tuple(src.get("lock") or ())
+        dyn = jaxocp.from_mjcf(path, payload_body=src.get("payload_body"), lock=lock, changes=src.get("changes"))
         return jaxocp.TimeOptimalProblem(dynamics=dyn, **fields)
     raise JaxocpInputError("the solution file names no model source (a preset or an MJCF file)")
 
@@ -168,6 +174,7 @@ def load_solution(path: str | Path) -> Solution:
         options=rec.get("solver_options"),
         effort_phase=rec.get("effort_phase"),
         hints=tuple(rec.get("hints") or ()),
+        phase1_z=None if rec.get("phase1_z") is None else np.asarray(rec["phase1_z"], dtype=np.float64),
         **arr,
     )
 

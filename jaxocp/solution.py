@@ -82,6 +82,8 @@ class Solution:
       hints: when the solve did not converge, simple causes stated in words (see :mod:`jaxocp.hints`).
       effort_phase: with a second (effort) phase, t_f, status, iterations, control effort and the largest
         control rate of both phases and which one was returned (see :func:`jaxocp.solve`); None without.
+      phase1_z: when phase 2 was returned, phase 1's minimum-time point (the NLP vector, as ``z``): what
+        :func:`jaxocp.sensitivity` differentiates at.
     """
 
     problem: object
@@ -105,6 +107,7 @@ class Solution:
     options: dict | None = None
     effort_phase: dict | None = None
     hints: tuple[str, ...] = ()
+    phase1_z: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def converged(self) -> bool:

@@ -63,6 +63,8 @@ class Dynamics:
       notes: what loading the model dropped or changed (e.g. frictionloss).
       removed_assets: asset files that were not loaded (not needed for the dynamics).
       source: how to build this model again ({"preset": NAME, "dynamics": KIND} or {"mjcf": PATH, ...}).
+      rhs_model: for MJX models, ``rhs`` with offsets added to MJX model fields, (x, u, Params, {field: offset})
+        -> xdot: what :mod:`jaxocp.sensitivity` differentiates for MJCF parameters; None otherwise.
       cache_key: a hash of everything ``rhs`` computes from (the compiled model): its traced node functions are
         kept on disk under it (:mod:`jaxocp.compile_cache`); None keeps them in this process only.
     """
@@ -89,6 +91,7 @@ class Dynamics:
     removed_assets: tuple[str, ...] = ()
     source: dict = field(default_factory=dict)
     cache_key: str | None = None
+    rhs_model: Callable | None = field(default=None, repr=False)
     _jitted: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -102,13 +105,14 @@ class Dynamics:
             return None
         import warnings
 
-        from jaxocp.dynamics.mjx import load_mjmodel, set_payload
+        from jaxocp.dynamics.mjx import apply_changes, load_mjmodel, set_payload
 
         import mujoco
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the notes were issued when the model was first loaded
             model = load_mjmodel(self.mjcf_path, self.lock)
+        apply_changes(model, self.source.get("changes") or {})
         pid = -1 if self.payload_body is None else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self.payload_body)
         set_payload(model, pid, load_kg, float(model.body_mass[pid]) if pid >= 0 else 0.0)
         return model

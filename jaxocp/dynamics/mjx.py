@@ -9,6 +9,7 @@ traced parameter that is added to the mass of the payload body (no recompilation
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from pathlib import Path
 
@@ -64,8 +65,84 @@ def smooth_forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     return mjx.fwd_acceleration(m, d)
 
 
+_OBJECT_OF_PREFIX = {
+    "body_": mujoco.mjtObj.mjOBJ_BODY,
+    "actuator_": mujoco.mjtObj.mjOBJ_ACTUATOR,
+    "jnt_": mujoco.mjtObj.mjOBJ_JOINT,
+    "dof_": mujoco.mjtObj.mjOBJ_JOINT,
+    "geom_": mujoco.mjtObj.mjOBJ_GEOM,
+    "tendon_": mujoco.mjtObj.mjOBJ_TENDON,
+}
+
+
+def model_parameter(model: mujoco.MjModel, text: str) -> tuple[str, int | None]:
+    """Parse ``"FIELD"`` or ``"FIELD[NAME]"`` (``NAME`` an object name or an integer index) into the MjModel
+    field and row: e.g. ``"body_mass[arm3]"``, ``"actuator_gear[u2]"``, ``"dof_armature[q1]"`` (a joint's dof).
+    Raises :class:`JaxocpInputError` naming the allowed fields or names."""
+    field, _, rest = text.partition("[")
+    value = getattr(model, field, None) if field and not field.startswith("_") else None
+    if not isinstance(value, np.ndarray) or value.dtype != np.float64 or value.size == 0:
+        prefixes = ", ".join(sorted(_OBJECT_OF_PREFIX))
+        raise JaxocpInputError(
+            f"{text!r}: {field!r} is not a float field of the MuJoCo model (examples: body_mass, body_inertia, "
+            f"actuator_gear, dof_armature, dof_damping; fields start with {prefixes})"
+        )
+    if not rest:
+        return field, None
+    if not rest.endswith("]"):
+        raise JaxocpInputError(f"{text!r}: write FIELD[NAME] (e.g. body_mass[link3])")
+    key = rest[:-1].strip()
+    rows = value.shape[0]
+    obj = next((o for pre, o in _OBJECT_OF_PREFIX.items() if field.startswith(pre)), None)
+    if key.lstrip("-").isdigit():
+        row = int(key)
+    elif obj is None:
+        raise JaxocpInputError(f"{text!r}: rows of {field} have no names; give an index 0..{rows - 1}")
+    else:
+        row = mujoco.mj_name2id(model, obj, key)
+        if row >= 0 and field.startswith("dof_"):
+            row = int(model.jnt_dofadr[row])
+        if row < 0:
+            names = [object_name(model, obj, i) for i in range(_object_count(model, obj))]
+            raise JaxocpInputError(f"{text!r}: no {obj.name.removeprefix('mjOBJ_').lower()} named {key!r}; {names}")
+    if not 0 <= row < rows:
+        raise JaxocpInputError(f"{text!r}: index {row} is outside 0..{rows - 1} of {field}")
+    return field, row
+
+
+def _object_count(model: mujoco.MjModel, obj: mujoco.mjtObj) -> int:
+    return {
+        mujoco.mjtObj.mjOBJ_BODY: model.nbody,
+        mujoco.mjtObj.mjOBJ_ACTUATOR: model.nu,
+        mujoco.mjtObj.mjOBJ_JOINT: model.njnt,
+        mujoco.mjtObj.mjOBJ_GEOM: model.ngeom,
+        mujoco.mjtObj.mjOBJ_TENDON: model.ntendon,
+    }[obj]
+
+
+def apply_changes(model: mujoco.MjModel, changes: dict) -> None:
+    """Set MjModel entries in place: ``{"body_mass[arm3]": 5.0, "actuator_gear[u2]": 250.0}`` (a scalar for a
+    multi-column row sets its first column, as MJCF's gear="250" does)."""
+    for text, value in changes.items():
+        field, row = model_parameter(model, str(text))
+        target = getattr(model, field)
+        value = np.asarray(value, dtype=np.float64)
+        if not np.all(np.isfinite(value)):
+            raise JaxocpInputError(f"changes[{text!r}] must be finite, got {value.tolist()}")
+        if row is None:
+            target[...] = value
+        elif value.ndim == 0 and target.ndim == 2:
+            target[row, 0] = value
+        else:
+            target[row] = value
+
+
 def from_mjcf(
-    path: str | Path, payload_body: str | None = None, name: str | None = None, lock: tuple[str, ...] = ()
+    path: str | Path,
+    payload_body: str | None = None,
+    name: str | None = None,
+    lock: tuple[str, ...] = (),
+    changes: dict | None = None,
 ) -> Dynamics:
     """Build the MJX dynamics of an MJCF arm (loaded by :func:`jaxocp.dynamics.mjcf_model.load_arm`).
 
@@ -75,6 +152,8 @@ def from_mjcf(
         its own mass. Default: the body named ``payload`` if there is one, else no payload (the load must be 0).
       name: model name (default: the MJCF model name).
       lock: joints held fixed at their reference position (e.g. a gripper's fingers).
+      changes: MjModel entries set after loading, ``{"body_mass[arm3]": 5.0}`` (see :func:`apply_changes`):
+        what a parameter study or a finite-difference check re-solves with.
 
     Joint ranges (rad, m), the actuators' input bounds (ctrlrange, forcerange, actuatorfrcrange; servos become
     force inputs) and the optional custom numeric ``jaxocp_qd_max`` (rad/s) become the default bounds of
@@ -83,6 +162,8 @@ def from_mjcf(
     path = Path(path)
     arm = load_arm(path, tuple(lock))
     model = arm.model
+    if changes:
+        apply_changes(model, changes)
     nq = model.nq
     try:
         mx = mjx.put_model(model, impl="jax")
@@ -92,20 +173,25 @@ def from_mjcf(
     pid = payload_id(model, payload_body, str(path))
     base_mass = float(model.body_mass[pid]) if pid >= 0 else 0.0
 
-    def model_with(params: Params) -> mjx.Model:
+    def model_with(params: Params, delta: dict | None = None) -> mjx.Model:
+        m = mx
+        if delta:  # offsets added to model fields (traced: what sensitivities differentiate)
+            m = m.replace(**{k: getattr(m, k) + v for k, v in delta.items()})
         if pid < 0:
-            return mx
-        mass = jnp.asarray(params.load_kg, jnp.float64) + base_mass
-        return mx.replace(body_mass=mx.body_mass.at[pid].set(mass))
+            return m
+        load = jnp.asarray(params.load_kg, jnp.float64)
+        return m.replace(body_mass=m.body_mass.at[pid].add(load))
 
-    def data_at(x: Array, u: Array, params: Params) -> mjx.Data:
-        m = model_with(params)
+    def data_at(x: Array, u: Array, params: Params, delta: dict | None = None) -> mjx.Data:
         d = d0.replace(qpos=x[:nq], qvel=x[nq:], ctrl=u)
-        return smooth_forward(m, d)
+        return smooth_forward(model_with(params, delta), d)
+
+    def rhs_model(x: Array, u: Array, params: Params, delta: dict | None) -> Array:
+        d = data_at(x, u, params, delta)
+        return jnp.concatenate([x[nq:], d.qacc_smooth])
 
     def rhs(x: Array, u: Array, params: Params) -> Array:
-        d = data_at(x, u, params)
-        return jnp.concatenate([x[nq:], d.qacc_smooth])
+        return rhs_model(x, u, params, None)
 
     def joint_torque(x: Array, u: Array, params: Params) -> Array:
         return data_at(x, u, params).qfrc_actuator
@@ -132,9 +218,20 @@ def from_mjcf(
         lock=tuple(lock),
         notes=arm.notes,
         removed_assets=arm.removed_assets,
-        source={"mjcf": str(path.resolve()), "payload_body": payload_body, "lock": list(lock)},
+        source={"mjcf": str(path.resolve()), "payload_body": payload_body, "lock": list(lock)}
+        | ({"changes": {str(k): np.asarray(v).tolist() for k, v in changes.items()}} if changes else {}),
+        rhs_model=rhs_model,
         cache_key=model_key(model, pid, base_mass),
     )
+
+
+def with_changes(dyn: Dynamics, changes: dict) -> Dynamics:
+    """The same MJCF model with MjModel entries changed (see :func:`apply_changes`), e.g. a heavier link."""
+    if dyn.mjcf_path is None or dyn.rhs_model is None:
+        raise JaxocpInputError(f"model {dyn.name} ({dyn.kind}) has no MJCF file whose parameters could change")
+    new = from_mjcf(dyn.mjcf_path, payload_body=dyn.payload_body, name=dyn.name, lock=dyn.lock, changes=changes)
+    source = {k: v for k, v in dyn.source.items() if k != "changes"} | {"changes": new.source["changes"]}
+    return dataclasses.replace(new, source=source)
 
 
 def model_key(model: mujoco.MjModel, pid: int, base_mass: float) -> str:

@@ -201,6 +201,7 @@ def _finish(first: Solution, chosen: Solution, report: dict, open_loop: bool) ->
         object.__setattr__(chosen, "wall_s", first.wall_s + chosen.wall_s)
         object.__setattr__(chosen, "iterations", first.iterations + chosen.iterations)
         object.__setattr__(chosen, "compile_s", first.compile_s + chosen.compile_s)
+        object.__setattr__(chosen, "phase1_z", np.asarray(first.z))
     if report is not None:
         object.__setattr__(chosen, "effort_phase", report)
     if open_loop:
