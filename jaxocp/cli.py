@@ -70,7 +70,12 @@ def _problem(args: argparse.Namespace, **task):
         raise JaxocpInputError(
             f"name a robot preset ({', '.join(sorted(PRESETS))}) or --mjcf PATH, not both or neither"
         )
-    bounds = {"qd_max": _limit(args.qd_max), "u_max": _limit(args.u_max)}
+    bounds = {
+        "qd_max": _limit(args.qd_max),
+        "u_max": _limit(args.u_max),
+        "jerk_max": _limit(args.jerk_max),
+        "udot_max": _limit(args.udot_max),
+    }
     bounds = {k: v for k, v in bounds.items() if v is not None}
     if args.mjcf is not None:
         for key in ("q0", "qf"):
@@ -103,6 +108,7 @@ def _log(msg: str) -> None:
 def _cmd_solve(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     import jaxocp
+    from jaxocp.trajectory import export_interp
 
     t0 = time.perf_counter()
     import_s = t0 - t_start
@@ -148,7 +154,8 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.out:
         out = Path(args.out)
         _write_member(sol, out, args.rate, args.interp, f"{label}, {problem.nodes} nodes, {problem.load_kg:g} kg")
-        _log(f"jaxocp: wrote {out}/solution.json, trajectory.csv ({args.rate:g} Hz, {args.interp}) and plot.png")
+        how = export_interp(sol, args.interp)
+        _log(f"jaxocp: wrote {out}/solution.json, trajectory.csv ({args.rate:g} Hz, {how}) and plot.png")
     if args.json:
         print(json.dumps(record))
     return 0 if sol.converged else 2
@@ -259,17 +266,33 @@ def _report_effort_phase(sol) -> None:
 
 def _report_execution(sol, interp: str) -> None:
     """Say plainly what a controller gets between the nodes and how far open loop ends from the goal."""
+    from jaxocp.trajectory import export_interp
+
+    interp = export_interp(sol, interp)
     bn = sol.between_nodes or {}
     lgl = bn.get("lgl", {})
-    if interp == "lgl" and any(lgl.get(f"max_{k}_violation", 0) > 0 for k in ("q", "qd", "u")):
+    path = bn.get("path")
+    if path:
+        parts = [f"jerk up to {path['max_jerk_ratio']:.5f}x" if "max_jerk_ratio" in path else ""]
+        parts.append(f"control rate up to {path['max_udot_ratio']:.5f}x" if "max_udot_ratio" in path else "")
+        verdict = "within" if path["within_limits"] else "NOT within"
+        _log(
+            f"jaxocp: {' and '.join(p for p in parts if p)} of the limit at {path['samples']} samples of the "
+            f"exported polynomial: {verdict} the limits"
+        )
+    if interp == "lgl" and not path and any(lgl.get(f"max_{k}_violation", 0) > 0 for k in ("q", "qd", "u")):
         _log(
             "jaxocp: warning: the LGL polynomial leaves the bounds between the nodes (controls up to "
             f"{lgl['max_u_ratio']:.3g}x, velocities {lgl['max_qd_ratio']:.3g}x, positions {lgl['max_q_ratio']:.3g}x "
             "of their range); the default --interp hermite stays inside them"
         )
     if sol.open_loop:
+        within = "stays within every bound"
+        if path:
+            excess = max(0.0, max(lgl.get(f"max_{k}_ratio", 0.0) for k in ("q", "qd", "u")) - 1.0)
+            within = f"stays within every bound to {excess:.1e} of its half range"
         _log(
-            f"jaxocp: the exported trajectory stays within every bound; run open loop (MuJoCo RK4, exported "
+            f"jaxocp: the exported trajectory {within}; run open loop (MuJoCo RK4, exported "
             f"controls) it ends {sol.open_loop['max_terminal_q_error_rad']:.2e} rad / "
             f"{sol.open_loop['max_terminal_qd_error_rad_s']:.2e} rad/s from the goal: feedback must correct that"
         )
@@ -456,6 +479,18 @@ def _add_model_args(p: argparse.ArgumentParser, presets) -> None:
     p.add_argument(
         "--u-max", type=_floats, default=None, help="symmetric control limits: one value or one per actuator"
     )
+    p.add_argument(
+        "--jerk-max",
+        type=_floats,
+        default=None,
+        help="jerk limits in rad/s^3 (one value or one per joint), held between the nodes too (solver ipopt)",
+    )
+    p.add_argument(
+        "--udot-max",
+        type=_floats,
+        default=None,
+        help="control-rate limits in control units/s (one value or one per actuator), held between the nodes too",
+    )
     p.add_argument("--payload-body", default=None, help="MJCF body that carries the load (default: 'payload')")
     p.add_argument("--lock", type=_names, default=None, help="MJCF joints held fixed at their reference position")
     p.add_argument(
@@ -482,9 +517,10 @@ def _add_output_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=_rate, default=1000.0, help="trajectory.csv sample rate in Hz (default 1000)")
     p.add_argument(
         "--interp",
-        default="hermite",
-        choices=("hermite", "lgl"),
-        help="between the nodes: bound-preserving (hermite, default) or the LGL polynomial",
+        default="auto",
+        choices=("auto", "hermite", "lgl"),
+        help="between the nodes: bound-preserving (hermite), the LGL polynomial (lgl), or auto (default: lgl for "
+        "jerk- or rate-limited plans, whose limits hold on it, else hermite)",
     )
 
 
@@ -543,7 +579,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--out", default="plot.png", help="PNG to write (default plot.png)")
     f.add_argument("--labels", default=None, help="legend entries, comma-separated (default: solver, load, t_f)")
     f.add_argument("--title", default=None, help="figure title")
-    f.add_argument("--interp", default="hermite", choices=("hermite", "lgl"), help="lines between the nodes")
+    f.add_argument("--interp", default="auto", choices=("auto", "hermite", "lgl"), help="lines between the nodes")
     f.set_defaults(func=_cmd_plot)
     c = sub.add_parser("crosscheck", help="compare an FMU's forward dynamics with the MJX model")
     _add_model_args(c, PRESETS)

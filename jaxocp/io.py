@@ -78,6 +78,8 @@ def problem_record(prob) -> dict:
         "tf_bounds": list(prob.tf_bounds),
         "tf_guess": prob.tf_guess,
         "effort_weight": prob.effort_weight,
+        "jerk_max": None if prob.jerk_max is None else prob.jerk_max.tolist(),
+        "udot_max": None if prob.udot_max is None else prob.udot_max.tolist(),
         "joint_names": list(dyn.joint_names),
         "actuator_names": list(dyn.actuator_names),
     }
@@ -125,6 +127,8 @@ def rebuild_problem(rec: dict):
         "tf_bounds": tuple(rec["tf_bounds"]),
         "tf_guess": rec["tf_guess"],
         "effort_weight": rec["effort_weight"],
+        "jerk_max": rec.get("jerk_max"),
+        "udot_max": rec.get("udot_max"),
         "name": rec["name"],
     }
     if "preset" in src:
@@ -189,7 +193,7 @@ def csv_columns(sol: Solution) -> list[str]:
     return cols
 
 
-def write_csv(sol: Solution, path: str | Path, rate_hz: float = 1000.0, interp: str = "hermite") -> Path:
+def write_csv(sol: Solution, path: str | Path, rate_hz: float = 1000.0, interp: str = "auto") -> Path:
     """The trajectory at ``rate_hz`` (samples at k / rate_hz and at t_f) as CSV with a header row; columns:
     t (s), q (rad), qd (rad/s), qdd (rad/s^2) per joint, u per actuator, tau (N m) per joint."""
     from jaxocp.trajectory import sample, sample_times

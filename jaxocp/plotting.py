@@ -41,7 +41,7 @@ def plot_solutions(
     path: str | Path | None = None,
     title: str = "",
     dense: int = 400,
-    interp: str = "hermite",
+    interp: str = "auto",
 ):
     """Overlay solutions (rows: joints; columns: control in % of its limit, q, qd) and save a PNG if ``path``.
 

@@ -97,6 +97,9 @@ class TimeOptimalProblem:
       tf_bounds: (min, max) final time in s.
       tf_guess: initial guess of t_f in s (default: 1.5 x the speed-limit lower bound).
       name: label used in results.
+      jerk_max: optional jerk limit (nq,) in rad/s^3 (m/s^3), a scalar for all joints: |d^2 qd/dt^2| of the
+        planned motion, enforced between the nodes too (see :mod:`jaxocp.path_limits`; solver "ipopt").
+      udot_max: optional control-rate limit (nu,) in control units/s (V/s, A/s, N m/s), likewise.
       effort_weight: weight (s) of the mean squared scaled control added to t_f (0: pure minimum time). A small
         weight makes the controls unique where t_f leaves them free (non-critical joints), which IPOPT and ipm
         need to converge on many-joint arms; it raises t_f by at most ``effort_weight`` s over the minimum
@@ -117,6 +120,8 @@ class TimeOptimalProblem:
     tf_guess: float | None = None
     name: str = "problem"
     effort_weight: float = 0.0
+    jerk_max: np.ndarray | None = None
+    udot_max: np.ndarray | None = None
     q_max: InitVar[np.ndarray | float | None] = None
     qd_max: InitVar[np.ndarray | float | None] = None
     u_max: InitVar[np.ndarray | float | None] = None
@@ -191,6 +196,18 @@ class TimeOptimalProblem:
         if not (np.isfinite(weight) and 0.0 <= weight <= 1.0):
             raise JaxocpInputError(f"effort_weight must be in [0, 1] s, got {self.effort_weight!r}")
         set_(self, "effort_weight", weight)
+        for key, size in (("jerk_max", nq), ("udot_max", nu)):
+            value = getattr(self, key)
+            if value is None:
+                continue
+            try:
+                value = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise JaxocpInputError(f"{key} must be numbers, got {value!r}") from None
+            arr = _vector(key, value, size)
+            if np.any(arr <= 0):
+                raise JaxocpInputError(f"{key} must be > 0 everywhere, got {arr.tolist()}")
+            set_(self, key, arr)
         if self.tf_guess is not None:
             guess = float(self.tf_guess)
             if not (np.isfinite(guess) and lo <= guess <= hi):
@@ -221,7 +238,8 @@ class TimeOptimalProblem:
         """The state and control bounds as one hashable tuple: what compiled solves depend on besides model and
         nodes (they scale the variables). The t_f bounds and the effort weight are traced task data."""
         x, u = (tuple(self.x_lower), tuple(self.x_upper)), (tuple(self.u_lower), tuple(self.u_upper))
-        return (x, u)
+        path = tuple(None if v is None else tuple(v) for v in (self.jerk_max, self.udot_max))
+        return (x, u) if path == (None, None) else (x, u, path)
 
     @property
     def tf_speed_bound(self) -> float:

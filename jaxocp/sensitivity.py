@@ -234,6 +234,10 @@ def sensitivities(solutions: list[Solution], wrt=("load_kg",), active_tol: float
                 f"sensitivities need an optimum: a solution ended {sol.status!r} (need converged or acceptable)"
             )
     first = solutions[0].problem
+    from jaxocp.path_limits import has_path_limits
+
+    if has_path_limits(first):
+        raise JaxocpInputError("sensitivities of jerk- or rate-limited plans are not supported (their inequality rows)")
     key = (first.dynamics.cache_key or id(first.dynamics), first.nodes, first.bounds_key)
     for sol in solutions[1:]:
         p = sol.problem

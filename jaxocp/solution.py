@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass, field
 
 from jaxocp.lgl import interpolate
+from jaxocp.path_limits import has_path_limits, path_check
 from jaxocp.trajectory import between_nodes_check, sample_states
 from jaxocp.transcription import Task, Transcription
 
@@ -121,20 +122,20 @@ class Solution:
     def max_bound_violation(self) -> float:
         return self.verification.max_bound_violation
 
-    def sample(self, t_s, interp: str = "hermite") -> dict[str, np.ndarray]:
+    def sample(self, t_s, interp: str = "auto") -> dict[str, np.ndarray]:
         """The exported trajectory at times t_s (s): t, q, qd, qdd, u, tau, within every bound (see
         :mod:`jaxocp.trajectory`); ``interp="lgl"`` samples the collocation polynomial instead."""
         from jaxocp.trajectory import sample
 
         return sample(self, t_s, interp)
 
-    def to_csv(self, path, rate_hz: float = 1000.0, interp: str = "hermite"):
+    def to_csv(self, path, rate_hz: float = 1000.0, interp: str = "auto"):
         """Write the trajectory resampled at ``rate_hz`` (Hz, ending exactly at t_f) as CSV; returns the path."""
         from jaxocp.io import write_csv
 
         return write_csv(self, path, rate_hz, interp)
 
-    def plot(self, path=None, others=(), labels=None, interp: str = "hermite"):
+    def plot(self, path=None, others=(), labels=None, interp: str = "auto"):
         """Figure of this solution (and ``others`` overlaid): control effort in % of its limit, q and qd per
         joint, bounds dashed, active arcs shaded (see :func:`jaxocp.plotting.plot_solutions`). Saves a PNG at
         ``path`` and returns it, or returns the matplotlib figure."""
@@ -245,6 +246,10 @@ def make_solution(
         timings=timings or {},
     )
     object.__setattr__(sol, "between_nodes", between_nodes_check(sol))
+    if has_path_limits(prob):
+        sol.between_nodes["path"] = path = path_check(sol)
+        if status == "converged" and not path["within_limits"]:  # judged densely, not at the constraint points
+            object.__setattr__(sol, "status", "tolerance_not_met")
     if status != "converged":
         from jaxocp.hints import infeasibility_hints
 
@@ -281,7 +286,7 @@ def open_loop_check(sol: Solution, steps: int = 4000) -> dict:
     data = mujoco.MjData(model)
     data.qpos[:], data.qvel[:] = prob.q0, prob.qd0
     t_mid = (np.arange(steps) + 0.5) * model.opt.timestep
-    u = sample_states(sol, t_mid)["u"]  # the exported controls: piecewise linear, inside their bounds
+    u = sample_states(sol, t_mid)["u"]  # the exported controls (piecewise linear, or the smooth polynomial)
     for k in range(steps):
         data.ctrl[:] = u[k]
         mujoco.mj_step(model, data)
@@ -289,7 +294,9 @@ def open_loop_check(sol: Solution, steps: int = 4000) -> dict:
     qd_err = np.abs(data.qvel - prob.qdf)
     return {
         "integrator": "mujoco RK4",
-        "controls": "exported: piecewise linear between the nodes, within the bounds",
+        "controls": "exported: "
+        + ("the LGL polynomial (jerk/rate-limited plan)" if has_path_limits(prob) else "piecewise linear")
+        + ", within the bounds",
         "steps": steps,
         "terminal_q_error_rad": q_err.tolist(),
         "terminal_qd_error_rad_s": qd_err.tolist(),

@@ -47,17 +47,31 @@ def hermite(t_nodes: np.ndarray, q: np.ndarray, qd: np.ndarray, t: np.ndarray) -
     return pos, vel
 
 
-def sample_states(sol, t: np.ndarray, interp: str = "hermite") -> dict[str, np.ndarray]:
-    """q, qd, u of a solution at times t (s) in [0, t_f] (see the module docstring); ``interp="lgl"`` gives the
-    collocation polynomial instead (not bound-preserving)."""
+def export_interp(sol, interp: str = "auto") -> str:
+    """The interpolation an export uses: "auto" is the smooth LGL polynomial for a jerk- or rate-limited plan
+    (the limits hold on it between the nodes, see :mod:`jaxocp.path_limits`) and "hermite" otherwise."""
+    if interp == "auto":
+        from jaxocp.path_limits import has_path_limits
+
+        return "lgl" if has_path_limits(sol.problem) else "hermite"
     if interp not in INTERPOLATIONS:
         from jaxocp.errors import JaxocpInputError
 
-        raise JaxocpInputError(f"interp must be one of {list(INTERPOLATIONS)}, got {interp!r}")
+        raise JaxocpInputError(f"interp must be one of {['auto', *INTERPOLATIONS]}, got {interp!r}")
+    return interp
+
+
+def sample_states(sol, t: np.ndarray, interp: str = "auto") -> dict[str, np.ndarray]:
+    """q, qd, u of a solution at times t (s) in [0, t_f] (see the module docstring); ``interp="lgl"`` gives the
+    collocation polynomial instead (not bound-preserving unless the plan has jerk or rate limits; "auto" picks,
+    see :func:`export_interp`)."""
+    interp = export_interp(sol, interp)
     t = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, sol.tf)
-    if interp == "lgl":
-        return sol.interpolate(t)
     prob = sol.problem
+    if interp == "lgl":
+        # not clamped: a jerk- or rate-limited plan's polynomial is held inside its bounds between the nodes to
+        # ~1e-4 of a range (jaxocp.path_limits), and clamping that would put kinks (jerk spikes) into it
+        return sol.interpolate(t)
     q, qd = hermite(sol.t, sol.q, sol.qd, t)
     return {
         "q": np.clip(q, prob.q_bounds[:, 0], prob.q_bounds[:, 1]),
@@ -86,7 +100,7 @@ def dynamics_at(
     return np.concatenate(qdd)[:count], np.concatenate(tau)[:count]
 
 
-def sample(sol, t, interp: str = "hermite", with_dynamics: bool = True) -> dict[str, np.ndarray]:
+def sample(sol, t, interp: str = "auto", with_dynamics: bool = True) -> dict[str, np.ndarray]:
     """The trajectory at times t (s): t, q, qd, u and, with ``with_dynamics``, qdd and tau from the model."""
     t = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, sol.tf)
     out = {"t": t, **sample_states(sol, t, interp)}

@@ -75,6 +75,7 @@ def solve(
     if not isinstance(problem, TimeOptimalProblem):
         raise JaxocpInputError(f"problem must be a TimeOptimalProblem, got {type(problem).__name__}")
     _check_effort_args(effort_phase, effort_tol)
+    _check_path_solver(problem, solver)
     two_phase = effort_phase == "on" or (effort_phase == "auto" and solver != "al" and problem.dynamics.nq >= 6)
     sol = _solve_once(problem, solver, warm_start, options, open_loop and not two_phase)
     if not two_phase:
@@ -243,6 +244,8 @@ def solve_batch(
 
     problems = list(problems)
     _check_effort_args(effort_phase, effort_tol)
+    for p in problems:
+        _check_path_solver(p, "ipm")
     firsts = solve_ipm_batch(problems, options=options, devices=devices, batch_mode=batch_mode, slots=slots)
     two_phase = effort_phase == "on" or (effort_phase == "auto" and problems[0].dynamics.nq >= 6)
     if not two_phase:
@@ -266,6 +269,13 @@ def solve_batch(
     for i, s in enumerate(firsts):
         out[i] = _finish(s, out[i], reports[i], open_loop)
     return out
+
+
+def _check_path_solver(problem: TimeOptimalProblem, solver: str) -> None:
+    from jaxocp.path_limits import has_path_limits
+
+    if has_path_limits(problem) and solver != "ipopt":
+        raise JaxocpInputError(f"jerk_max and udot_max need solver 'ipopt' (inequality rows), got {solver!r}")
 
 
 def _check_effort_args(effort_phase, effort_tol) -> None:

@@ -59,6 +59,23 @@ class _Callbacks:
         self._node_rhs, self._node_jac, self._node_hess = dyn.node_rhs, dyn.node_jacobians, dyn.node_hessians
         self.eval_s = 0.0
         self.iterations = 0
+        from jaxocp.path_limits import build_path_limits
+
+        self.path = build_path_limits(tr)  # jerk and rate rows after the defects (None without limits)
+        if self.path is not None:
+            self._path_values = jax.jit(self.path.values)
+            self._path_jac = jax.jit(self.path.jacobian_values)
+            self._path_hess = jax.jit(self.path.hessian_tf)
+
+    @property
+    def m(self) -> int:
+        return self.tr.ncon + (0 if self.path is None else self.path.m)
+
+    def constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        zero = np.zeros(self.tr.ncon)
+        if self.path is None:
+            return zero, zero
+        return np.concatenate([zero, self.path.lower]), np.concatenate([zero, self.path.upper])
 
     def objective(self, z):
         return float(self.tr.objective(z))
@@ -70,28 +87,40 @@ class _Callbacks:
         t0 = time.perf_counter()
         tf, X, U = self._unpack(jnp.asarray(z), self.task)
         out = np.asarray(self._defects(tf, X, self._node_rhs(X, U, self.task.load_kg)))
+        if self.path is not None:
+            out = np.concatenate([out, np.asarray(self._path_values(jnp.asarray(z), self.task))])
         self.eval_s += time.perf_counter() - t0
         return out
 
     def jacobianstructure(self):
-        return self.tr.jac_rows, self.tr.jac_cols
+        if self.path is None:
+            return self.tr.jac_rows, self.tr.jac_cols
+        rows = np.concatenate([self.tr.jac_rows, self.tr.ncon + self.path.jac_rows])
+        return rows, np.concatenate([self.tr.jac_cols, self.path.jac_cols])
 
     def jacobian(self, z):
         t0 = time.perf_counter()
         tf, X, U = self._unpack(jnp.asarray(z), self.task)
         F, JX, JU = self._node_jac(X, U, self.task.load_kg)
         out = np.asarray(self._jac(tf, F, JX, JU))
+        if self.path is not None:
+            out = np.concatenate([out, np.asarray(self._path_jac(jnp.asarray(z), self.task))])
         self.eval_s += time.perf_counter() - t0
         return out
 
     def hessianstructure(self):
-        return self.tr.hess_rows, self.tr.hess_cols
+        if self.path is None:
+            return self.tr.hess_rows, self.tr.hess_cols
+        return np.append(self.tr.hess_rows, 0), np.append(self.tr.hess_cols, 0)  # + (t_f, t_f) of the jerk rows
 
     def hessian(self, z, lagrange, obj_factor):
         t0 = time.perf_counter()
         tf, X, U = self._unpack(jnp.asarray(z), self.task)
-        G, H = self._node_hess(X, U, self._mu(jnp.asarray(lagrange)), self.task.load_kg)
+        lam = jnp.asarray(lagrange)
+        G, H = self._node_hess(X, U, self._mu(lam[: self.tr.ncon]), self.task.load_kg)
         out = np.asarray(self._hess(tf, G, H, obj_factor))
+        if self.path is not None:
+            out = np.append(out, float(self._path_hess(jnp.asarray(z), lam[self.tr.ncon :])))
         self.eval_s += time.perf_counter() - t0
         return out
 
@@ -128,13 +157,12 @@ def solve_ipopt(
     cb.constraints(z0)
     cb.jacobian(z0)
     if exact:
-        cb.hessian(z0, np.ones(tr.ncon), 1.0)
+        cb.hessian(z0, np.ones(cb.m), 1.0)
     compile_s = time.perf_counter() - t0
     cb.eval_s = 0.0
 
-    nlp = cyipopt.Problem(
-        n=tr.nz, m=tr.ncon, problem_obj=cb, lb=tr.z_lower, ub=tr.z_upper, cl=np.zeros(tr.ncon), cu=np.zeros(tr.ncon)
-    )
+    cl, cu = cb.constraint_bounds()
+    nlp = cyipopt.Problem(n=tr.nz, m=cb.m, problem_obj=cb, lb=tr.z_lower, ub=tr.z_upper, cl=cl, cu=cu)
     opts = {
         "tol": options.tol,
         "constr_viol_tol": options.constr_viol_tol,
@@ -154,7 +182,9 @@ def solve_ipopt(
     for key, value in opts.items():
         nlp.add_option(key, value)
     t0 = time.perf_counter()
-    kwargs = {} if lam0 is None else {"lagrange": np.asarray(lam0, dtype=np.float64)}
+    if lam0 is not None:  # defect multipliers; the path rows (if any) start at 0
+        lam0 = np.concatenate([np.asarray(lam0, dtype=np.float64)[: tr.ncon], np.zeros(cb.m - tr.ncon)])
+    kwargs = {} if lam0 is None else {"lagrange": lam0}
     z, info = nlp.solve(z0, **kwargs)
     wall_s = time.perf_counter() - t0
     code = int(info["status"])
@@ -178,7 +208,7 @@ def solve_ipopt(
         iterations=cb.iterations,
         wall_s=wall_s,
         compile_s=compile_s,
-        multipliers=np.asarray(info["mult_g"]),
+        multipliers=np.asarray(info["mult_g"])[: tr.ncon],
         timings=timings,
         open_loop=open_loop,
     )

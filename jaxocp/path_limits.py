@@ -1,0 +1,174 @@
+"""Jerk and control-rate limits, enforced on the collocation polynomial between the nodes as well as at them.
+
+With ``jerk_max`` (rad/s^3 per joint) or ``udot_max`` (control units/s per actuator) a plan is smooth, and
+its natural export is the LGL polynomial itself (``interp="lgl"``), which is C-infinity, rather than the
+bound-preserving Hermite/linear export whose acceleration jumps at the nodes. The polynomial may overshoot a
+bound between the constraint points by ~1e-4 of its half range; it is not clamped (a clamp would put jerk
+spikes into it: 2.6x the limit, measured) and the overshoot is judged against :data:`PATH_TOL`.
+
+So the NLP gets, besides the defects, inequality rows at the nodes and at :data:`SAMPLES_PER_INTERVAL` points
+inside every node interval (the polynomial evaluated by the barycentric matrix P of
+:func:`jaxocp.lgl.interpolation_matrix`, tau = 2 t / t_f - 1):
+
+    jerk   d^2 qd / dt^2 = (4 / t_f^2) P D D Qd:   +-(P D D Qd)_j / jerk_max_j - t_f^2 / 4 <= 0,
+    rate   du / dt       = (2 / t_f) P D U:        +-(P D U)_j / udot_max_j - t_f / 2 <= 0,
+    bounds q, qd, u of the polynomial at the interior samples within their bounds (scaled, [-1, 1]).
+
+The jerk is that of the exported velocity reference qd(t) (the third derivative of the motion). Every row is
+affine in the node values and at most quadratic in t_f, so the Jacobian pattern is fixed and the Hessian has one
+entry, (t_f, t_f). Only IPOPT takes inequality rows; :func:`path_check` measures the exported trajectory
+densely afterwards (what the limits are judged on).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from jaxocp.lgl import interpolation_matrix
+from jaxocp.transcription import Task, Transcription
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+SAMPLES_PER_INTERVAL = 16
+"""Constraint points inside every node interval, besides the nodes. Measured on the R3M2 Table 1 task at 20
+nodes (jerk 100 rad/s^3, or rate 100 V/s): the dense check then finds at most 1.00016x the jerk limit and
+1.00088x the rate limit (4 points: 1.0036x, 1.011x; 8: 1.0011x, 1.0033x), the polynomial's controls and
+velocities at most 1.2e-4 of their half range beyond their bounds (the export clamps that)."""
+PATH_TOL = 1e-3
+"""Relative excess of a jerk or rate limit, and excess over a bound as a fraction of its half range, measured
+densely on the exported polynomial, that still verifies (it may peak between the constraint points)."""
+
+
+def has_path_limits(problem) -> bool:
+    return getattr(problem, "jerk_max", None) is not None or getattr(problem, "udot_max", None) is not None
+
+
+def _interior_taus(tau: np.ndarray, per_interval: int) -> np.ndarray:
+    s = np.arange(1, per_interval + 1) / (per_interval + 1)
+    return (tau[:-1, None] + s[None] * np.diff(tau)[:, None]).ravel()
+
+
+@dataclass(frozen=True, eq=False)
+class PathLimits:
+    """The inequality rows of one transcription: ``values(z, task)`` (m,) within [lower, upper], the Jacobian
+    pattern (rows, cols) and its values, and the one Hessian entry (t_f, t_f)."""
+
+    tr: Transcription
+    P_all: np.ndarray
+    P_in: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    jac_rows: np.ndarray
+    jac_cols: np.ndarray
+    quadratic_rows: np.ndarray
+    """Rows with a -t_f^2/4 term (jerk): the only second derivatives."""
+
+    @property
+    def m(self) -> int:
+        return self.lower.size
+
+    def values(self, z: Array, task: Task) -> Array:
+        tr, prob = self.tr, self.tr.problem
+        tf, X, U = tr.unpack(z, task)
+        nq = prob.dynamics.nq
+        zX = (X - tr.x_center) / tr.x_scale
+        zU = (U - tr.u_center) / tr.u_scale
+        D = jnp.asarray(tr.lgl.D)
+        rows = [
+            (jnp.asarray(self.P_in) @ zX).T.ravel(),  # q, qd of the polynomial at interior samples (per state)
+            (jnp.asarray(self.P_in) @ zU).T.ravel(),
+        ]
+        if prob.udot_max is not None:
+            rate = (jnp.asarray(self.P_all) @ (D @ U)) / jnp.asarray(prob.udot_max)
+            rows += [(rate - 0.5 * tf).T.ravel(), (-rate - 0.5 * tf).T.ravel()]
+        if prob.jerk_max is not None:
+            jerk = (jnp.asarray(self.P_all) @ (D @ (D @ X[:, nq:]))) / jnp.asarray(prob.jerk_max)
+            rows += [(jerk - 0.25 * tf**2).T.ravel(), (-jerk - 0.25 * tf**2).T.ravel()]
+        return jnp.concatenate(rows)
+
+    def jacobian_values(self, z: Array, task: Task) -> Array:
+        J = jax.jacfwd(self.values)(z, task)
+        return J[self.jac_rows, self.jac_cols]
+
+    def hessian_tf(self, z: Array, lam: Array) -> Array:
+        """d^2 (lam . values) / dz_0^2: -tf_scale^2 / 2 times the sum of the jerk rows' multipliers."""
+        return -0.5 * self.tr.tf_scale**2 * jnp.sum(lam[self.quadratic_rows])
+
+
+def build_path_limits(tr: Transcription, per_interval: int | None = None) -> PathLimits | None:
+    """The path rows of ``tr``'s problem (``per_interval`` points inside every node interval, default
+    :data:`SAMPLES_PER_INTERVAL`), or None when it has neither a jerk nor a rate limit."""
+    prob = tr.problem
+    per_interval = SAMPLES_PER_INTERVAL if per_interval is None else int(per_interval)
+    if not has_path_limits(prob):
+        return None
+    tau = tr.lgl.tau
+    inner = _interior_taus(tau, per_interval)
+    P_in = interpolation_matrix(tau, inner)
+    P_all = interpolation_matrix(tau, np.sort(np.concatenate([tau, inner])))
+    nx, nu, nq = tr.nx, tr.nu, prob.dynamics.nq
+    m_box = inner.size * (nx + nu)
+    lower = [-np.ones(m_box)]
+    upper = [np.ones(m_box)]
+    k = P_all.shape[0]
+    count = m_box
+    quad = []
+    if prob.udot_max is not None:
+        lower.append(np.full(2 * k * nu, -np.inf))
+        upper.append(np.zeros(2 * k * nu))
+        count += 2 * k * nu
+    if prob.jerk_max is not None:
+        lower.append(np.full(2 * k * nq, -np.inf))
+        upper.append(np.zeros(2 * k * nq))
+        quad = np.arange(count, count + 2 * k * nq)
+        count += 2 * k * nq
+    lim = PathLimits(tr, P_all, P_in, np.concatenate(lower), np.concatenate(upper), None, None, np.asarray(quad, int))
+    # the pattern, from the Jacobian at a random point (rows are affine in the node values: exact zeros stay zero)
+    rng = np.random.default_rng(7)
+    z = jnp.asarray(rng.uniform(-0.5, 0.5, tr.nz)).at[0].set(1.0 + rng.uniform())
+    from jaxocp.transcription import task_of
+
+    J = np.asarray(jax.jacfwd(lim.values)(z, task_of(prob)))
+    rows, cols = np.nonzero(J)
+    return PathLimits(
+        tr, P_all, P_in, lim.lower, lim.upper, rows.astype(int), cols.astype(int), np.asarray(quad, dtype=int)
+    )
+
+
+Array = jax.Array
+
+
+def path_check(sol, per_interval: int = 40) -> dict:
+    """The jerk (d^2 qd/dt^2 of the polynomial export) and control rates of a solution, densely between the nodes:
+    the largest |value| / limit of each (<= 1 inside), the rate of the piecewise-linear export too, the bound
+    excursions of the polynomial export, the largest of all these ratios and whether it is within
+    :data:`PATH_TOL`. Empty without limits."""
+    prob = sol.problem
+    if not has_path_limits(prob):
+        return {}
+    from jaxocp.lgl import differentiation_matrix
+    from jaxocp.trajectory import bound_violations
+
+    tau_nodes = 2.0 * sol.t / sol.tf - 1.0
+    tau = np.unique(np.concatenate([tau_nodes, _interior_taus(tau_nodes, per_interval)]))
+    P = interpolation_matrix(tau_nodes, tau)
+    D = differentiation_matrix(len(sol.t))
+    out = {"samples": int(tau.size)}
+    if prob.jerk_max is not None:
+        jerk = (4.0 / sol.tf**2) * (P @ (D @ (D @ sol.qd)))
+        out["max_jerk_ratio"] = float(np.max(np.abs(jerk) / prob.jerk_max))
+        out["max_jerk"] = np.max(np.abs(jerk), axis=0).tolist()
+    if prob.udot_max is not None:
+        rate = (2.0 / sol.tf) * (P @ (D @ sol.u))
+        out["max_udot_ratio"] = float(np.max(np.abs(rate) / prob.udot_max))
+        linear = np.diff(sol.u, axis=0) / np.diff(sol.t)[:, None]
+        out["max_udot_ratio_linear_export"] = float(np.max(np.abs(linear) / prob.udot_max))
+    poly = sol.interpolate(0.5 * (tau + 1.0) * sol.tf)
+    out["lgl_bounds"] = b = bound_violations(sol, poly["q"], poly["qd"], poly["u"])
+    ratios = [out.get("max_jerk_ratio", 0.0), out.get("max_udot_ratio", 0.0)]
+    ratios += [b["max_q_ratio"], b["max_qd_ratio"], b["max_u_ratio"]]
+    out["max_ratio"] = float(max(ratios))
+    out["within_limits"] = bool(max(ratios) <= 1.0 + PATH_TOL)
+    return out
