@@ -286,6 +286,13 @@ def _report_execution(sol, interp: str) -> None:
             f"{lgl['max_u_ratio']:.3g}x, velocities {lgl['max_qd_ratio']:.3g}x, positions {lgl['max_q_ratio']:.3g}x "
             "of their range); the default --interp hermite stays inside them"
         )
+    integ = bn.get("integrated")
+    if integ:
+        _log(
+            f"jaxocp: between the nodes, each interval integrated under the exported controls ends up to "
+            f"{integ['max_q_error_rad']:.2e} rad / {integ['max_qd_error_rad_s']:.2e} rad/s from the next node "
+            f"({integ['max_rel_error']:.2e} of a state's half range, interval {integ['worst_interval']})"
+        )
     if sol.open_loop:
         within = "stays within every bound"
         if path:

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from jaxocp.lgl import interpolate
 from jaxocp.path_limits import has_path_limits, path_check
-from jaxocp.trajectory import between_nodes_check, sample_states
+from jaxocp.trajectory import between_nodes_check, interval_check, sample_states
 from jaxocp.transcription import Task, Transcription
 
 import jax.numpy as jnp
@@ -79,7 +79,9 @@ class Solution:
       open_loop: terminal error of the exported controls integrated open loop in MuJoCo
         (see :func:`open_loop_check`).
       between_nodes: bound violations between the nodes of the exported trajectory ("hermite") and of the LGL
-        polynomial ("lgl"), see :func:`jaxocp.trajectory.between_nodes_check`.
+        polynomial ("lgl"), see :func:`jaxocp.trajectory.between_nodes_check`; "integrated": the continuous-time
+        error of every node interval integrated under the exported controls (:func:`~jaxocp.trajectory.interval_check`);
+        "path": the jerk and rate limits checked densely (:func:`jaxocp.path_limits.path_check`).
       hints: when the solve did not converge, simple causes stated in words (see :mod:`jaxocp.hints`).
       effort_phase: with a second (effort) phase, t_f, status, iterations, control effort and the largest
         control rate of both phases and which one was returned (see :func:`jaxocp.solve`); None without.
@@ -246,6 +248,8 @@ def make_solution(
         timings=timings or {},
     )
     object.__setattr__(sol, "between_nodes", between_nodes_check(sol))
+    if prob.dynamics.exact_hessian:  # an MJX or closed-form model: cheap to evaluate (not an FMU)
+        sol.between_nodes["integrated"] = interval_check(sol)
     if has_path_limits(prob):
         sol.between_nodes["path"] = path = path_check(sol)
         if status == "converged" and not path["within_limits"]:  # judged densely, not at the constraint points

@@ -143,3 +143,55 @@ def between_nodes_check(sol, per_interval: int = 20) -> dict:
         v = sample_states(sol, t, interp)
         report[interp] = bound_violations(sol, v["q"], v["qd"], v["u"])
     return report
+
+
+def interval_check(sol, substeps: int = 16) -> dict:
+    """The continuous-time error between the nodes: every node interval [t_k, t_k+1] integrated with RK4
+    (``substeps`` steps) from the node state X_k under the exported controls, compared with X_k+1.
+
+    Returns the largest error in q (rad) and qd (rad/s), the worst interval's error relative to the state
+    bounds' half ranges (the mesh-refinement indicator, ``max_rel_error``, and ``rel_error`` per interval), and
+    the worst bound violation of these integrated arcs (rad, rad/s). The model is evaluated with the solver's own
+    node function (batches of ``nodes`` states), so nothing new is compiled.
+    """
+    import jax.numpy as jnp
+
+    prob = sol.problem
+    dyn, n = prob.dynamics, len(sol.t)
+    nq = dyn.nq
+    x = np.concatenate([sol.q, sol.qd], axis=1)[:-1]  # start of every interval, (n-1, nx)
+    h = np.diff(sol.t) / substeps  # (n-1,)
+    load = jnp.float64(prob.load_kg)
+
+    def f(xs: np.ndarray, t: np.ndarray) -> np.ndarray:
+        u = sample_states(sol, t)["u"]  # the exported controls at each interval's stage time
+        pad = n - xs.shape[0]
+        X = jnp.asarray(np.concatenate([xs, np.repeat(xs[-1:], pad, 0)]))
+        U = jnp.asarray(np.concatenate([u, np.repeat(u[-1:], pad, 0)]))
+        return np.asarray(dyn.node_rhs(X, U, load))[: xs.shape[0]]
+
+    t0 = sol.t[:-1]
+    worst = np.zeros(2 * nq)
+    lo, hi = prob.x_lower, prob.x_upper
+    for j in range(substeps):
+        t = t0 + j * h
+        k1 = f(x, t)
+        k2 = f(x + 0.5 * h[:, None] * k1, t + 0.5 * h)
+        k3 = f(x + 0.5 * h[:, None] * k2, t + 0.5 * h)
+        k4 = f(x + h[:, None] * k3, t + h)
+        x = x + (h[:, None] / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        worst = np.maximum(worst, np.max(np.maximum(x - hi, lo - x), axis=0))
+    err = np.abs(x - np.concatenate([sol.q, sol.qd], axis=1)[1:])
+    half = 0.5 * (hi - lo)
+    rel = np.max(err / half, axis=1)
+    return {
+        "substeps": substeps,
+        "controls": "exported (" + export_interp(sol) + ")",
+        "max_q_error_rad": float(err[:, :nq].max()),
+        "max_qd_error_rad_s": float(err[:, nq:].max()),
+        "max_rel_error": float(rel.max()),
+        "worst_interval": int(np.argmax(rel)),
+        "rel_error": rel.tolist(),
+        "max_q_violation": float(max(worst[:nq].max(), 0.0)),
+        "max_qd_violation": float(max(worst[nq:].max(), 0.0)),
+    }

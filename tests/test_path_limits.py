@@ -95,3 +95,16 @@ def test_path_limits_round_trip_and_bad_input(jerk_limited, tmp_path):
     from jaxocp.cli import main
 
     assert main(["solve", "r3m2", "--jerk-max", "0"]) == 1
+
+
+def test_continuous_time_error_between_the_nodes(unlimited, jerk_limited):
+    """Each node interval integrated under the exported controls: large where the unlimited plan switches
+    bang-bang (piecewise-linear controls cannot follow), tiny for the smooth jerk-limited plan."""
+    from jaxocp.trajectory import interval_check
+
+    rough, smooth = unlimited.between_nodes["integrated"], jerk_limited.between_nodes["integrated"]
+    assert rough["max_rel_error"] > 1e-2 and rough["max_qd_violation"] > 0
+    assert smooth["max_rel_error"] < 1e-4 and smooth["controls"] == "exported (lgl)"
+    assert len(rough["rel_error"]) == unlimited.problem.nodes - 1
+    fine = interval_check(unlimited, substeps=64)  # the RK4 itself has converged
+    assert abs(fine["max_rel_error"] - rough["max_rel_error"]) < 1e-3 * rough["max_rel_error"]
