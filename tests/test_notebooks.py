@@ -45,10 +45,11 @@ def test_notebook_runs_and_its_numbers_hold(path, tmp_path):
     assert all(o.get("output_type") != "error" for c in nb.cells if c.cell_type == "code" for o in c.outputs)
 
 
-def test_the_four_notebooks_are_there():
+def test_the_notebooks_are_there():
     assert [p.name for p in NOTEBOOKS] == [
         "01_quickstart.ipynb",
         "02_payload_sweep.ipynb",
         "03_fmu_crosscheck.ipynb",
         "04_your_own_arm.ipynb",
+        "05_sensitivities.ipynb",
     ]
