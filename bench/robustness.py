@@ -2,11 +2,14 @@
 and verified; convergence rates, iteration percentiles and failure statuses per robot and solver.
 
 Usage: python bench/robustness.py [--sets r3m2:ipopt:200 r3m2:ipm:200 r3m1:ipopt:100 r3m1:ipm:100
-                                           rocr6:ipopt:50 arm7:ipopt:30] [--nodes 20] [--spread 0.95]
+                                           rocr6:ipopt:50:0-1 arm7:ipopt:30] [--nodes 20] [--spread 0.95]
                                   [--out bench/results/robustness_cpu.json]
 ipopt solves one task at a time, ipm the whole set in one batched call (``jaxocp.solve_batch``); both with
 the default effort phase (on for six or more joints). ``arm7`` is the Menagerie-style 7-joint test arm
-(``tests/models/arm7_menagerie_style.xml``, 15 nodes, payload on ``tool``).
+(``tests/models/arm7_menagerie_style.xml``, 15 nodes, payload on ``tool``). A set may name its load range
+(``:LO-HI`` kg, default 0-15). Every task also records whether the actuators can hold its start and goal at
+rest (``start_and_goal_holdable``; the ROCR6's 0.21 A bounds hold 191 of 200 random poses at 0 kg, 119 at 1 kg,
+none at 15 kg): the rate among those is ``converged_of_holdable`` / ``holdable_tasks``.
 """
 
 from __future__ import annotations
@@ -31,8 +34,12 @@ def base_problem(robot: str, nodes: int):
     return jaxocp.preset(robot, nodes=nodes)
 
 
-def run_set(robot: str, solver: str, count: int, nodes: int, spread: float) -> dict:
-    tasks = random_tasks(base_problem(robot, nodes), count, seed=0, spread=spread, keep_first=False)
+def run_set(
+    robot: str, solver: str, count: int, nodes: int, spread: float, loads: tuple[float, float] = (0.0, 15.0)
+) -> dict:
+    base = base_problem(robot, nodes)
+    tasks = random_tasks(base, count, seed=0, spread=spread, keep_first=False, load_range_kg=loads)
+    held = [_holdable(p) for p in tasks]
     t0 = time.perf_counter()
     if solver == "ipm":
         sols = jaxocp.solve_batch(tasks)
@@ -55,6 +62,7 @@ def run_set(robot: str, solver: str, count: int, nodes: int, spread: float) -> d
                 "effort_phase": None if s.effort_phase is None else s.effort_phase["used"],
                 "status_phase1": None if s.effort_phase is None else s.effort_phase["status_phase1"],
                 "load_kg": s.problem.load_kg,
+                "start_and_goal_holdable": held[i],
             }
         )
     its = np.array([r["iterations"] for r in rows])
@@ -64,6 +72,9 @@ def run_set(robot: str, solver: str, count: int, nodes: int, spread: float) -> d
         "robot": robot,
         "solver": solver,
         "tasks": count,
+        "loads_kg": list(loads),
+        "holdable_tasks": int(sum(held)),
+        "converged_of_holdable": int(sum(g and h for g, h in zip(ok, held, strict=True))),
         "nodes": tasks[0].nodes,
         "spread": spread,
         "converged_and_verified": int(sum(ok)),
@@ -76,9 +87,18 @@ def run_set(robot: str, solver: str, count: int, nodes: int, spread: float) -> d
     }
 
 
+def _holdable(problem) -> bool:
+    """Whether the actuators can hold the start and the goal at rest within their bounds (least squares)."""
+    from jaxocp.hints import holding_controls
+
+    u = holding_controls(problem)
+    return bool(np.all((u >= problem.u_bounds[:, 0] - 1e-12) & (u <= problem.u_bounds[:, 1] + 1e-12)))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    default = ["r3m2:ipopt:200", "r3m2:ipm:200", "r3m1:ipopt:100", "r3m1:ipm:100", "rocr6:ipopt:50", "arm7:ipopt:30"]
+    default = ["r3m2:ipopt:200", "r3m2:ipm:200", "r3m1:ipopt:100", "r3m1:ipm:100"]
+    default += ["rocr6:ipopt:50:0-1", "arm7:ipopt:30"]
     ap.add_argument("--sets", nargs="+", default=default)
     ap.add_argument("--nodes", type=int, default=20)
     ap.add_argument("--spread", type=float, default=0.95)
@@ -88,8 +108,9 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     result = {"device": str(jax.devices()[0]), "jax": jax.__version__, "sets": []}
     for item in args.sets:
-        robot, solver, count = item.split(":")
-        r = run_set(robot, solver, int(count), args.nodes, args.spread)
+        robot, solver, count, *load = item.split(":")  # robot:solver:count[:lo-hi kg]
+        loads = tuple(float(v) for v in load[0].split("-")) if load else (0.0, 15.0)
+        r = run_set(robot, solver, int(count), args.nodes, args.spread, loads)
         result["sets"].append(r)
         summary = {k: v for k, v in r.items() if k not in ("rows", "failures")}
         print(json.dumps(summary), flush=True)

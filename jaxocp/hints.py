@@ -56,7 +56,8 @@ def infeasibility_hints(problem) -> list[str]:
         if over[k] > 1e-9 * max(1.0, abs(hi[k])):
             hints.append(
                 f"holding the {label} at rest against gravity needs {actuators[k]} = {u[k]:.4g}, outside its "
-                f"bounds [{lo[k]:g}, {hi[k]:g}]: the actuator is too weak for this pose and load "
-                f"({problem.load_kg:g} kg)"
+                f"bounds [{lo[k]:g}, {hi[k]:g}]: the actuator is too weak to hold this pose at "
+                f"{problem.load_kg:g} kg, so a plan must leave or reach it while falling, which the other bounds "
+                f"usually forbid"
             )
     return hints

@@ -60,9 +60,23 @@ def verification_arrays(tr: Transcription, z, task: Task) -> tuple:
 
 
 def verify(tr: Transcription, z: np.ndarray, task: Task) -> Verification:
-    """Evaluate the raw defects and bound violations of z (an eager, exact check)."""
-    defect, viol, bnd = (float(a) for a in verification_arrays(tr, z, task))
-    return Verification(max_defect=defect, max_bound_violation=viol, boundary_error=bnd)
+    """Evaluate the raw defects and bound violations of z: :func:`verification_arrays` in NumPy around the
+    model's compiled node function (eager JAX would compile each of its ~50 small operations in a fresh
+    process: ~0.8 s on 2 cores)."""
+    prob = tr.problem
+    tf, X, U = tr.unpack(np.asarray(z, dtype=np.float64), task)
+    F = np.asarray(prob.dynamics.node_rhs(jnp.asarray(X), jnp.asarray(U), task.load_kg))
+    defect = float(np.max(np.abs(tr.lgl.D @ X - 0.5 * tf * F)))
+    viol = max(
+        float(np.max(np.maximum(prob.x_lower - X, X - prob.x_upper))),
+        float(np.max(np.maximum(prob.u_lower - U, U - prob.u_upper))),
+        prob.tf_bounds[0] - tf,
+        tf - prob.tf_bounds[1],
+        0.0,
+    )
+    x0, xf = np.asarray(task.x0), np.asarray(task.xf)
+    bnd = float(max(np.max(np.abs(X[0] - x0)), np.max(np.abs(X[-1] - xf))))
+    return Verification(max_defect=defect, max_bound_violation=float(viol), boundary_error=bnd)
 
 
 @dataclass(frozen=True, eq=False)

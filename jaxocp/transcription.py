@@ -187,11 +187,12 @@ class Transcription:
         return 1 + (self.n - 2) * self.nx + np.asarray(k) * self.nu + np.asarray(l)
 
     def unpack(self, z: Array, task: Task) -> tuple[Array, Array, Array]:
-        """z -> (t_f in s, X (n, nx) in rad, rad/s, U (n, nu) in control units)."""
+        """z -> (t_f in s, X (n, nx) in rad, rad/s, U (n, nu) in control units); NumPy in, NumPy out."""
         n, nx, nu = self.n, self.nx, self.nu
+        xp = np if isinstance(z, np.ndarray) else jnp
         tf = z[0] * self.tf_scale
         xi = z[1 : 1 + (n - 2) * nx].reshape(n - 2, nx) * self.x_scale + self.x_center
-        X = jnp.concatenate([task.x0[None], xi, task.xf[None]], axis=0)
+        X = xp.concatenate([xp.asarray(task.x0)[None], xi, xp.asarray(task.xf)[None]], axis=0)
         U = z[1 + (n - 2) * nx :].reshape(n, nu) * self.u_scale + self.u_center
         return tf, X, U
 

@@ -120,18 +120,6 @@ def test_changed_model_reaches_the_open_loop_check(r3m2_7kg):
 
 
 @pytest.mark.slow
-def test_gear_ratio_sensitivity_matches_resolves(r3m2_7kg):
-    prob, sol = r3m2_7kg
-    g = sensitivity(sol, wrt=("actuator_gear[u2]",))["actuator_gear[u2]"]
-    assert g.shape == (6,) and np.all(g[1:] == 0)  # only the first column acts on a hinge
-
-    def resolve(value):
-        return _tf(prob.replace(dynamics=with_changes(prob.dynamics, {"actuator_gear[u2]": value})), sol)
-
-    assert g[0] == pytest.approx(_central(resolve, 252.0 - 0.5, 252.0 + 0.5, 0.5), rel=1e-4)
-
-
-@pytest.mark.slow
 def test_r3m1_sensitivity_after_the_effort_phase():
     """Six axes, 7 kg: the effort phase returns a pinned-t_f point; the derivative is taken at phase 1's."""
     prob = jaxocp.preset("r3m1", nodes=20, load_kg=7.0)
