@@ -36,7 +36,17 @@ EFFORT_PHASES = ("auto", "on", "off")
 EFFORT_PHASE_WEIGHT = 1.0
 """Weight (s) of the mean squared scaled control in phase 2, where t_f is held within its tolerance."""
 EFFORT_PHASE_TOL = 1e-6
-"""Default relative tolerance on t_f in phase 2: t_f may rise to t_f* (1 + tol) and no further."""
+"""Default relative tolerance on t_f in phase 2 with IPOPT: t_f may rise to t_f* (1 + tol) and no further."""
+EFFORT_PHASE_TOL_IPM = 1e-4
+"""The ipm's default: with t_f held within 1e-6 of phase 1's its phase 2 does not converge (R3M1, 7 kg, 20
+nodes: 300 iterations, KKT error stuck at 1.3e-5, measured, also with the lower t_f bound moved 1e-4 or 1e-3
+away); within 1e-4 it converges in 61 iterations. IPOPT converges at 1e-6 (26 iterations)."""
+
+
+def _effort_tol(effort_tol: float | None, solver: str) -> float:
+    if effort_tol is not None:
+        return effort_tol
+    return EFFORT_PHASE_TOL_IPM if solver == "ipm" else EFFORT_PHASE_TOL
 
 
 def solve(
@@ -46,7 +56,7 @@ def solve(
     options=None,
     open_loop: bool = True,
     effort_phase: str = "auto",
-    effort_tol: float = EFFORT_PHASE_TOL,
+    effort_tol: float | None = None,
 ) -> Solution:
     """Solve a minimum-time problem.
 
@@ -68,12 +78,14 @@ def solve(
         result keeps the status "acceptable". The result is phase 2's when it converges and verifies, else
         phase 1's with its own status;
         ``Solution.effort_phase`` reports t_f, status and effort of both phases and the largest control rates.
-      effort_tol: relative t_f tolerance of phase 2 (default 1e-6).
+      effort_tol: relative t_f tolerance of phase 2 (default 1e-6 with IPOPT, 1e-4 with ipm: see
+        :data:`EFFORT_PHASE_TOL_IPM`).
     """
     if solver not in SOLVERS:
         raise JaxocpInputError(f"unknown solver {solver!r}; available: {list(SOLVERS)}")
     if not isinstance(problem, TimeOptimalProblem):
         raise JaxocpInputError(f"problem must be a TimeOptimalProblem, got {type(problem).__name__}")
+    effort_tol = _effort_tol(effort_tol, solver)
     _check_effort_args(effort_phase, effort_tol)
     _check_path_solver(problem, solver)
     two_phase = effort_phase == "on" or (effort_phase == "auto" and solver != "al" and problem.dynamics.nq >= 6)
@@ -229,7 +241,7 @@ def solve_batch(
     devices=None,
     batch_mode: str = "auto",
     effort_phase: str = "auto",
-    effort_tol: float = EFFORT_PHASE_TOL,
+    effort_tol: float | None = None,
     open_loop: bool = False,
     slots: int = 64,
 ) -> list[Solution]:
@@ -243,6 +255,7 @@ def solve_batch(
     from jaxocp.solvers.ipm import solve_ipm_batch
 
     problems = list(problems)
+    effort_tol = _effort_tol(effort_tol, "ipm")
     _check_effort_args(effort_phase, effort_tol)
     for p in problems:
         _check_path_solver(p, "ipm")
