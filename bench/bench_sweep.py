@@ -47,12 +47,13 @@ def main() -> None:
     result = {"device": str(jax.devices()[0]), "jax": jax.__version__, "robot": a.robot, "nodes": a.nodes}
     result["loads_kg"] = a.loads
     rows = []
-    for mode in a.modes:
-        one_s, one = _best(lambda mode=mode: jaxocp.solve_batch([mid], batch_mode=mode), a.repeats)
-        all_s, sols = _best(lambda mode=mode: jaxocp.sweep(base, loads=a.loads, batch_mode=mode), a.repeats)
+
+    def row(solver: str, mode: str, one_solve, whole_sweep) -> None:
+        one_s, one = _best(one_solve, a.repeats)
+        all_s, sols = _best(whole_sweep, a.repeats)
         rows.append(
             {
-                "solver": "ipm",
+                "solver": solver,
                 "batch_mode": mode,
                 "one_solve_s": one_s,
                 "sweep_s": all_s,
@@ -62,20 +63,20 @@ def main() -> None:
             }
         )
         print(json.dumps(rows[-1]), flush=True)
-    one_s, one = _best(lambda: [jaxocp.solve(mid, open_loop=False)], a.repeats)
-    all_s, sols = _best(lambda: [jaxocp.solve(base.replace(load_kg=m), open_loop=False) for m in a.loads], a.repeats)
-    rows.append(
-        {
-            "solver": "ipopt",
-            "batch_mode": "one after the other",
-            "one_solve_s": one_s,
-            "sweep_s": all_s,
-            "ratio": all_s / one_s,
-            "one": _members(one),
-            "members": _members(sols),
-        }
+
+    for mode in a.modes:
+        row(
+            "ipm",
+            mode,
+            lambda mode=mode: jaxocp.solve_batch([mid], batch_mode=mode),
+            lambda mode=mode: jaxocp.sweep(base, loads=a.loads, batch_mode=mode),
+        )
+    row(
+        "ipopt",
+        "one after the other",
+        lambda: [jaxocp.solve(mid, open_loop=False)],
+        lambda: [jaxocp.solve(base.replace(load_kg=m), open_loop=False) for m in a.loads],
     )
-    print(json.dumps(rows[-1]), flush=True)
     result["runs"] = rows
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
