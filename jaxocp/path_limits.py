@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+Array = jax.Array
 SAMPLES_PER_INTERVAL = 16
 """Constraint points inside every node interval, besides the nodes. Measured on the R3M2 Table 1 task at 20
 nodes (jerk 100 rad/s^3, or rate 100 V/s): the dense check then finds at most 1.00016x the jerk limit and
@@ -135,9 +136,6 @@ def build_path_limits(tr: Transcription, per_interval: int | None = None) -> Pat
     return PathLimits(
         tr, P_all, P_in, lim.lower, lim.upper, rows.astype(int), cols.astype(int), np.asarray(quad, dtype=int)
     )
-
-
-Array = jax.Array
 
 
 def path_check(sol, per_interval: int = 40) -> dict:

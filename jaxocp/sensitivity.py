@@ -127,7 +127,7 @@ def _jacobian(tr: Transcription, z, task: Task, theta: dict):
 
 def _z_bounds(tr: Transcription, theta: dict, task: Task):
     """Bounds of z (nz,) in the transcription's fixed scaling, as functions of theta's bounds."""
-    n, nx = tr.n, tr.nx
+    n = tr.n
     xl = jnp.concatenate([theta["q_bounds"][:, 0], theta["qd_bounds"][:, 0]])
     xu = jnp.concatenate([theta["q_bounds"][:, 1], theta["qd_bounds"][:, 1]])
     ul, uu = theta["u_bounds"][:, 0], theta["u_bounds"][:, 1]
@@ -137,7 +137,6 @@ def _z_bounds(tr: Transcription, theta: dict, task: Task):
         zu = jnp.tile((u - tr.u_center) / tr.u_scale, n)
         return jnp.concatenate([(t / tr.tf_scale)[None], zx, zu])
 
-    assert nx == xl.shape[0]
     return scaled(xl, ul, task.tf_bounds[0]), scaled(xu, uu, task.tf_bounds[1])
 
 
