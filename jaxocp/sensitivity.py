@@ -76,8 +76,9 @@ class Sensitivity:
 
 
 # ---- the parameters as a pytree ----------------------------------------------------------------------------
-def nominal_theta(problem: TimeOptimalProblem, model_fields: tuple[str, ...] = ()) -> dict:
-    """theta at the problem's values: load (kg), bounds ((n, 2) arrays) and zero offsets of the named MJX fields."""
+def nominal_theta(problem: TimeOptimalProblem, model_fields: tuple[str, ...] = (), model=None) -> dict:
+    """theta at the problem's values: load (kg), bounds ((n, 2) arrays) and zero offsets of the named MJX fields
+    (``model``: the problem's MjModel if already loaded)."""
     theta = {
         "load_kg": jnp.asarray(problem.load_kg, jnp.float64),
         "u_bounds": jnp.asarray(problem.u_bounds),
@@ -85,7 +86,7 @@ def nominal_theta(problem: TimeOptimalProblem, model_fields: tuple[str, ...] = (
         "q_bounds": jnp.asarray(problem.q_bounds),
     }
     if model_fields:
-        model = _mjmodel(problem)
+        model = _mjmodel(problem) if model is None else model
         theta["model"] = {f: jnp.zeros(getattr(model, f).shape) for f in model_fields}
     return theta
 
@@ -177,19 +178,21 @@ def parameter_names(problem: TimeOptimalProblem, wrt) -> tuple[list[str], tuple[
     if not wrt:
         raise JaxocpInputError("wrt must name at least one parameter")
     fields = []
+    model = None
     for name in wrt:
         if name in BOUND_PARAMETERS or name in SHORTHANDS:
             continue
         from jaxocp.dynamics.mjx import model_parameter
 
         try:
-            fields.append(model_parameter(_mjmodel(problem), name)[0])
+            model = _mjmodel(problem) if model is None else model
+            fields.append(model_parameter(model, name)[0])
         except JaxocpInputError as exc:
             raise JaxocpInputError(f"wrt: {exc} (or one of {list(BOUND_PARAMETERS) + list(SHORTHANDS)})") from None
     return wrt, tuple(dict.fromkeys(fields))
 
 
-def _pick(problem: TimeOptimalProblem, grad: dict, name: str):
+def _pick(model, grad: dict, name: str):
     if name in BOUND_PARAMETERS:
         return np.asarray(grad[name]) if name != "load_kg" else float(grad[name])
     if name in SHORTHANDS:
@@ -197,7 +200,7 @@ def _pick(problem: TimeOptimalProblem, grad: dict, name: str):
         return g[:, 1] - g[:, 0]
     from jaxocp.dynamics.mjx import model_parameter
 
-    fld, row = model_parameter(_mjmodel(problem), name)
+    fld, row = model_parameter(model, name)
     g = np.asarray(grad["model"][fld])
     return g if row is None else (float(g[row]) if g.ndim == 1 else g[row])
 
@@ -246,7 +249,8 @@ def sensitivities(solutions: list[Solution], wrt=("load_kg",), active_tol: float
     tr = build(first)
     stack = lambda *xs: jnp.stack(xs)  # noqa: E731
     tasks = jax.tree.map(stack, *[task_of(s.problem) for s in solutions])
-    thetas = jax.tree.map(stack, *[nominal_theta(s.problem, fields) for s in solutions])
+    model = _mjmodel(first) if fields else None  # loaded once: the solutions share one model
+    thetas = jax.tree.map(stack, *[nominal_theta(s.problem, fields, model) for s in solutions])
     z = jnp.asarray(np.stack([s.z if s.phase1_z is None else s.phase1_z for s in solutions]))
     run = jax.jit(jax.vmap(lambda z, t, th: envelope_gradient(tr, z, t, th, active_tol)))
     grads, stat, active, nu_min = run(z, tasks, thetas)
@@ -262,7 +266,7 @@ def sensitivities(solutions: list[Solution], wrt=("load_kg",), active_tol: float
             notes += ("phase 1's point is not in this solution (a file from an older version): phase 2's used",)
         out.append(
             Sensitivity(
-                values={name: _pick(sol.problem, grad, name) for name in names},
+                values={name: _pick(model, grad, name) for name in names},
                 of=of,
                 stationarity=float(stat[i]),
                 active_bounds=int(active[i]),

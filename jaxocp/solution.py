@@ -93,8 +93,8 @@ class Solution:
       open_loop: terminal error of the exported controls integrated open loop in MuJoCo
         (see :func:`open_loop_check`).
       between_nodes: bound violations between the nodes of the exported trajectory ("hermite") and of the LGL
-        polynomial ("lgl"), see :func:`jaxocp.trajectory.between_nodes_check`; "integrated": the continuous-time
-        error of every node interval integrated under the exported controls (:func:`~jaxocp.trajectory.interval_check`);
+        polynomial ("lgl"), see :func:`jaxocp.trajectory.between_nodes_check`; "integrated" (with the open-loop
+        check): every node interval integrated under the exported controls (:func:`~jaxocp.trajectory.interval_check`);
         "path": the jerk and rate limits checked densely (:func:`jaxocp.path_limits.path_check`).
       hints: when the solve did not converge, simple causes stated in words (see :mod:`jaxocp.hints`).
       effort_phase: with a second (effort) phase, t_f, status, iterations, control effort and the largest
@@ -262,8 +262,6 @@ def make_solution(
         timings=timings or {},
     )
     object.__setattr__(sol, "between_nodes", between_nodes_check(sol))
-    if prob.dynamics.exact_hessian:  # an MJX or closed-form model: cheap to evaluate (not an FMU)
-        sol.between_nodes["integrated"] = interval_check(sol)
     if has_path_limits(prob):
         sol.between_nodes["path"] = path = path_check(sol)
         if status == "converged" and not path["within_limits"]:  # judged densely, not at the constraint points
@@ -279,7 +277,14 @@ def make_solution(
 
 
 def attach_open_loop(sol: Solution) -> None:
-    """Run :func:`open_loop_check` (models with an MJCF file only) and store it and its time on ``sol``."""
+    """Integrate the plan: every node interval (:func:`~jaxocp.trajectory.interval_check`, into
+    ``between_nodes["integrated"]``; not for FMUs, slow to evaluate) and, for models with an MJCF file, the whole
+    motion open loop (:func:`open_loop_check`); store both and their time on ``sol``. Single solves do this by
+    default; batches only with ``open_loop=True`` (0.08 s per member)."""
+    t0 = time.perf_counter()
+    if sol.problem.dynamics.exact_hessian:
+        sol.between_nodes["integrated"] = interval_check(sol)
+    sol.timings["interval_check_s"] = time.perf_counter() - t0
     if sol.problem.dynamics.mjcf_path is None:
         return
     t0 = time.perf_counter()

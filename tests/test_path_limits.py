@@ -16,7 +16,7 @@ RATE = 100.0  # V/s
 
 @pytest.fixture(scope="module")
 def unlimited():
-    sol = jaxocp.solve(jaxocp.preset("r3m2", nodes=20), open_loop=False)
+    sol = jaxocp.solve(jaxocp.preset("r3m2", nodes=20))
     assert sol.converged
     return sol
 
