@@ -5,7 +5,9 @@ from jaxocp.dynamics import Dynamics, Params, from_mjcf, r3m2_reference
 from jaxocp.errors import JaxocpInputError
 from jaxocp.io import load_solution
 from jaxocp.lgl import LGL
+from jaxocp.mesh import Mesh
 from jaxocp.problem import TimeOptimalProblem
+from jaxocp.refine import refine
 from jaxocp.robots import preset
 from jaxocp.sensitivity import Sensitivity, optimal_tf, sensitivities, sensitivity
 from jaxocp.solution import Solution, Verification
@@ -15,6 +17,7 @@ from jaxocp.sweep import sweep
 __all__ = [
     "LGL",
     "Dynamics",
+    "Mesh",
     "JaxocpInputError",
     "Params",
     "Sensitivity",
@@ -26,6 +29,7 @@ __all__ = [
     "optimal_tf",
     "preset",
     "r3m2_reference",
+    "refine",
     "sensitivities",
     "sensitivity",
     "solve",

@@ -136,7 +136,21 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         from jaxocp.sensitivity import parameter_names
 
         parameter_names(problem, args.sensitivity)  # a bad name fails before the solve
-    sol = jaxocp.solve(problem, solver=args.solver, warm_start=warm, effort_phase=args.effort_phase)
+    if args.mesh_tol is not None:
+        if args.solver != "ipopt":
+            raise JaxocpInputError(f"--mesh-tol needs --solver ipopt (free segment durations), got {args.solver!r}")
+        if args.sensitivity:
+            raise JaxocpInputError("--sensitivity works on one LGL segment: leave out --mesh-tol")
+        sol = jaxocp.refine(
+            problem,
+            mesh_tol=args.mesh_tol,
+            max_nodes=args.mesh_max_nodes,
+            warm_start=warm,
+            effort_phase=args.effort_phase,
+        )
+        _report_refinement(sol)
+    else:
+        sol = jaxocp.solve(problem, solver=args.solver, warm_start=warm, effort_phase=args.effort_phase)
     _log(
         f"jaxocp: {sol.status}: t_f = {sol.tf:.6f} s, {sol.iterations} iterations, solve {sol.wall_s:.3f} s "
         f"(compile {sol.compile_s:.1f} s), max defect {sol.max_defect:.2e}, "
@@ -159,6 +173,18 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(record))
     return 0 if sol.converged else 2
+
+
+def _report_refinement(sol) -> None:
+    ref = sol.refinement
+    for row in ref["rounds"]:
+        _log(
+            f"jaxocp: mesh round {row['round']}: {row['segments']} segment(s), {row['nodes']} nodes, "
+            f"{row['variables']} variables, t_f = {row['tf']:.7f} s, between-node error {row['max_rel_error']:.2e}, "
+            f"{row['status']}, {row['iterations']} iterations, {row['solve_s']:.2f} s"
+        )
+    verdict = "met" if ref["met"] else "NOT met"
+    _log(f"jaxocp: mesh tolerance {ref['mesh_tol']:g} {verdict} after {len(ref['rounds'])} round(s)")
 
 
 def _report_sensitivity(sol, names: tuple[str, ...]):
@@ -312,6 +338,16 @@ def _write_member(sol, out: Path, rate_hz: float, interp: str, title: str) -> No
     sol.save(out / "solution.json")
     sol.to_csv(out / "trajectory.csv", rate_hz, interp)
     plot_solutions([sol], [f"{sol.solver} t_f={sol.tf:.5f} s"], out / "plot.png", title=title)
+
+
+def _mesh_tol(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--mesh-tol must be a number in [1e-10, 1], got {text!r}") from None
+    if not 1e-10 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"--mesh-tol must be a number in [1e-10, 1], got {text!r}")
+    return value
 
 
 def _devices(text: str) -> str | int:
@@ -525,9 +561,10 @@ def _add_output_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--interp",
         default="auto",
-        choices=("auto", "hermite", "lgl"),
-        help="between the nodes: bound-preserving (hermite), the LGL polynomial (lgl), or auto (default: lgl for "
-        "jerk- or rate-limited plans, whose limits hold on it, else hermite)",
+        choices=("auto", "hermite", "lgl", "lgl_clamped"),
+        help="between the nodes: bound-preserving (hermite), the LGL polynomial (lgl), it clamped to the bounds "
+        "(lgl_clamped), or auto (default: lgl for jerk- or rate-limited plans, whose limits hold on it, "
+        "lgl_clamped on a refined mesh, else hermite)",
     )
 
 
@@ -549,6 +586,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_effort_phase_arg(s)
     s.add_argument("--warm-start", default=None, help="a solution.json to start from (any node count)")
     s.add_argument("--tasks", default=None, help="CSV or JSON-lines file of tasks (q0, qf, load, ...): one JSON each")
+    s.add_argument(
+        "--mesh-tol",
+        type=_mesh_tol,
+        default=None,
+        help="refine the mesh (multi-segment LGL, breakpoints at the switching times) until every node interval, "
+        "integrated under the exported controls, ends within this fraction of a state's half range of the next "
+        "node (e.g. 1e-3; starts from --nodes points in one segment)",
+    )
+    s.add_argument("--mesh-max-nodes", type=int, default=200, help="node limit of --mesh-tol (default 200)")
     s.add_argument(
         "--sensitivity",
         type=_names,

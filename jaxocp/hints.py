@@ -25,7 +25,7 @@ def holding_controls(problem) -> np.ndarray:
 
     Evaluated on the problem's own node count, so the model's compiled node Jacobians are reused.
     """
-    dyn, n, nq = problem.dynamics, problem.nodes, problem.dynamics.nq
+    dyn, n, nq = problem.dynamics, problem.node_batch, problem.dynamics.nq
     X = np.repeat(np.stack([problem.x0, problem.xf]), [n // 2, n - n // 2], axis=0)
     F, _, JU = (np.asarray(a) for a in dyn.node_jacobians(jnp.asarray(X), jnp.zeros((n, dyn.nu)), problem.load_kg))
     rows = (0, n - 1)

@@ -80,6 +80,7 @@ def problem_record(prob) -> dict:
         "effort_weight": prob.effort_weight,
         "jerk_max": None if prob.jerk_max is None else prob.jerk_max.tolist(),
         "udot_max": None if prob.udot_max is None else prob.udot_max.tolist(),
+        "mesh": None if prob.mesh is None else prob.mesh.to_dict(),
         "joint_names": list(dyn.joint_names),
         "actuator_names": list(dyn.actuator_names),
     }
@@ -129,6 +130,7 @@ def rebuild_problem(rec: dict):
         "effort_weight": rec["effort_weight"],
         "jerk_max": rec.get("jerk_max"),
         "udot_max": rec.get("udot_max"),
+        "mesh": rec.get("mesh"),
         "name": rec["name"],
     }
     if "preset" in src:
@@ -179,6 +181,7 @@ def load_solution(path: str | Path) -> Solution:
         effort_phase=rec.get("effort_phase"),
         hints=tuple(rec.get("hints") or ()),
         phase1_z=None if rec.get("phase1_z") is None else np.asarray(rec["phase1_z"], dtype=np.float64),
+        refinement=rec.get("refinement"),
         **arr,
     )
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from jaxocp.lgl import interpolation_matrix
+from jaxocp.lgl import LGL, interpolation_matrix
 from jaxocp.transcription import Task, Transcription
 
 import jax
@@ -42,8 +42,19 @@ PATH_TOL = 1e-3
 densely on the exported polynomial, that still verifies (it may peak between the constraint points)."""
 
 
+MESH_SAMPLES_PER_INTERVAL = 4
+"""On a multi-segment mesh: points inside every node interval where the segments' polynomials must keep q, qd
+and u within their bounds. Without them a segment's polynomial bends across a switch inside it (far outside the
+bounds between its nodes) and the free breakpoints need not move onto the switching times."""
+
+
 def has_path_limits(problem) -> bool:
     return getattr(problem, "jerk_max", None) is not None or getattr(problem, "udot_max", None) is not None
+
+
+def has_path_rows(problem) -> bool:
+    """Whether the NLP has inequality rows: jerk or rate limits, or a multi-segment mesh (polynomial bounds)."""
+    return has_path_limits(problem) or getattr(problem, "mesh", None) is not None
 
 
 def _interior_taus(tau: np.ndarray, per_interval: int) -> np.ndarray:
@@ -76,7 +87,7 @@ class PathLimits:
         nq = prob.dynamics.nq
         zX = (X - tr.x_center) / tr.x_scale
         zU = (U - tr.u_center) / tr.u_scale
-        D = jnp.asarray(tr.lgl.D)
+        D = jnp.asarray(tr.mesh.D)
         rows = [
             (jnp.asarray(self.P_in) @ zX).T.ravel(),  # q, qd of the polynomial at interior samples (per state)
             (jnp.asarray(self.P_in) @ zU).T.ravel(),
@@ -100,17 +111,29 @@ class PathLimits:
 
 def build_path_limits(tr: Transcription, per_interval: int | None = None) -> PathLimits | None:
     """The path rows of ``tr``'s problem (``per_interval`` points inside every node interval, default
-    :data:`SAMPLES_PER_INTERVAL`), or None when it has neither a jerk nor a rate limit."""
+    :data:`SAMPLES_PER_INTERVAL`, on a mesh :data:`MESH_SAMPLES_PER_INTERVAL`), or None when it has neither a jerk
+    nor a rate limit nor a multi-segment mesh."""
     prob = tr.problem
-    per_interval = SAMPLES_PER_INTERVAL if per_interval is None else int(per_interval)
-    if not has_path_limits(prob):
+    if not has_path_rows(prob):
         return None
-    tau = tr.lgl.tau
-    inner = _interior_taus(tau, per_interval)
-    P_in = interpolation_matrix(tau, inner)
-    P_all = interpolation_matrix(tau, np.sort(np.concatenate([tau, inner])))
+    if prob.mesh is not None:  # the polynomial bounds only: one block per segment, on its own tau_s
+        per_interval = MESH_SAMPLES_PER_INTERVAL if per_interval is None else int(per_interval)
+        blocks = []
+        for sl, p in zip(prob.mesh.slices(), prob.mesh.points, strict=True):
+            local = LGL.create(p).tau
+            block = np.zeros(((p - 1) * per_interval, tr.n))
+            block[:, sl] = interpolation_matrix(local, _interior_taus(local, per_interval))
+            blocks.append(block)
+        P_in = np.concatenate(blocks)
+        P_all = np.zeros((0, tr.n))
+    else:
+        per_interval = SAMPLES_PER_INTERVAL if per_interval is None else int(per_interval)
+        tau = tr.mesh.tau
+        inner = _interior_taus(tau, per_interval)
+        P_in = interpolation_matrix(tau, inner)
+        P_all = interpolation_matrix(tau, np.sort(np.concatenate([tau, inner])))
     nx, nu, nq = tr.nx, tr.nu, prob.dynamics.nq
-    m_box = inner.size * (nx + nu)
+    m_box = P_in.shape[0] * (nx + nu)
     lower = [-np.ones(m_box)]
     upper = [np.ones(m_box)]
     k = P_all.shape[0]

@@ -16,6 +16,7 @@ from pathlib import Path
 from jaxocp.dynamics.base import Dynamics
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import MIN_POINTS
+from jaxocp.mesh import Mesh, node_batch
 
 import numpy as np
 
@@ -100,6 +101,9 @@ class TimeOptimalProblem:
       jerk_max: optional jerk limit (nq,) in rad/s^3 (m/s^3), a scalar for all joints: |d^2 qd/dt^2| of the
         planned motion, enforced between the nodes too (see :mod:`jaxocp.path_limits`; solver "ipopt").
       udot_max: optional control-rate limit (nu,) in control units/s (V/s, A/s, N m/s), likewise.
+      mesh: optional multi-segment LGL mesh (:class:`jaxocp.mesh.Mesh`: points per segment and the initial
+        split of t_f; the breakpoints are free, solver "ipopt"); ``nodes`` is then its node total. A
+        one-segment mesh is the same as ``nodes`` alone. :func:`jaxocp.refine` builds meshes adaptively.
       effort_weight: weight (s) of the mean squared scaled control added to t_f (0: pure minimum time). A small
         weight makes the controls unique where t_f leaves them free (non-critical joints), which IPOPT and ipm
         need to converge on many-joint arms; it raises t_f by at most ``effort_weight`` s over the minimum
@@ -122,6 +126,7 @@ class TimeOptimalProblem:
     effort_weight: float = 0.0
     jerk_max: np.ndarray | None = None
     udot_max: np.ndarray | None = None
+    mesh: Mesh | None = None
     q_max: InitVar[np.ndarray | float | None] = None
     qd_max: InitVar[np.ndarray | float | None] = None
     u_max: InitVar[np.ndarray | float | None] = None
@@ -131,6 +136,10 @@ class TimeOptimalProblem:
         if not isinstance(dyn, Dynamics):
             raise JaxocpInputError(f"dynamics must be a jaxocp Dynamics, got {type(dyn).__name__}")
         nq, nu = dyn.nq, dyn.nu
+        if self.mesh is not None:
+            mesh = self.mesh if isinstance(self.mesh, Mesh) else _mesh_from(self.mesh)
+            object.__setattr__(self, "mesh", mesh if mesh.segments > 1 else None)
+            object.__setattr__(self, "nodes", mesh.n)
         if isinstance(self.nodes, bool) or not isinstance(self.nodes, int | np.integer):
             raise JaxocpInputError(f"nodes must be an integer in [{MIN_POINTS}, {MAX_NODES}], got {self.nodes!r}")
         if not MIN_POINTS <= self.nodes <= MAX_NODES:
@@ -239,7 +248,18 @@ class TimeOptimalProblem:
         nodes (they scale the variables). The t_f bounds and the effort weight are traced task data."""
         x, u = (tuple(self.x_lower), tuple(self.x_upper)), (tuple(self.u_lower), tuple(self.u_upper))
         path = tuple(None if v is None else tuple(v) for v in (self.jerk_max, self.udot_max))
-        return (x, u) if path == (None, None) else (x, u, path)
+        key = (x, u) if path == (None, None) else (x, u, path)
+        return key if self.mesh is None else (*key, ("mesh", self.mesh.points))
+
+    @property
+    def node_mesh(self) -> Mesh:
+        """The LGL mesh: ``mesh``, or one segment of ``nodes`` points."""
+        return self.mesh if self.mesh is not None else Mesh.single(self.nodes)
+
+    @property
+    def node_batch(self) -> int:
+        """Nodes per evaluation of the model's node functions (see :func:`jaxocp.mesh.node_batch`)."""
+        return node_batch(self.nodes, self.node_mesh.segments)
 
     @property
     def tf_speed_bound(self) -> float:
@@ -297,6 +317,12 @@ class TimeOptimalProblem:
         kwargs.setdefault("name", dyn.name)
         kwargs.setdefault("effort_weight", DEFAULT_EFFORT_WEIGHT)
         return cls(dynamics=dyn, nodes=nodes, q0=q0, qf=qf, **kwargs)
+
+
+def _mesh_from(value) -> Mesh:
+    if isinstance(value, dict) and set(value) == {"points", "fractions"}:
+        return Mesh(tuple(value["points"]), tuple(value["fractions"]))
+    raise JaxocpInputError(f"mesh must be a jaxocp.mesh.Mesh or {{'points': [...], 'fractions': [...]}}, got {value!r}")
 
 
 def memory_estimate(nodes: int, nx: int, nu: int) -> str:

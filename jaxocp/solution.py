@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass, field
 
 from jaxocp.lgl import interpolate
+from jaxocp.mesh import interpolate as interpolate_mesh
 from jaxocp.path_limits import has_path_limits, path_check
 from jaxocp.trajectory import between_nodes_check, interval_check, sample_states
 from jaxocp.transcription import Task, Transcription
@@ -64,9 +65,11 @@ def verify(tr: Transcription, z: np.ndarray, task: Task) -> Verification:
     model's compiled node function (eager JAX would compile each of its ~50 small operations in a fresh
     process: ~0.8 s on 2 cores)."""
     prob = tr.problem
-    tf, X, U = tr.unpack(np.asarray(z, dtype=np.float64), task)
-    F = np.asarray(prob.dynamics.node_rhs(jnp.asarray(X), jnp.asarray(U), task.load_kg))
-    defect = float(np.max(np.abs(tr.lgl.D @ X - 0.5 * tf * F)))
+    z = np.asarray(z, dtype=np.float64)
+    tf, X, U = tr.unpack(z, task)
+    F = np.asarray(tr.node_rhs(jnp.asarray(X), jnp.asarray(U), task.load_kg))
+    T = tr.stage_durations(z)
+    defect = float(np.max(np.abs(tr.mesh.D @ X - 0.5 * (T if np.ndim(T) == 0 else T[:, None]) * F)))
     viol = max(
         float(np.max(np.maximum(prob.x_lower - X, X - prob.x_upper))),
         float(np.max(np.maximum(prob.u_lower - U, U - prob.u_upper))),
@@ -99,6 +102,8 @@ class Solution:
       hints: when the solve did not converge, simple causes stated in words (see :mod:`jaxocp.hints`).
       effort_phase: with a second (effort) phase, t_f, status, iterations, control effort and the largest
         control rate of both phases and which one was returned (see :func:`jaxocp.solve`); None without.
+      refinement: with mesh refinement (:func:`jaxocp.refine`), its tolerance, whether it was met and a row per
+        round; None without.
       phase1_z: when phase 2 was returned, phase 1's minimum-time point (the NLP vector, as ``z``): what
         :func:`jaxocp.sensitivity` differentiates at.
     """
@@ -125,6 +130,7 @@ class Solution:
     effort_phase: dict | None = None
     hints: tuple[str, ...] = ()
     phase1_z: np.ndarray | None = field(default=None, repr=False)
+    refinement: dict | None = None
 
     @property
     def converged(self) -> bool:
@@ -169,6 +175,9 @@ class Solution:
         """q, qd, u at times t_s (s) in [0, t_f] by Lagrange interpolation of the node values (the collocation
         polynomial: it may leave the bounds between nodes; :meth:`sample` does not)."""
         t_s = np.atleast_1d(np.asarray(t_s, dtype=np.float64))
+        mesh = self.problem.node_mesh
+        if mesh.segments > 1:  # one polynomial per segment
+            return {k: interpolate_mesh(mesh, self.t, getattr(self, k), t_s) for k in ("q", "qd", "u")}
         tau = 2.0 * t_s / self.tf - 1.0
         nodes = 2.0 * self.t / self.tf - 1.0
         return {k: interpolate(nodes, getattr(self, k), tau) for k in ("q", "qd", "u")}
@@ -207,6 +216,8 @@ class Solution:
             "between_nodes": self.between_nodes,
             "effort_phase": self.effort_phase,
             "hints": list(self.hints),
+            "mesh": None if prob.mesh is None else prob.mesh.to_dict(),
+            "refinement": self.refinement,
         }
         if arrays:
             out.update(
@@ -242,13 +253,13 @@ def make_solution(
     else:
         status = solver_status
     nq = prob.dynamics.nq
-    tau = np.asarray(prob.dynamics.node_torques(jnp.asarray(X), jnp.asarray(U), task.load_kg))
+    tau = np.asarray(tr.at_nodes(prob.dynamics.node_torques, jnp.asarray(X), jnp.asarray(U), task.load_kg))
     sol = Solution(
         problem=prob,
         solver=solver,
         status=status,
         tf=float(tf),
-        t=tr.lgl.times(float(tf)),
+        t=tr.node_times(z),
         q=X[:, :nq],
         qd=X[:, nq:],
         u=U,

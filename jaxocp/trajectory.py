@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-INTERPOLATIONS = ("hermite", "lgl")
+INTERPOLATIONS = ("hermite", "lgl", "lgl_clamped")
 
 
 def _intervals(t_nodes: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -49,11 +49,15 @@ def hermite(t_nodes: np.ndarray, q: np.ndarray, qd: np.ndarray, t: np.ndarray) -
 
 def export_interp(sol, interp: str = "auto") -> str:
     """The interpolation an export uses: "auto" is the smooth LGL polynomial for a jerk- or rate-limited plan
-    (the limits hold on it between the nodes, see :mod:`jaxocp.path_limits`) and "hermite" otherwise."""
+    (the limits hold on it between the nodes, see :mod:`jaxocp.path_limits`), the segments' polynomials
+    clamped to the bounds on a multi-segment mesh ("lgl_clamped": its breakpoints sit at the switches, so the
+    polynomials are smooth and accurate between the nodes) and "hermite" otherwise."""
     if interp == "auto":
         from jaxocp.path_limits import has_path_limits
 
-        return "lgl" if has_path_limits(sol.problem) else "hermite"
+        if has_path_limits(sol.problem):
+            return "lgl"
+        return "hermite" if sol.problem.mesh is None else "lgl_clamped"
     if interp not in INTERPOLATIONS:
         from jaxocp.errors import JaxocpInputError
 
@@ -72,6 +76,12 @@ def sample_states(sol, t: np.ndarray, interp: str = "auto") -> dict[str, np.ndar
         # not clamped: a jerk- or rate-limited plan's polynomial is held inside its bounds between the nodes to
         # ~1e-4 of a range (jaxocp.path_limits), and clamping that would put kinks (jerk spikes) into it
         return sol.interpolate(t)
+    if interp == "lgl_clamped":
+        v = sol.interpolate(t)
+        return {
+            k: np.clip(v[k], b[:, 0], b[:, 1])
+            for k, b in (("q", prob.q_bounds), ("qd", prob.qd_bounds), ("u", prob.u_bounds))
+        }
     q, qd = hermite(sol.t, sol.q, sol.qd, t)
     return {
         "q": np.clip(q, prob.q_bounds[:, 0], prob.q_bounds[:, 1]),
@@ -85,19 +95,27 @@ def dynamics_at(
 ) -> tuple[np.ndarray, np.ndarray]:
     """qdd (rad/s^2) and joint torques (N m) of the model at samples (len, nq), evaluated ``chunk`` samples at a
     time (with chunk = the node count the solver's own node functions serve, so nothing new is traced)."""
+
+    X = np.concatenate([q, qd], axis=1)
+    qdd = chunked(dyn.node_rhs, X, u, load_kg, chunk)[:, dyn.nq :]
+    return qdd, chunked(dyn.node_torques, X, u, load_kg, chunk)
+
+
+def chunked(fn, X: np.ndarray, U: np.ndarray, load_kg: float, chunk: int) -> np.ndarray:
+    """``fn(X, U, load)`` of a node function over any number of rows, ``chunk`` rows at a time (the last chunk
+    padded), so only the executable for ``chunk`` nodes is ever used."""
     import jax.numpy as jnp
 
-    count = q.shape[0]
+    count = X.shape[0]
     pad = (-count) % chunk
-    X = np.concatenate([np.concatenate([q, qd], axis=1), np.repeat(np.concatenate([q, qd], axis=1)[-1:], pad, 0)])
-    U = np.concatenate([u, np.repeat(u[-1:], pad, 0)])
+    X = np.concatenate([X, np.repeat(X[-1:], pad, 0)])
+    U = np.concatenate([U, np.repeat(U[-1:], pad, 0)])
     load = jnp.float64(load_kg)
-    qdd, tau = [], []
-    for i in range(0, count + pad, chunk):
-        xs, us = jnp.asarray(X[i : i + chunk]), jnp.asarray(U[i : i + chunk])
-        qdd.append(np.asarray(dyn.node_rhs(xs, us, load))[:, dyn.nq :])
-        tau.append(np.asarray(dyn.node_torques(xs, us, load)))
-    return np.concatenate(qdd)[:count], np.concatenate(tau)[:count]
+    out = [
+        np.asarray(fn(jnp.asarray(X[i : i + chunk]), jnp.asarray(U[i : i + chunk]), load))
+        for i in range(0, count + pad, chunk)
+    ]
+    return np.concatenate(out)[:count]
 
 
 def sample(sol, t, interp: str = "auto", with_dynamics: bool = True) -> dict[str, np.ndarray]:
@@ -106,7 +124,7 @@ def sample(sol, t, interp: str = "auto", with_dynamics: bool = True) -> dict[str
     out = {"t": t, **sample_states(sol, t, interp)}
     if with_dynamics:
         p = sol.problem
-        out["qdd"], out["tau"] = dynamics_at(p.dynamics, out["q"], out["qd"], out["u"], p.load_kg, chunk=p.nodes)
+        out["qdd"], out["tau"] = dynamics_at(p.dynamics, out["q"], out["qd"], out["u"], p.load_kg, chunk=p.node_batch)
     return out
 
 
@@ -139,7 +157,7 @@ def between_nodes_check(sol, per_interval: int = 20) -> dict:
     s = np.linspace(0.0, 1.0, per_interval + 2)[1:-1]
     t = (sol.t[:-1, None] + s[None] * np.diff(sol.t)[:, None]).ravel()
     report = {"samples": int(t.size)}
-    for interp in INTERPOLATIONS:
+    for interp in ("hermite", "lgl"):
         v = sample_states(sol, t, interp)
         report[interp] = bound_violations(sol, v["q"], v["qd"], v["u"])
     return report
@@ -154,21 +172,15 @@ def interval_check(sol, substeps: int = 16) -> dict:
     the worst bound violation of these integrated arcs (rad, rad/s). The model is evaluated with the solver's own
     node function (batches of ``nodes`` states), so nothing new is compiled.
     """
-    import jax.numpy as jnp
-
     prob = sol.problem
-    dyn, n = prob.dynamics, len(sol.t)
+    dyn = prob.dynamics
     nq = dyn.nq
     x = np.concatenate([sol.q, sol.qd], axis=1)[:-1]  # start of every interval, (n-1, nx)
     h = np.diff(sol.t) / substeps  # (n-1,)
-    load = jnp.float64(prob.load_kg)
 
     def f(xs: np.ndarray, t: np.ndarray) -> np.ndarray:
         u = sample_states(sol, t)["u"]  # the exported controls at each interval's stage time
-        pad = n - xs.shape[0]
-        X = jnp.asarray(np.concatenate([xs, np.repeat(xs[-1:], pad, 0)]))
-        U = jnp.asarray(np.concatenate([u, np.repeat(u[-1:], pad, 0)]))
-        return np.asarray(dyn.node_rhs(X, U, load))[: xs.shape[0]]
+        return chunked(dyn.node_rhs, xs, u, prob.load_kg, prob.node_batch)
 
     t0 = sol.t[:-1]
     worst = np.zeros(2 * nq)
@@ -178,7 +190,8 @@ def interval_check(sol, substeps: int = 16) -> dict:
         k1 = f(x, t)
         k2 = f(x + 0.5 * h[:, None] * k1, t + 0.5 * h)
         k3 = f(x + 0.5 * h[:, None] * k2, t + 0.5 * h)
-        k4 = f(x + h[:, None] * k3, t + h)
+        # the interval's own end: its left limit (on a mesh the next segment's controls start at a junction)
+        k4 = f(x + h[:, None] * k3, np.minimum(t + h, sol.t[1:] - 1e-12 * sol.tf))
         x = x + (h[:, None] / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
         worst = np.maximum(worst, np.max(np.maximum(x - hi, lo - x), axis=0))
     err = np.abs(x - np.concatenate([sol.q, sol.qd], axis=1)[1:])

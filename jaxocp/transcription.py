@@ -36,9 +36,10 @@ from typing import NamedTuple
 
 from jaxocp.compile_cache import CODE_KEY, export_dir, register_types
 from jaxocp.dynamics.base import RHS, Array, Dynamics, hessian_cover
-from jaxocp.lgl import LGL
+from jaxocp.mesh import Mesh
 from jaxocp.problem import TimeOptimalProblem
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -137,7 +138,7 @@ class Transcription:
     """Static structure of the NLP for one problem: sizes, LGL data, scales, bounds and sparsity."""
 
     problem: TimeOptimalProblem
-    lgl: LGL
+    mesh: Mesh
     x_center: np.ndarray
     x_scale: np.ndarray
     u_center: np.ndarray
@@ -153,10 +154,22 @@ class Transcription:
     _jac_index: dict
     _hess_index: dict
     effort_weight: float = 0.0
+    hess_merge: np.ndarray | None = None
+    """Where each node-block Hessian entry lands in (hess_rows, hess_cols) when entries repeat (a junction's
+    two nodes share a state); None when none repeat."""
 
     @property
     def n(self) -> int:
-        return self.lgl.n
+        return self.mesh.n
+
+    @property
+    def segments(self) -> int:
+        """LGL segments S; z starts with their durations (one segment: z[0] = t_f)."""
+        return self.mesh.segments
+
+    @property
+    def n_states(self) -> int:
+        return self.mesh.n_states
 
     @property
     def nx(self) -> int:
@@ -168,7 +181,7 @@ class Transcription:
 
     @property
     def nz(self) -> int:
-        return 1 + (self.n - 2) * self.nx + self.n * self.nu
+        return self.segments + (self.n_states - 2) * self.nx + self.n * self.nu
 
     @property
     def ncon(self) -> int:
@@ -181,40 +194,99 @@ class Transcription:
     # ---- layout ---------------------------------------------------------------------------------------------
     def x_col(self, i, l):
         """Column of scaled interior state X[i, l] (1 <= i <= n-2)."""
-        return 1 + (np.asarray(i) - 1) * self.nx + np.asarray(l)
+        return self.segments + (self.mesh.state_of_node[np.asarray(i)] - 1) * self.nx + np.asarray(l)
 
     def u_col(self, k, l):
-        return 1 + (self.n - 2) * self.nx + np.asarray(k) * self.nu + np.asarray(l)
+        return self.segments + (self.n_states - 2) * self.nx + np.asarray(k) * self.nu + np.asarray(l)
 
     def unpack(self, z: Array, task: Task) -> tuple[Array, Array, Array]:
         """z -> (t_f in s, X (n, nx) in rad, rad/s, U (n, nu) in control units); NumPy in, NumPy out."""
-        n, nx, nu = self.n, self.nx, self.nu
+        n, nx, nu, S, ns = self.n, self.nx, self.nu, self.segments, self.n_states
         xp = np if isinstance(z, np.ndarray) else jnp
-        tf = z[0] * self.tf_scale
-        xi = z[1 : 1 + (n - 2) * nx].reshape(n - 2, nx) * self.x_scale + self.x_center
+        tf = z[0] * self.tf_scale if S == 1 else xp.sum(z[:S]) * self.tf_scale
+        xi = z[S : S + (ns - 2) * nx].reshape(ns - 2, nx) * self.x_scale + self.x_center
         X = xp.concatenate([xp.asarray(task.x0)[None], xi, xp.asarray(task.xf)[None]], axis=0)
-        U = z[1 + (n - 2) * nx :].reshape(n, nu) * self.u_scale + self.u_center
+        if S > 1:
+            X = X[self.mesh.state_of_node]
+        U = z[S + (ns - 2) * nx :].reshape(n, nu) * self.u_scale + self.u_center
         return tf, X, U
 
-    def pack(self, tf: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """(t_f, X (n, nx), U (n, nu)) -> z (numpy); the boundary rows of X are dropped."""
+    def durations(self, z: Array) -> Array:
+        """Segment durations (S,) in s."""
+        return z[: self.segments] * self.tf_scale
+
+    def stage_durations(self, z: Array) -> Array:
+        """What multiplies f/2 in each node's defect: t_f (a scalar) for one segment, else the duration (s) of
+        each node's segment (n,)."""
+        if self.segments == 1:
+            return z[0] * self.tf_scale
+        return self.durations(z)[self.mesh.segment_of_node]
+
+    def node_times(self, z: np.ndarray) -> np.ndarray:
+        """Node times (n,) in s of the point z."""
+        return self.mesh.node_times(np.asarray(self.durations(np.asarray(z))))
+
+    def pack(self, tf: float, X: np.ndarray, U: np.ndarray, durations: np.ndarray | None = None) -> np.ndarray:
+        """(t_f, X (n, nx), U (n, nu)) -> z (numpy); the boundary rows of X are dropped (and a junction's second
+        node). ``durations`` (S,) s default to t_f split by the mesh's fractions."""
         X = np.asarray(X, dtype=np.float64)
         U = np.asarray(U, dtype=np.float64)
+        if self.segments > 1:
+            X = X[self.mesh.state_nodes]
+        T = tf * np.asarray(self.mesh.fractions) if durations is None else np.asarray(durations, dtype=np.float64)
         xs = (X[1:-1] - self.x_center) / self.x_scale
-        return np.concatenate([[tf / self.tf_scale], xs.ravel(), ((U - self.u_center) / self.u_scale).ravel()])
+        return np.concatenate([T / self.tf_scale, xs.ravel(), ((U - self.u_center) / self.u_scale).ravel()])
+
+    # ---- the model at the nodes, in batches of the problem's node batch (multi-segment meshes) --------------
+    def at_nodes(self, fn, *arrays):
+        """``fn(X, ..., load)`` over the nodes: at once for one segment, else in batches of
+        :attr:`TimeOptimalProblem.node_batch` nodes (the last padded), so that every mesh of a refinement runs
+        on the same compiled node functions."""
+        batch = self.problem.node_batch
+        if batch == self.n:
+            return fn(*arrays)
+        pad = (-self.n) % batch
+        xp = jnp if any(isinstance(a, jax.Array) for a in arrays[:-1]) else np
+        grown = [xp.concatenate([a, xp.zeros((pad, *a.shape[1:])) + a[-1:]]) for a in arrays[:-1]]
+        parts = [fn(*(g[i : i + batch] for g in grown), arrays[-1]) for i in range(0, self.n + pad, batch)]
+        if isinstance(parts[0], tuple):
+            return tuple(jnp.concatenate(p)[: self.n] for p in zip(*parts, strict=True))
+        return jnp.concatenate(parts)[: self.n]
+
+    def node_rhs(self, X: Array, U: Array, load_kg: Array) -> Array:
+        """f at the nodes (n, nx)."""
+        return self.at_nodes(self.problem.dynamics.node_rhs, X, U, load_kg)
+
+    def node_jacobians(self, X: Array, U: Array, load_kg: Array):
+        return self.at_nodes(self.problem.dynamics.node_jacobians, X, U, load_kg)
+
+    def node_hessians(self, X: Array, U: Array, mu: Array, load_kg: Array, cover: tuple[int, ...] | None = None):
+        """Gradients and Hessians of mu_k . f_k over (x_k, u_k), along ``cover`` (default: all directions, the
+        executable the sparsity probe compiled)."""
+
+        def fn(X, U, mu, load):
+            return self.problem.dynamics.node_hessians(X, U, mu, load, cover)
+
+        return self.at_nodes(fn, X, U, mu, load_kg)
 
     # ---- functions of z --------------------------------------------------------------------------------------
     def raw_defects(self, z: Array, task: Task) -> Array:
         """D X - (t_f/2) f(X, U), (n, nx), unscaled (rad, rad/s per unit of tau)."""
-        tf, X, U = self.unpack(z, task)
-        return self._raw_defects(tf, X, self.problem.dynamics.node_rhs(X, U, task.load_kg))
+        _, X, U = self.unpack(z, task)
+        return self._raw_defects(self.stage_durations(z), X, self.node_rhs(X, U, task.load_kg))
 
-    def _raw_defects(self, tf: Array, X: Array, F: Array) -> Array:
-        return jnp.asarray(self.lgl.D) @ X - 0.5 * tf * F
+    def _per_node(self, T: Array, block: bool = False) -> Array:
+        if self.segments == 1:
+            return T
+        return T[:, None, None] if block else T[:, None]
 
-    def scaled_defects(self, tf: Array, X: Array, F: Array) -> Array:
-        """Scaled defects (n nx,) from t_f (s), the node states X and the node values F of f."""
-        return (self._raw_defects(tf, X, F) / self.x_scale).ravel()
+    def _raw_defects(self, T: Array, X: Array, F: Array) -> Array:
+        return jnp.asarray(self.mesh.D) @ X - 0.5 * self._per_node(T) * F
+
+    def scaled_defects(self, T: Array, X: Array, F: Array) -> Array:
+        """Scaled defects (n nx,) from the stage durations T (:meth:`stage_durations`, s), the node states X and
+        the node values F of f."""
+        return (self._raw_defects(T, X, F) / self.x_scale).ravel()
 
     def constraints(self, z: Array, task: Task) -> Array:
         """Scaled defects, flattened row-major (n * nx,)."""
@@ -223,7 +295,7 @@ class Transcription:
     # ---- objective: t_f (s) + effort_weight * mean of the squared scaled controls ---------------------------
     @cached_property
     def _u_slice(self) -> slice:
-        return slice(1 + (self.n - 2) * self.nx, self.nz)
+        return slice(self.segments + (self.n_states - 2) * self.nx, self.nz)
 
     @property
     def effort_scale(self) -> float:
@@ -238,7 +310,8 @@ class Transcription:
         convex term in the controls that makes them unique where t_f leaves them free. The weight is the
         task's (traced) when ``task`` is given, else the problem's. numpy or JAX in and out."""
         zu = z[self._u_slice]
-        return z[0] * self.tf_scale + self._effort_scale(task) * (zu @ zu)
+        tf = z[0] * self.tf_scale if self.segments == 1 else z[: self.segments].sum() * self.tf_scale
+        return tf + self._effort_scale(task) * (zu @ zu)
 
     def objective_grad(self, z: Array | None = None, task: Task | None = None) -> Array:
         """Gradient of :meth:`objective` at z (numpy for numpy z or None; constant while the weight is 0)."""
@@ -246,9 +319,9 @@ class Transcription:
             g = np.zeros(self.nz)
             if self.effort_weight and z is not None:
                 g[self._u_slice] = 2 * self.effort_scale * z[self._u_slice]
-            g[0] = self.tf_scale
+            g[: self.segments] = self.tf_scale
             return g
-        g = jnp.zeros(self.nz).at[0].set(self.tf_scale)
+        g = jnp.zeros(self.nz).at[: self.segments].set(self.tf_scale)
         if task is None and not self.effort_weight:
             return g
         return g.at[self._u_slice].set(2 * self._effort_scale(task) * z[self._u_slice])
@@ -270,18 +343,20 @@ class Transcription:
         cols = np.arange(self._u_slice.start, self.nz)
         return np.array([where[(c, c)] for c in cols], dtype=int)
 
-    def jacobian_blocks(self, tf: Array, F: Array, JX: Array, JU: Array) -> JacobianBlocks:
-        """The varying Jacobian blocks from node values f, df/dx, df/du (raw units)."""
+    def jacobian_blocks(self, T: Array, F: Array, JX: Array, JU: Array) -> JacobianBlocks:
+        """The varying Jacobian blocks from the stage durations T (s), node values f, df/dx, df/du (raw units);
+        ``tf_col`` is the column of each row's own segment duration (t_f for one segment)."""
         xs, us = self.x_scale, self.u_scale
         v_tf = (-0.5 * self.tf_scale * F / xs).ravel()
-        jx = -0.5 * tf * JX[1:-1] * xs[None, None, :] / xs[None, :, None]
-        jx = jx + jnp.asarray(np.diag(self.lgl.D)[1:-1])[:, None, None] * jnp.eye(self.nx)
-        ju = -0.5 * tf * JU * us[None, None, :] / xs[None, :, None]
+        Tb = self._per_node(T, block=True)
+        jx = -0.5 * (Tb if self.segments == 1 else Tb[1:-1]) * JX[1:-1] * xs[None, None, :] / xs[None, :, None]
+        jx = jx + jnp.asarray(np.diag(self.mesh.D)[1:-1])[:, None, None] * jnp.eye(self.nx)
+        ju = -0.5 * Tb * JU * us[None, None, :] / xs[None, :, None]
         return JacobianBlocks(v_tf, jx, ju)
 
-    def jacobian_from_nodes(self, tf: Array, F: Array, JX: Array, JU: Array) -> Array:
+    def jacobian_from_nodes(self, T: Array, F: Array, JX: Array, JU: Array) -> Array:
         """Jacobian values at (jac_rows, jac_cols) from node values f, df/dx, df/du (raw units)."""
-        return self._sparse_values(self.jacobian_blocks(tf, F, JX, JU))
+        return self._sparse_values(self.jacobian_blocks(T, F, JX, JU))
 
     def _sparse_values(self, b: JacobianBlocks) -> Array:
         idx = self._jac_index
@@ -353,11 +428,12 @@ class Transcription:
     def derivatives(self, z: Array, lam: Array, task: Task) -> Derivatives:
         """Defects, Jacobian blocks and Lagrangian Hessian values at (z, lam) in one forward-over-reverse pass
         over the nodes (see :meth:`Dynamics.node_derivatives`)."""
-        tf, X, U = self.unpack(z, task)
+        _, X, U = self.unpack(z, task)
+        T = self.stage_durations(z)
         mu = self.multipliers_raw(lam)
         F, JX, JU, G, H = self.problem.dynamics.node_derivatives(X, U, mu, task.load_kg, self.hess_cover)
-        c = self.scaled_defects(tf, X, F)
-        return Derivatives(c, self.jacobian_blocks(tf, F, JX, JU), self.hessian_from_nodes(tf, G, H))
+        c = self.scaled_defects(T, X, F)
+        return Derivatives(c, self.jacobian_blocks(T, F, JX, JU), self.hessian_from_nodes(T, G, H))
 
     def jacobian_values(self, z: Array, task: Task) -> Array:
         """Values of the constraint Jacobian at (jac_rows, jac_cols)."""
@@ -365,19 +441,20 @@ class Transcription:
 
     def first_derivatives(self, z: Array, task: Task) -> tuple[Array, JacobianBlocks]:
         """Scaled defects (n nx,) and the Jacobian blocks at z."""
-        tf, X, U = self.unpack(z, task)
-        F, JX, JU = self.problem.dynamics.node_jacobians(X, U, task.load_kg)
-        return self.scaled_defects(tf, X, F), self.jacobian_blocks(tf, F, JX, JU)
+        _, X, U = self.unpack(z, task)
+        T = self.stage_durations(z)
+        F, JX, JU = self.node_jacobians(X, U, task.load_kg)
+        return self.scaled_defects(T, X, F), self.jacobian_blocks(T, F, JX, JU)
 
     def multipliers_raw(self, lam: Array) -> Array:
         """Constraint multipliers (n * nx,) -> multipliers of the raw defects (n, nx)."""
         return lam.reshape(self.n, self.nx) / self.x_scale
 
-    def hessian_from_nodes(self, tf: Array, G: Array, H: Array, obj_factor: Array | float = 1.0) -> Array:
-        """Lagrangian Hessian values (lower triangle) from per-node gradients/Hessians of mu_k . f_k, plus
-        ``obj_factor`` times the objective's (the effort term's constant control diagonal)."""
+    def hessian_from_nodes(self, T: Array, G: Array, H: Array, obj_factor: Array | float = 1.0) -> Array:
+        """Lagrangian Hessian values (lower triangle) from the stage durations T (s) and per-node gradients and
+        Hessians of mu_k . f_k, plus ``obj_factor`` times the objective's (the effort term's control diagonal)."""
         s = jnp.asarray(np.concatenate([self.x_scale, self.u_scale]))
-        H = -0.5 * tf * H * s[None, :, None] * s[None, None, :]
+        H = -0.5 * self._per_node(T, block=True) * H * s[None, :, None] * s[None, None, :]
         G = -0.5 * self.tf_scale * G * s[None, :]
         idx = self._hess_index
         bnd = jnp.array([0, self.n - 1])
@@ -386,15 +463,17 @@ class Transcription:
         g_int = G[1:-1][:, idx["tf_int"]].ravel()
         g_bnd = G[bnd][:, idx["tf_bnd"]].ravel()
         vals = jnp.concatenate([v_int, v_bnd, g_int, g_bnd])
+        if self.hess_merge is not None:
+            vals = jnp.zeros(self.hess_rows.size).at[jnp.asarray(self.hess_merge)].add(vals)
         if self.effort_weight:
             vals = vals.at[self.effort_hess_index].add(obj_factor * 2 * self.effort_scale)
         return vals
 
     def hessian_values(self, z: Array, lam: Array, task: Task) -> Array:
         """Values of the Lagrangian Hessian sum_i lam_i c_i(z) (lower triangle) at (hess_rows, hess_cols)."""
-        tf, X, U = self.unpack(z, task)
-        G, H = self.problem.dynamics.node_hessians(X, U, self.multipliers_raw(lam), task.load_kg, self.hess_cover)
-        return self.hessian_from_nodes(tf, G, H)
+        _, X, U = self.unpack(z, task)
+        G, H = self.node_hessians(X, U, self.multipliers_raw(lam), task.load_kg, self.hess_cover)
+        return self.hessian_from_nodes(self.stage_durations(z), G, H)
 
     def initial_guess(self, problem: TimeOptimalProblem | None = None) -> np.ndarray:
         """Paper Eqs. (42)-(44): states linear in the node index from x0 to xf, zero controls (the nearest
@@ -403,7 +482,8 @@ class Transcription:
         ``problem`` (default: this transcription's) may be any task of the same structure.
         """
         prob = problem or self.problem
-        s = np.linspace(0.0, 1.0, self.n)[:, None]
+        # one segment: linear in the node index (the paper's); a mesh: linear in time
+        s = (np.linspace(0.0, 1.0, self.n) if self.segments == 1 else 0.5 * (self.mesh.tau + 1.0))[:, None]
         X = prob.x0[None] + s * (prob.xf - prob.x0)[None]
         U = np.broadcast_to(np.clip(0.0, prob.u_lower, prob.u_upper), (self.n, self.nu))
         return self.pack(prob.tf_initial, X, U)
@@ -413,29 +493,38 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     """Static NLP structure for ``problem`` (probes the RHS sparsity once; no large compile). The objective is
     t_f plus ``problem.effort_weight`` (s) times the mean squared scaled control."""
     effort_weight = problem.effort_weight
-    lgl = LGL.create(problem.nodes)
+    mesh = problem.node_mesh
     dyn = problem.dynamics
-    n, nx, nu = lgl.n, dyn.nx, dyn.nu
+    n, nx, nu, S, ns = mesh.n, dyn.nx, dyn.nu, mesh.segments, mesh.n_states
+    seg = mesh.segment_of_node
     xl, xu, ul, uu = problem.x_lower, problem.x_upper, problem.u_lower, problem.u_upper
     x_center, x_scale = 0.5 * (xl + xu), 0.5 * (xu - xl)
     u_center, u_scale = 0.5 * (ul + uu), 0.5 * (uu - ul)
-    px, pu, ph = _probe_patterns(dyn, n, x_center, x_scale, u_center, u_scale)
+    px, pu, ph = _probe_patterns(dyn, problem.node_batch, x_center, x_scale, u_center, u_scale)
     px |= np.eye(nx, dtype=bool)  # the D diagonal lands on the node block
 
-    lo = np.concatenate([[problem.tf_bounds[0] / tf_scale], -np.ones((n - 2) * nx), -np.ones(n * nu)])
+    lo = np.concatenate([np.full(S, problem.tf_bounds[0]), -np.ones((ns - 2) * nx), -np.ones(n * nu)])
     hi = -lo
-    hi[0] = problem.tf_bounds[1] / tf_scale
+    hi[:S] = problem.tf_bounds[1] / tf_scale
+    # one segment: z[0] = t_f within tf_bounds; a mesh: each duration within a factor SEGMENT_RANGE of its
+    # guess (t_f guess x fraction), so no segment collapses to nothing (their sum is a row of IPOPT's)
+    if S == 1:
+        lo[0] = problem.tf_bounds[0] / tf_scale
+    else:
+        guess = problem.tf_initial * np.asarray(mesh.fractions)
+        lo[:S] = guess / SEGMENT_RANGE / tf_scale
+        hi[:S] = np.minimum(guess * SEGMENT_RANGE, problem.tf_bounds[1]) / tf_scale
 
-    # Jacobian pattern: tf column | D off-diagonal | node x blocks (interior) | node u blocks.
+    # Jacobian pattern: duration (t_f) column | D off-diagonal | node x blocks (interior) | node u blocks.
     tr = Transcription(
-        problem, lgl, x_center, x_scale, u_center, u_scale, tf_scale, lo, hi, None, None, None, None, (), {}, {}
+        problem, mesh, x_center, x_scale, u_center, u_scale, tf_scale, lo, hi, None, None, None, None, (), {}, {}
     )
-    rows, cols = [np.arange(n * nx)], [np.zeros(n * nx, int)]
+    rows, cols = [np.arange(n * nx)], [np.repeat(seg, nx)]
     k, i, j = np.meshgrid(np.arange(n), np.arange(1, n - 1), np.arange(nx), indexing="ij")
-    off = k != i
+    off = (k != i) & (mesh.D[k, i] != 0)  # D is block diagonal on a mesh
     rows.append((k * nx + j)[off])
     cols.append(tr.x_col(i, j)[off])
-    d_vals = lgl.D[k[off], i[off]]
+    d_vals = mesh.D[k[off], i[off]]
     x_j, x_l = np.nonzero(px)
     kk = np.arange(1, n - 1)[:, None]
     rows.append((kk * nx + x_j[None]).ravel())
@@ -472,15 +561,21 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     hr.append(np.maximum(ra, cb).ravel())
     hc.append(np.minimum(ra, cb).ravel())
     hr.append(col_of(kk, tf_int[None]).ravel())
-    hc.append(np.zeros(hr[-1].size, int))
+    hc.append(np.broadcast_to(seg[kk], (n - 2, tf_int.size)).ravel())
     hr.append(col_of(kb, tf_bnd[None]).ravel())
-    hc.append(np.zeros(hr[-1].size, int))
+    hc.append(np.broadcast_to(seg[kb], (2, tf_bnd.size)).ravel())
+    hess_rows, hess_cols = np.concatenate(hr), np.concatenate(hc)
+    merge = None
+    flat = hess_rows * tr.nz + hess_cols
+    if np.unique(flat).size < flat.size:  # a junction's two nodes share a state: sum their entries
+        uniq, merge = np.unique(flat, return_inverse=True)
+        hess_rows, hess_cols = uniq // tr.nz, uniq % tr.nz
 
     jac_index = {"d_rows": rows[1], "d_cols": cols[1], "d_vals": d_vals, "x_j": x_j, "x_l": x_l, "u_j": u_j, "u_l": u_l}
     hess_index = {"int_a": a, "int_b": b, "bnd_a": a[keep_b], "bnd_b": b[keep_b], "tf_int": tf_int, "tf_bnd": tf_bnd}
     return Transcription(
         problem,
-        lgl,
+        mesh,
         x_center,
         x_scale,
         u_center,
@@ -490,10 +585,17 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
         hi,
         np.concatenate(rows),
         np.concatenate(cols),
-        np.concatenate(hr),
-        np.concatenate(hc),
+        hess_rows,
+        hess_cols,
         cover,
         jac_index,
         hess_index,
         float(effort_weight),
+        merge,
     )
+
+
+SEGMENT_RANGE = 4.0
+"""On a mesh each segment's duration stays within [guess / SEGMENT_RANGE, guess x SEGMENT_RANGE] (s), the guess
+being the t_f guess times the segment's fraction: measured on Table 1, unbounded durations let segments
+collapse (t_f 0.522 s instead of 0.4953 s after a refinement round)."""

@@ -21,10 +21,14 @@ def warm_start_point(tr: Transcription, previous: Solution) -> np.ndarray:
 
     The boundary states always come from ``tr``'s problem, so a solution of a nearby task also serves.
     """
-    tau_old = 2.0 * previous.t / previous.tf - 1.0
-    x_old = np.concatenate([previous.q, previous.qd], axis=1)
-    X = interpolate(tau_old, x_old, tr.lgl.tau)
-    U = interpolate(tau_old, previous.u, tr.lgl.tau)
+    if previous.problem.node_mesh.segments == 1:
+        tau_old = 2.0 * previous.t / previous.tf - 1.0
+        x_old = np.concatenate([previous.q, previous.qd], axis=1)
+        X = interpolate(tau_old, x_old, tr.mesh.tau)
+        U = interpolate(tau_old, previous.u, tr.mesh.tau)
+    else:  # the earlier mesh's polynomials at the new nodes, placed by the new mesh's fractions
+        v = previous.interpolate(0.5 * (tr.mesh.tau + 1.0) * previous.tf)
+        X, U = np.concatenate([v["q"], v["qd"]], axis=1), v["u"]
     prob = tr.problem
     X = np.clip(X, prob.x_lower, prob.x_upper)
     U = np.clip(U, prob.u_lower, prob.u_upper)
@@ -88,6 +92,7 @@ def solve(
     effort_tol = _effort_tol(effort_tol, solver)
     _check_effort_args(effort_phase, effort_tol)
     _check_path_solver(problem, solver)
+    _check_mesh_solver(problem, solver)
     two_phase = effort_phase == "on" or (effort_phase == "auto" and solver != "al" and problem.dynamics.nq >= 6)
     sol = _solve_once(problem, solver, warm_start, options, open_loop and not two_phase)
     if not two_phase:
@@ -103,7 +108,7 @@ def _solve_once(problem, solver, warm_start, options, open_loop) -> Solution:
     z0, lam0 = None, None
     if warm_start is not None:
         z0 = warm_start_point(tr, warm_start)
-        same = warm_start.problem.nodes == problem.nodes and warm_start.multipliers is not None
+        same = warm_start.problem.node_mesh.points == problem.node_mesh.points and warm_start.multipliers is not None
         lam0 = warm_start.multipliers if same and warm_start.multipliers.shape == (tr.ncon,) else None
     if solver == "al":
         from jaxocp.solvers.al import ALOptions as kind
@@ -141,7 +146,9 @@ def control_effort(sol: Solution) -> float:
 
 def max_control_rate(sol: Solution) -> float:
     """Largest |du/dt| of the exported (piecewise-linear) controls, in control units per s."""
-    return float(np.max(np.abs(np.diff(sol.u, axis=0)) / np.diff(sol.t)[:, None]))
+    dt = np.diff(sol.t)
+    step = dt > 0  # a mesh junction's two nodes share one time: the control may jump there
+    return float(np.max(np.abs(np.diff(sol.u, axis=0))[step] / dt[step, None]))
 
 
 ACCEPTABLE_DEFECT = 1e-5
@@ -162,7 +169,10 @@ def _pinned(first: Solution, tol: float) -> TimeOptimalProblem:
     prob = first.problem
     lo = first.tf if first.status == "converged" else first.tf * (1.0 - tol)
     hi = min(first.tf * (1.0 + tol), prob.tf_bounds[1])
-    return prob.replace(tf_bounds=(max(lo, prob.tf_bounds[0]), hi), effort_weight=EFFORT_PHASE_WEIGHT)
+    lo = max(lo, prob.tf_bounds[0])
+    return prob.replace(
+        tf_bounds=(lo, hi), effort_weight=EFFORT_PHASE_WEIGHT, tf_guess=float(np.clip(first.tf, lo, hi))
+    )
 
 
 def _phase1_report(first: Solution, tol: float) -> dict:
@@ -259,6 +269,7 @@ def solve_batch(
     _check_effort_args(effort_phase, effort_tol)
     for p in problems:
         _check_path_solver(p, "ipm")
+        _check_mesh_solver(p, "ipm")
     firsts = solve_ipm_batch(problems, options=options, devices=devices, batch_mode=batch_mode, slots=slots)
     two_phase = effort_phase == "on" or (effort_phase == "auto" and problems[0].dynamics.nq >= 6)
     if not two_phase:
@@ -289,6 +300,16 @@ def _check_path_solver(problem: TimeOptimalProblem, solver: str) -> None:
 
     if has_path_limits(problem) and solver != "ipopt":
         raise JaxocpInputError(f"jerk_max and udot_max need solver 'ipopt' (inequality rows), got {solver!r}")
+
+
+def _check_mesh_solver(problem: TimeOptimalProblem, solver: str) -> None:
+    if problem.mesh is not None and solver != "ipopt":
+        raise JaxocpInputError(f"a multi-segment mesh needs solver 'ipopt' (free segment durations), got {solver!r}")
+    if problem.mesh is not None:
+        from jaxocp.path_limits import has_path_limits
+
+        if has_path_limits(problem):
+            raise JaxocpInputError("jerk_max and udot_max work on one LGL segment: leave out the mesh")
 
 
 def _check_effort_args(effort_phase, effort_tol) -> None:

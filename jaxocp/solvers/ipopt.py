@@ -50,6 +50,7 @@ class _Callbacks:
         dyn = tr.problem.dynamics
         # the task is an argument, not a closure: its start, goal and load are not baked into the executables
         self._unpack = jax.jit(tr.unpack)
+        self._stages = jax.jit(tr.stage_durations)
         self._defects = jax.jit(tr.scaled_defects)
         self._jac = jax.jit(tr.jacobian_from_nodes)
         self._hess = jax.jit(tr.hessian_from_nodes)
@@ -57,6 +58,10 @@ class _Callbacks:
         # the executables that build() probed the sparsity with: no further compile (the cover-restricted
         # Hessian would save ~1/3 of its directions but cost a second compile, ~25 s cold for MJX R3M2)
         self._node_rhs, self._node_jac, self._node_hess = dyn.node_rhs, dyn.node_jacobians, dyn.node_hessians
+        if tr.problem.node_batch != tr.n:  # a mesh: the node arrays padded to the shared batch size
+            self._node_rhs, self._node_jac, self._node_hess = tr.node_rhs, tr.node_jacobians, tr.node_hessians
+        # on a mesh one more row: the segment durations add up to t_f, within the t_f bounds
+        self.sum_row = tr.segments > 1
         self.eval_s = 0.0
         self.iterations = 0
         from jaxocp.path_limits import build_path_limits
@@ -69,13 +74,17 @@ class _Callbacks:
 
     @property
     def m(self) -> int:
-        return self.tr.ncon + (0 if self.path is None else self.path.m)
+        return self.tr.ncon + (0 if self.path is None else self.path.m) + int(self.sum_row)
 
     def constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        zero = np.zeros(self.tr.ncon)
-        if self.path is None:
-            return zero, zero
-        return np.concatenate([zero, self.path.lower]), np.concatenate([zero, self.path.upper])
+        lo, hi = [np.zeros(self.tr.ncon)], [np.zeros(self.tr.ncon)]
+        if self.path is not None:
+            lo.append(self.path.lower)
+            hi.append(self.path.upper)
+        if self.sum_row:
+            lo.append(np.array([self.tr.problem.tf_bounds[0] / self.tr.tf_scale]))
+            hi.append(np.array([self.tr.problem.tf_bounds[1] / self.tr.tf_scale]))
+        return np.concatenate(lo), np.concatenate(hi)
 
     def objective(self, z):
         return float(self.tr.objective(z))
@@ -85,26 +94,34 @@ class _Callbacks:
 
     def constraints(self, z):
         t0 = time.perf_counter()
-        tf, X, U = self._unpack(jnp.asarray(z), self.task)
-        out = np.asarray(self._defects(tf, X, self._node_rhs(X, U, self.task.load_kg)))
+        _, X, U = self._unpack(jnp.asarray(z), self.task)
+        out = np.asarray(self._defects(self._stages(jnp.asarray(z)), X, self._node_rhs(X, U, self.task.load_kg)))
         if self.path is not None:
             out = np.concatenate([out, np.asarray(self._path_values(jnp.asarray(z), self.task))])
+        if self.sum_row:
+            out = np.append(out, np.sum(z[: self.tr.segments]))
         self.eval_s += time.perf_counter() - t0
         return out
 
     def jacobianstructure(self):
-        if self.path is None:
-            return self.tr.jac_rows, self.tr.jac_cols
-        rows = np.concatenate([self.tr.jac_rows, self.tr.ncon + self.path.jac_rows])
-        return rows, np.concatenate([self.tr.jac_cols, self.path.jac_cols])
+        rows, cols = [self.tr.jac_rows], [self.tr.jac_cols]
+        if self.path is not None:
+            rows.append(self.tr.ncon + self.path.jac_rows)
+            cols.append(self.path.jac_cols)
+        if self.sum_row:
+            rows.append(np.full(self.tr.segments, self.m - 1))
+            cols.append(np.arange(self.tr.segments))
+        return np.concatenate(rows), np.concatenate(cols)
 
     def jacobian(self, z):
         t0 = time.perf_counter()
-        tf, X, U = self._unpack(jnp.asarray(z), self.task)
+        _, X, U = self._unpack(jnp.asarray(z), self.task)
         F, JX, JU = self._node_jac(X, U, self.task.load_kg)
-        out = np.asarray(self._jac(tf, F, JX, JU))
+        out = np.asarray(self._jac(self._stages(jnp.asarray(z)), F, JX, JU))
         if self.path is not None:
             out = np.concatenate([out, np.asarray(self._path_jac(jnp.asarray(z), self.task))])
+        if self.sum_row:
+            out = np.concatenate([out, np.ones(self.tr.segments)])
         self.eval_s += time.perf_counter() - t0
         return out
 
@@ -115,10 +132,10 @@ class _Callbacks:
 
     def hessian(self, z, lagrange, obj_factor):
         t0 = time.perf_counter()
-        tf, X, U = self._unpack(jnp.asarray(z), self.task)
+        _, X, U = self._unpack(jnp.asarray(z), self.task)
         lam = jnp.asarray(lagrange)
         G, H = self._node_hess(X, U, self._mu(lam[: self.tr.ncon]), self.task.load_kg)
-        out = np.asarray(self._hess(tf, G, H, obj_factor))
+        out = np.asarray(self._hess(self._stages(jnp.asarray(z)), G, H, obj_factor))
         if self.path is not None:
             out = np.append(out, float(self._path_hess(jnp.asarray(z), lam[self.tr.ncon :])))
         self.eval_s += time.perf_counter() - t0
