@@ -117,6 +117,13 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.tasks:
         return _solve_tasks(args, problem, jaxocp.solve)
     label = args.robot or problem.name
+    if args.mesh_tol is not None:  # before any compile
+        if not 1e-10 <= args.mesh_tol <= 1.0:
+            raise JaxocpInputError(f"mesh_tol must be a relative error in [1e-10, 1], got {args.mesh_tol}")
+        if args.solver != "ipopt":
+            raise JaxocpInputError(f"--mesh-tol needs --solver ipopt (free segment durations), got {args.solver!r}")
+        if args.sensitivity:
+            raise JaxocpInputError("--sensitivity works on one LGL segment: leave out --mesh-tol")
     servos = [a for a in problem.dynamics.actuators if a.replaced]
     if servos:
         listed = ", ".join(f"{a.name} [{a.u_bounds[0]:g}, {a.u_bounds[1]:g}]" for a in servos)
@@ -137,10 +144,6 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
         parameter_names(problem, args.sensitivity)  # a bad name fails before the solve
     if args.mesh_tol is not None:
-        if args.solver != "ipopt":
-            raise JaxocpInputError(f"--mesh-tol needs --solver ipopt (free segment durations), got {args.solver!r}")
-        if args.sensitivity:
-            raise JaxocpInputError("--sensitivity works on one LGL segment: leave out --mesh-tol")
         sol = jaxocp.refine(
             problem,
             mesh_tol=args.mesh_tol,
@@ -338,16 +341,6 @@ def _write_member(sol, out: Path, rate_hz: float, interp: str, title: str) -> No
     sol.save(out / "solution.json")
     sol.to_csv(out / "trajectory.csv", rate_hz, interp)
     plot_solutions([sol], [f"{sol.solver} t_f={sol.tf:.5f} s"], out / "plot.png", title=title)
-
-
-def _mesh_tol(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--mesh-tol must be a number in [1e-10, 1], got {text!r}") from None
-    if not 1e-10 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"--mesh-tol must be a number in [1e-10, 1], got {text!r}")
-    return value
 
 
 def _devices(text: str) -> str | int:
@@ -588,7 +581,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--tasks", default=None, help="CSV or JSON-lines file of tasks (q0, qf, load, ...): one JSON each")
     s.add_argument(
         "--mesh-tol",
-        type=_mesh_tol,
+        type=float,
         default=None,
         help="refine the mesh (multi-segment LGL, breakpoints at the switching times) until every node interval, "
         "integrated under the exported controls, ends within this fraction of a state's half range of the next "

@@ -55,6 +55,8 @@ def test_overrides_reach_the_problem():
         (("solve", "r3m2", "--load", "-2"), "load_kg must be a finite number >= 0"),
         (("sweep", "r3m2", "--dynamics", "ref", "--devices", "9"), "devices must be between 1 and 1"),
         (("sweep", "r3m2", "--dynamics", "ref", "--random", "-3"), "count must be >= 1"),
+        (("solve", "r3m2", "--mesh-tol", "0"), "mesh_tol must be a relative error in [1e-10, 1]"),
+        (("solve", "r3m2", "--dynamics", "ref", "--mesh-tol", "1e-3", "--solver", "ipm"), "needs --solver ipopt"),
     ],
 )
 def test_bad_input_errors(args, message):
