@@ -60,7 +60,7 @@ def casadi_solver(nodes: int):
         qdd = ca.solve(M, ca.DM(R3M2_LC) * U[k, :].T - h - G)
         F.append(ca.vertcat(qd, qdd).T)
     F = ca.vertcat(*F)
-    D = ca.DM(tr.lgl.D)
+    D = ca.DM(tr.mesh.D)
     defects = (D @ X - 0.5 * tf * F) / ca.repmat(ca.DM(tr.x_scale).T, n, 1)
     g = ca.reshape(defects.T, -1, 1)  # row-major flatten, as jaxocp's constraints
     opts = {

@@ -67,7 +67,7 @@ def make_al(tr: Transcription, options: ALOptions | None = None):
     import jaxopt
 
     o = options or ALOptions()
-    Q = jnp.asarray(integral_form(tr.lgl.D))
+    Q = jnp.asarray(integral_form(tr.mesh.D))
 
     def cons(z, task):
         return (Q @ tr.raw_defects(z, task) / tr.x_scale).ravel()
