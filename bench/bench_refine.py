@@ -52,6 +52,9 @@ def main() -> None:
     ap.add_argument("--out", default="bench/results/refine_cpu.json")
     args = ap.parse_args()
     results = {"versions": versions(), "machine": machine(), "mesh_tol": args.tol, "rows": {}}
+    if Path(args.out).is_file():  # other robots' rows stay
+        results["rows"] = json.loads(Path(args.out).read_text()).get("rows", {})
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     for robot in args.robots:
         load = args.load if args.load is not None else (7.0 if robot == "r3m1" else 0.0)
         rows = []
@@ -60,6 +63,8 @@ def main() -> None:
             t0 = time.perf_counter()
             sol = jaxocp.solve(jaxocp.preset(robot, nodes=nodes, load_kg=load))
             rows.append(row(f"{robot} {load:g} kg, one segment of {nodes}", sol, time.perf_counter() - t0))
+            results["rows"][robot] = rows
+            Path(args.out).write_text(json.dumps(results, indent=1))
         t0 = time.perf_counter()
         sol = jaxocp.refine(jaxocp.preset(robot, nodes=20, load_kg=load), mesh_tol=args.tol)
         rows.append(row(f"{robot} {load:g} kg, refined (mesh_tol {args.tol:g})", sol, time.perf_counter() - t0))

@@ -14,7 +14,9 @@ compared with the next node, relative to the state bounds' half ranges; per segm
    until every segment meets it or ``max_rounds``/``max_nodes`` is reached (status "tolerance_not_met", the
    figures say by how much).
 
-The result carries the table of rounds in ``Solution.refinement``.
+With ``effort_phase`` on ("auto": six or more joints) the rounds solve for minimum time only and the effort
+phase (:func:`jaxocp.solve`) runs once, on the chosen mesh. The result carries the table of rounds in
+``Solution.refinement``.
 """
 
 from __future__ import annotations
@@ -109,9 +111,9 @@ def refine(
             raise JaxocpInputError(f"{key} must be an integer in [{lo}, {hi}], got {value!r}")
     rows: list[dict] = []
 
-    def run(prob: TimeOptimalProblem, start: Solution | None, stage: str) -> tuple[Solution, bool]:
+    def run(prob: TimeOptimalProblem, start: Solution | None, stage: str, phase: str = "off") -> tuple[Solution, bool]:
         t0 = time.perf_counter()
-        sol = solve(prob, solver, warm_start=start, options=options, open_loop=False, effort_phase=effort_phase)
+        sol = solve(prob, solver, warm_start=start, options=options, open_loop=False, effort_phase=phase)
         errors = segment_errors(sol)
         met = sol.converged and errors.max() <= mesh_tol
         mesh = prob.node_mesh
@@ -155,6 +157,11 @@ def refine(
                 rows[-1]["stopped"] = f"next mesh: {new_mesh.n} nodes, {new_mesh.segments} segments (max {max_nodes})"
                 break
             chosen, chosen_met = run(problem.replace(mesh=new_mesh, tf_guess=chosen.tf), chosen, "refine")
+    two_phase = effort_phase == "on" or (effort_phase == "auto" and problem.dynamics.nq >= 6)
+    if two_phase and chosen.converged:  # the effort phase once, on the chosen mesh (kept if it still meets it)
+        second, second_met = run(chosen.problem, chosen, "effort phase", effort_phase)
+        if second.converged and (second_met or not chosen_met):
+            chosen, chosen_met = second, second_met
     sol = chosen
     for row in rows:
         row["returned"] = row["tf"] == sol.tf and row["nodes"] == sol.problem.nodes
