@@ -625,7 +625,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--out", default="plot.png", help="PNG to write (default plot.png)")
     f.add_argument("--labels", default=None, help="legend entries, comma-separated (default: solver, load, t_f)")
     f.add_argument("--title", default=None, help="figure title")
-    f.add_argument("--interp", default="auto", choices=("auto", "hermite", "lgl"), help="lines between the nodes")
+    f.add_argument(
+        "--interp", default="auto", choices=("auto", "hermite", "lgl", "lgl_clamped"), help="lines between the nodes"
+    )
     f.set_defaults(func=_cmd_plot)
     c = sub.add_parser("crosscheck", help="compare an FMU's forward dynamics with the MJX model")
     _add_model_args(c, PRESETS)

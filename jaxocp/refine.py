@@ -11,8 +11,10 @@ compared with the next node, relative to the state bounds' half ranges; per segm
    meets ``mesh_tol`` is kept (the NLP has local optima ~1e-5 s apart), else the candidate of smallest error
    goes on to step 3.
 3. Segments above the tolerance get :data:`DEGREE_STEP` more points (p), or are halved (h) at ``max_points``,
-   until every segment meets it or ``max_rounds``/``max_nodes`` is reached (status "tolerance_not_met", the
-   figures say by how much).
+   until every segment meets it or ``max_rounds``/``max_nodes`` is reached: then the converged round with the
+   smallest error is returned, with status "tolerance_not_met" (measured on R3M1 at 7 kg: the 14 x 7
+   candidate's 1.5e-4 against 1e-4; raising degrees moved the free breakpoints to other local optima with
+   errors of 1e-3 to 2e-3).
 
 With ``effort_phase`` on ("auto": six or more joints) the rounds solve for minimum time only and the effort
 phase (:func:`jaxocp.solve`) runs once, on the chosen mesh. The result carries the table of rounds in
@@ -110,6 +112,7 @@ def refine(
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
             raise JaxocpInputError(f"{key} must be an integer in [{lo}, {hi}], got {value!r}")
     rows: list[dict] = []
+    results: list[Solution] = []
 
     def run(prob: TimeOptimalProblem, start: Solution | None, stage: str, phase: str = "off") -> tuple[Solution, bool]:
         t0 = time.perf_counter()
@@ -134,6 +137,7 @@ def refine(
                 "round_s": time.perf_counter() - t0,
             }
         )
+        results.append(sol)
         return sol, met
 
     first, met = run(problem, warm_start, "start")
@@ -157,6 +161,10 @@ def refine(
                 rows[-1]["stopped"] = f"next mesh: {new_mesh.n} nodes, {new_mesh.segments} segments (max {max_nodes})"
                 break
             chosen, chosen_met = run(problem.replace(mesh=new_mesh, tf_guess=chosen.tf), chosen, "refine")
+    if not chosen_met:  # none met the tolerance: the converged round with the smallest error
+        done = [r for r in results if r.converged]
+        if done:
+            chosen = min(done, key=lambda r: segment_errors(r).max())
     two_phase = effort_phase == "on" or (effort_phase == "auto" and problem.dynamics.nq >= 6)
     if two_phase and chosen.converged:  # the effort phase once, on the chosen mesh (kept if it still meets it)
         second, second_met = run(chosen.problem, chosen, "effort phase", effort_phase)
