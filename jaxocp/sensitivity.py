@@ -240,6 +240,8 @@ def sensitivities(solutions: list[Solution], wrt=("load_kg",), active_tol: float
 
     if has_path_limits(first):
         raise JaxocpInputError("sensitivities of jerk- or rate-limited plans are not supported (their inequality rows)")
+    if any(s.problem.mesh is not None for s in solutions):
+        raise JaxocpInputError("sensitivities work on one LGL segment: this solution is on a multi-segment mesh")
     key = (first.dynamics.cache_key or id(first.dynamics), first.nodes, first.bounds_key)
     for sol in solutions[1:]:
         p = sol.problem

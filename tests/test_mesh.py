@@ -107,6 +107,8 @@ def test_two_free_segments_solve_verify_and_round_trip(tmp_path):
     dense = sol.sample(np.linspace(0, sol.tf, 2001))
     for key, b in (("q", p.q_bounds), ("qd", p.qd_bounds), ("u", p.u_bounds)):
         assert np.all(dense[key] >= b[:, 0] - 1e-12) and np.all(dense[key] <= b[:, 1] + 1e-12)
+    with pytest.raises(JaxocpInputError, match="one LGL segment"):
+        jaxocp.sensitivity(sol, ["load_kg"])
     path = sol.save(tmp_path / "solution.json")
     again = jaxocp.load_solution(path)
     assert again.problem.mesh == p2.mesh and again.tf == sol.tf
