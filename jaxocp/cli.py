@@ -170,7 +170,9 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         record["sensitivity"] = sens.to_dict()
     if args.out:
         out = Path(args.out)
-        _write_member(sol, out, args.rate, args.interp, f"{label}, {problem.nodes} nodes, {problem.load_kg:g} kg")
+        mesh = sol.problem.node_mesh
+        where = f"{mesh.n} nodes" + (f" in {mesh.segments} segments" if mesh.segments > 1 else "")
+        _write_member(sol, out, args.rate, args.interp, f"{label}, {where}, {problem.load_kg:g} kg")
         how = export_interp(sol, args.interp)
         _log(f"jaxocp: wrote {out}/solution.json, trajectory.csv ({args.rate:g} Hz, {how}) and plot.png")
     if args.json:
