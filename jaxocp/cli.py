@@ -115,6 +115,8 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     problem = _problem(args, q0=args.q0, qf=args.qf)
     model_load_s = time.perf_counter() - t0
     if args.tasks:
+        if args.mesh_tol is not None:
+            raise JaxocpInputError("--mesh-tol refines one task: leave out --tasks")
         return _solve_tasks(args, problem, jaxocp.solve)
     label = args.robot or problem.name
     if args.mesh_tol is not None:  # before any compile
