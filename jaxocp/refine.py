@@ -102,6 +102,10 @@ def refine(
 
     if solver != "ipopt":
         raise JaxocpInputError(f"mesh refinement needs solver 'ipopt' (free segment durations), got {solver!r}")
+    from jaxocp.path_limits import has_path_limits
+
+    if has_path_limits(problem):
+        raise JaxocpInputError("mesh refinement works without jerk_max and udot_max (they need one LGL segment)")
     if not (isinstance(mesh_tol, int | float) and 1e-10 <= mesh_tol <= 1.0):
         raise JaxocpInputError(f"mesh_tol must be a relative error in [1e-10, 1], got {mesh_tol!r}")
     for key, value, lo, hi in (

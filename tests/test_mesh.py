@@ -69,6 +69,8 @@ def test_mesh_needs_ipopt_and_no_path_limits():
         jaxocp.solve(p.replace(jerk_max=100.0))
     with pytest.raises(JaxocpInputError, match="mesh_tol"):
         jaxocp.refine(preset("r3m2", nodes=20), mesh_tol=0.0)
+    with pytest.raises(JaxocpInputError, match="jerk_max"):
+        jaxocp.refine(preset("r3m2", nodes=20).replace(jerk_max=100.0), mesh_tol=1e-3)
     with pytest.raises(JaxocpInputError, match="mesh"):
         preset("r3m2", nodes=20).replace(mesh="3 segments")
 
