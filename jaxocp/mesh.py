@@ -165,3 +165,17 @@ def node_batch(n: int, segments: int) -> int:
     """How many nodes the model's node functions are evaluated on at once: n for one segment, else
     :data:`NODE_BATCH`."""
     return n if segments == 1 else NODE_BATCH
+
+
+def in_batches(fn, arrays, load_kg, batch: int):
+    """``fn(*rows, load_kg)`` of a node function over node arrays of any length n, ``batch`` rows at a time (the
+    last batch padded with its last row), so only the executable for ``batch`` nodes is used; JAX arrays out."""
+    import jax.numpy as jnp
+
+    n = arrays[0].shape[0]
+    pad = (-n) % batch
+    grown = [jnp.concatenate([jnp.asarray(a), jnp.repeat(jnp.asarray(a)[-1:], pad, 0)]) for a in arrays]
+    parts = [fn(*(g[i : i + batch] for g in grown), load_kg) for i in range(0, n + pad, batch)]
+    if isinstance(parts[0], tuple):
+        return tuple(jnp.concatenate(p)[:n] for p in zip(*parts, strict=True))
+    return jnp.concatenate(parts)[:n]

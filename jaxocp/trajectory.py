@@ -104,18 +104,11 @@ def dynamics_at(
 def chunked(fn, X: np.ndarray, U: np.ndarray, load_kg: float, chunk: int) -> np.ndarray:
     """``fn(X, U, load)`` of a node function over any number of rows, ``chunk`` rows at a time (the last chunk
     padded), so only the executable for ``chunk`` nodes is ever used."""
+    from jaxocp.mesh import in_batches
+
     import jax.numpy as jnp
 
-    count = X.shape[0]
-    pad = (-count) % chunk
-    X = np.concatenate([X, np.repeat(X[-1:], pad, 0)])
-    U = np.concatenate([U, np.repeat(U[-1:], pad, 0)])
-    load = jnp.float64(load_kg)
-    out = [
-        np.asarray(fn(jnp.asarray(X[i : i + chunk]), jnp.asarray(U[i : i + chunk]), load))
-        for i in range(0, count + pad, chunk)
-    ]
-    return np.concatenate(out)[:count]
+    return np.asarray(in_batches(fn, (X, U), jnp.float64(load_kg), chunk))
 
 
 def sample(sol, t, interp: str = "auto", with_dynamics: bool = True) -> dict[str, np.ndarray]:

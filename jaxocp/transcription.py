@@ -36,10 +36,9 @@ from typing import NamedTuple
 
 from jaxocp.compile_cache import CODE_KEY, export_dir, register_types
 from jaxocp.dynamics.base import RHS, Array, Dynamics, hessian_cover
-from jaxocp.mesh import Mesh
+from jaxocp.mesh import Mesh, in_batches
 from jaxocp.problem import TimeOptimalProblem
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -245,13 +244,7 @@ class Transcription:
         batch = self.problem.node_batch
         if batch == self.n:
             return fn(*arrays)
-        pad = (-self.n) % batch
-        xp = jnp if any(isinstance(a, jax.Array) for a in arrays[:-1]) else np
-        grown = [xp.concatenate([a, xp.zeros((pad, *a.shape[1:])) + a[-1:]]) for a in arrays[:-1]]
-        parts = [fn(*(g[i : i + batch] for g in grown), arrays[-1]) for i in range(0, self.n + pad, batch)]
-        if isinstance(parts[0], tuple):
-            return tuple(jnp.concatenate(p)[: self.n] for p in zip(*parts, strict=True))
-        return jnp.concatenate(parts)[: self.n]
+        return in_batches(fn, arrays[:-1], arrays[-1], batch)
 
     def node_rhs(self, X: Array, U: Array, load_kg: Array) -> Array:
         """f at the nodes (n, nx)."""
