@@ -63,10 +63,12 @@ def casadi_solver(nodes: int):
     D = ca.DM(tr.mesh.D)
     defects = (D @ X - 0.5 * tf * F) / ca.repmat(ca.DM(tr.x_scale).T, n, 1)
     g = ca.reshape(defects.T, -1, 1)  # row-major flatten, as jaxocp's constraints
+    same = jaxocp.IpoptOptions()  # jaxocp's defaults, so that both solve the same NLP the same way
     opts = {
-        "ipopt.tol": 1e-10,
-        "ipopt.constr_viol_tol": 1e-10,
-        "ipopt.mu_strategy": "adaptive",
+        "ipopt.tol": same.tol,
+        "ipopt.constr_viol_tol": same.constr_viol_tol,
+        "ipopt.bound_relax_factor": same.bound_relax_factor,
+        "ipopt.mu_strategy": same.mu_strategy,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "ipopt.honor_original_bounds": "yes",

@@ -12,10 +12,16 @@ from jaxocp.robots import preset
 from jaxocp.sensitivity import Sensitivity, optimal_tf, sensitivities, sensitivity
 from jaxocp.solution import Solution, Verification
 from jaxocp.solvers import solve, solve_batch
+from jaxocp.solvers.al import ALOptions
+from jaxocp.solvers.ipm import IPMOptions
+from jaxocp.solvers.ipopt import IpoptOptions
 from jaxocp.sweep import sweep
 
 __all__ = [
     "LGL",
+    "ALOptions",
+    "IPMOptions",
+    "IpoptOptions",
     "Dynamics",
     "Mesh",
     "JaxocpInputError",

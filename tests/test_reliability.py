@@ -83,11 +83,25 @@ def test_seeded_random_tasks_converge_and_verify(solver):
         assert s.between_nodes["hermite"]["max_u_violation"] == 0.0
 
 
-def test_ipopt_success_just_above_the_defect_check_is_polished():
-    """R3M2 random task 72 (95 % spread): IPOPT reported success with a raw defect of 1.03e-8 (> 1e-8); a
-    warm-started polish with constr_viol_tol 1e-12 makes it converge and verify."""
+def test_ipopt_success_just_above_the_defect_check_converges():
+    """R3M2 random task 72 (95 % spread): IPOPT once reported success with a raw defect of 1.03e-8 (> 1e-8):
+    its bound relaxation, clipped back at the end and amplified by D. Without the relaxation (and with the warm
+    restart for what is left) it converges and verifies."""
     p = random_tasks(jaxocp.preset("r3m2", nodes=20), 200, seed=0, spread=0.95, keep_first=False)[72]
     s = jaxocp.solve(p, open_loop=False)
     assert s.status == "converged" and s.verification.meets()
-    if "polished" in s.timings:
-        assert 1e-8 < s.timings["polished"]["defect_before"] <= 1e-6
+    assert s.max_defect < 1e-10
+
+
+def test_acceptable_phase1_is_restarted_to_convergence():
+    """R3M1 random task 20 of the robustness suite (seed 0, 95 % spread, 0-15 kg): IPOPT ends "acceptable"
+    after 84 iterations (dual infeasibility stuck at 6.4e-8: the free joints' controls flatten the reduced
+    Hessian); one warm restart from that point converges, at a t_f no higher."""
+    base = jaxocp.preset("r3m1", nodes=20)
+    p = random_tasks(base, 100, seed=0, spread=0.95, keep_first=False, load_range_kg=(0.0, 15.0))[20]
+    s = jaxocp.solve(p, open_loop=False, effort_phase="off")
+    assert s.status == "converged" and s.verification.meets(), (s.status, s.max_defect)
+    before = s.timings["restarted"]
+    assert before["status_before"] == "acceptable"
+    assert s.tf <= before["tf_before"] + 1e-12
+    assert s.iterations - before["iterations_before"] <= 60

@@ -34,6 +34,11 @@ class IpoptOptions:
 
     tol: float = 1e-10
     constr_viol_tol: float = 1e-10
+    bound_relax_factor: float = 0.0
+    """IPOPT relaxes the variable bounds by this factor during the solve (its default 1e-8) and, with
+    ``honor_original_bounds``, clips the result back. A clip of 1e-10 (scaled) on a node state is amplified by
+    the LGL D matrix (entries up to ~n^2/4): measured raw defects of 1.1e-8..2.1e-8 on converged ROCR6 tasks,
+    above the 1e-8 check. 0 keeps every iterate inside the bounds: the same tasks end with defects ~1e-11."""
     max_iter: int = 3000
     mu_strategy: str = "adaptive"
     print_level: int = 0
@@ -152,10 +157,13 @@ def solve_ipopt(
     options: IpoptOptions | None = None,
     lam0: np.ndarray | None = None,
     open_loop: bool = True,
+    restart: bool = True,
 ) -> Solution:
     """Solve the transcribed NLP with IPOPT from z0 (default: the paper's initial guess).
 
-    ``lam0`` warm-starts the constraint multipliers (IPOPT's warm_start_init_point).
+    ``lam0`` warm-starts the constraint multipliers (IPOPT's warm_start_init_point): the defect rows' (the
+    other rows start at 0), or all of them. ``restart``: one warm restart of a result in
+    :data:`RESTART_STATUSES`, kept when it converges (``timings["restarted"]`` says what it started from).
     """
     try:
         import cyipopt
@@ -183,6 +191,7 @@ def solve_ipopt(
     opts = {
         "tol": options.tol,
         "constr_viol_tol": options.constr_viol_tol,
+        "bound_relax_factor": options.bound_relax_factor,
         "max_iter": options.max_iter,
         "mu_strategy": options.mu_strategy,
         "print_level": options.print_level,
@@ -199,7 +208,7 @@ def solve_ipopt(
     for key, value in opts.items():
         nlp.add_option(key, value)
     t0 = time.perf_counter()
-    if lam0 is not None:  # defect multipliers; the path rows (if any) start at 0
+    if lam0 is not None and np.size(lam0) != cb.m:  # defect multipliers; the other rows (if any) start at 0
         lam0 = np.concatenate([np.asarray(lam0, dtype=np.float64)[: tr.ncon], np.zeros(cb.m - tr.ncon)])
     kwargs = {} if lam0 is None else {"lagrange": lam0}
     z, info = nlp.solve(z0, **kwargs)
@@ -229,19 +238,29 @@ def solve_ipopt(
         timings=timings,
         open_loop=open_loop,
     )
-    if sol.status == "tolerance_not_met" and sol.max_defect <= POLISH_DEFECT and options.constr_viol_tol > 1e-12:
-        # IPOPT reported success with a defect just above jaxocp's check (its termination test runs on its
-        # own scaling): one warm-started polish with a 1e-12 constraint tolerance (measured: R3M2 random task
-        # with defect 1.03e-8 -> 2.8e-14 in 20 iterations, t_f moved 1.8e-10 s)
-        tight = IpoptOptions(**{**options.__dict__, "constr_viol_tol": 1e-12})
-        again = solve_ipopt(tr, z0=z, options=tight, lam0=np.asarray(info["mult_g"]), open_loop=open_loop)
+    if restart and sol.status in RESTART_STATUSES and sol.max_defect <= RESTART_DEFECT:
+        # one warm restart from the returned point and its multipliers (mu from 1e-6, a fresh filter). Measured
+        # on R3M1 random tasks: the 12 that ended "acceptable" after 84-738 iterations (dual infeasibility stuck
+        # near 1e-7 while the Hessian regularization grows: the non-critical joints' controls make the reduced
+        # Hessian nearly singular) all converge in 11-29 more iterations, each at a t_f no higher than before
+        again = solve_ipopt(
+            tr, z0=z, options=options, lam0=np.asarray(info["mult_g"]), open_loop=open_loop, restart=False
+        )
         if again.converged:
             object.__setattr__(again, "iterations", sol.iterations + again.iterations)
             object.__setattr__(again, "wall_s", sol.wall_s + again.wall_s)
-            again.timings["polished"] = {"defect_before": sol.max_defect, "iterations_before": sol.iterations}
+            again.timings["restarted"] = {
+                "status_before": sol.status,
+                "defect_before": sol.max_defect,
+                "tf_before": sol.tf,
+                "iterations_before": sol.iterations,
+            }
             return again
     return sol
 
 
-POLISH_DEFECT = 1e-6
-"""Largest raw defect of an IPOPT success that a polish solve (constr_viol_tol 1e-12) may repair."""
+RESTART_STATUSES = ("acceptable", "tolerance_not_met")
+"""Results that get one warm restart: IPOPT's "acceptable" level, and its success whose raw defect is above
+jaxocp's 1e-8 check (the check runs on jaxocp's scaling, IPOPT's test on its own)."""
+RESTART_DEFECT = 1e-4
+"""Largest raw defect of such a result that a warm restart may repair."""
