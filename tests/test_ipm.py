@@ -80,6 +80,23 @@ def test_iteration_budget_is_honest():
     assert sol.status == "max_iterations" and not sol.converged
 
 
+def test_acceptable_ipm_result_is_restarted_with_ipopt():
+    """An ipm run stopped at the acceptable level (here forced: a loose acceptable tolerance and a short
+    budget) gets one warm IPOPT restart; the restart converges to IPOPT's own t_f and says what it came from."""
+    from jaxocp.solvers.ipm import IPMOptions
+
+    p = preset("r3m2", nodes=20, dynamics="ref")
+    sol = solve(p, solver="ipm", options=IPMOptions(max_iter=24, acceptable_tol=1e-3), open_loop=False)
+    ref = solve(p, solver="ipopt", open_loop=False)
+    assert sol.solver == "ipm+ipopt" and sol.converged and sol.verification.meets()
+    before = sol.timings["restarted"]
+    assert before["by"] == "ipopt" and before["status_before"] == "acceptable" and before["iterations_before"] == 24
+    assert sol.iterations == 24 + before["restart_iterations"]
+    assert abs(sol.tf - ref.tf) <= 1e-9 * ref.tf
+    off = solve_batch([p], options=IPMOptions(max_iter=24, acceptable_tol=1e-3), ipopt_restart=False)[0]
+    assert off.solver == "ipm" and off.status == "acceptable"
+
+
 def test_batch_rejects_mixed_structures():
     a = preset("r3m2", nodes=20, dynamics="ref")
     b = preset("r3m2", nodes=21, dynamics="ref")

@@ -118,8 +118,10 @@ def _solve_once(problem, solver, warm_start, options, open_loop) -> Solution:
     elif solver == "ipm":
         from jaxocp.solvers.ipm import IPMOptions as kind
         from jaxocp.solvers.ipm import solve_ipm
+        from jaxocp.solvers.ipopt import restart_from
 
         sol = solve_ipm(tr, z0=z0, lam0=lam0, options=_checked(options, kind, solver), open_loop=open_loop)
+        sol = restart_from(sol, open_loop)
     else:
         from jaxocp.solvers.ipopt import IpoptOptions as kind
         from jaxocp.solvers.ipopt import solve_ipopt
@@ -254,6 +256,7 @@ def solve_batch(
     effort_tol: float | None = None,
     open_loop: bool = False,
     slots: int = 64,
+    ipopt_restart: bool = True,
 ) -> list[Solution]:
     """Solve many tasks of one robot structure (same model, nodes, bounds) in one compiled ipm call.
 
@@ -261,8 +264,14 @@ def solve_batch(
     "continuous": ``slots`` tasks in flight, a stopped one's slot taking the next task from the queue);
     ``effort_phase``/``effort_tol`` as in :func:`solve`: phase 2 runs as a second batch through the same
     executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
+    ``ipopt_restart``: members that stop at the acceptable level or the iteration cap get one warm IPOPT
+    restart on the host (:func:`jaxocp.solvers.ipopt.restart_from`; solver "ipm+ipopt" when it converges).
     """
     from jaxocp.solvers.ipm import solve_ipm_batch
+    from jaxocp.solvers.ipopt import restart_from
+
+    def rescued(sols: list[Solution]) -> list[Solution]:
+        return [restart_from(s) for s in sols] if ipopt_restart else sols
 
     problems = list(problems)
     effort_tol = _effort_tol(effort_tol, "ipm")
@@ -270,7 +279,7 @@ def solve_batch(
     for p in problems:
         _check_path_solver(p, "ipm")
         _check_mesh_solver(p, "ipm")
-    firsts = solve_ipm_batch(problems, options=options, devices=devices, batch_mode=batch_mode, slots=slots)
+    firsts = rescued(solve_ipm_batch(problems, options=options, devices=devices, batch_mode=batch_mode, slots=slots))
     two_phase = effort_phase == "on" or (effort_phase == "auto" and problems[0].dynamics.nq >= 6)
     if not two_phase:
         if open_loop:
@@ -284,8 +293,10 @@ def solve_batch(
         pinned = [_pinned(firsts[i], effort_tol) for i in go]
         z0 = np.stack([firsts[i].z for i in go])
         lam0 = np.stack([firsts[i].multipliers for i in go])
-        seconds = solve_ipm_batch(
-            pinned, options=options, z0=z0, devices=devices, batch_mode=batch_mode, lam0=lam0, slots=slots
+        seconds = rescued(
+            solve_ipm_batch(
+                pinned, options=options, z0=z0, devices=devices, batch_mode=batch_mode, lam0=lam0, slots=slots
+            )
         )
         for i, second in zip(go, seconds, strict=True):
             _phase2_report(reports[i], second)

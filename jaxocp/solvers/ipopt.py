@@ -264,3 +264,45 @@ RESTART_STATUSES = ("acceptable", "tolerance_not_met")
 jaxocp's 1e-8 check (the check runs on jaxocp's scaling, IPOPT's test on its own)."""
 RESTART_DEFECT = 1e-4
 """Largest raw defect of such a result that a warm restart may repair."""
+
+
+def restart_from(sol: Solution, open_loop: bool = False) -> Solution:
+    """One warm IPOPT restart of another solver's result (its z and defect multipliers, on its own problem),
+    for a result in :data:`RESTART_STATUSES` with a raw defect <= :data:`RESTART_DEFECT` (not for one at the
+    iteration cap: that one never met the acceptable tolerance).
+
+    Returns the restart when it converges (``solver`` "ipm+ipopt", ``timings["restarted"]`` says from what),
+    else ``sol`` unchanged. Measured on R3M1 random tasks: the ipm's own warm restart of its "acceptable"
+    members runs to its 300-iteration cap again (its barrier and Cholesky-based inertia correction do not
+    settle where the free joints' controls flatten the reduced Hessian); IPOPT's converges.
+    """
+    from jaxocp.transcription import build
+
+    if sol.status not in RESTART_STATUSES or sol.multipliers is None or not sol.max_defect <= RESTART_DEFECT:
+        return sol
+    again = solve_ipopt(build(sol.problem), z0=sol.z, lam0=sol.multipliers, open_loop=open_loop, restart=False)
+    if not again.converged:
+        return sol
+    timings = {
+        **sol.timings,
+        "restarted": {
+            "by": "ipopt",
+            "status_before": sol.status,
+            "defect_before": sol.max_defect,
+            "tf_before": sol.tf,
+            "iterations_before": sol.iterations,
+            "restart_s": again.wall_s,
+            "restart_compile_s": again.compile_s,
+            "restart_iterations": again.iterations,
+        },
+    }
+    for key, value in (
+        ("solver", f"{sol.solver}+ipopt"),
+        ("iterations", sol.iterations + again.iterations),
+        ("wall_s", sol.wall_s + again.wall_s),
+        ("compile_s", sol.compile_s + again.compile_s),
+        ("timings", timings),
+        ("options", sol.options),
+    ):
+        object.__setattr__(again, key, value)
+    return again
