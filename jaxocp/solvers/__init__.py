@@ -183,6 +183,7 @@ def _phase1_report(first: Solution, tol: float) -> dict:
         "tf_phase1": first.tf,
         "status_phase1": first.status,
         "iterations_phase1": first.iterations,
+        "restarted_phase1": first.timings.get("restarted"),
         "effort_phase1": control_effort(first),
         "max_du_dt_phase1": max_control_rate(first),
         "used": f"phase 1 (phase 2 skipped: phase 1 ended {first.status})",
