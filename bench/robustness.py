@@ -49,10 +49,14 @@ def run_set(
     rows = []
     for i, s in enumerate(sols):
         between = jaxocp.trajectory.between_nodes_check(s)["hermite"]
+        ep = s.effort_phase or {}
+        restarts = [r["status_before"] for r in (ep.get("restarted_phase1"), s.timings.get("restarted")) if r]
         rows.append(
             {
                 "task": i,
                 "status": s.status,
+                "solver": s.solver,
+                "restarted_from": restarts,  # statuses a warm IPOPT restart started from (phase 1, returned phase)
                 "tf": s.tf,
                 "iterations": s.iterations,
                 "max_defect": s.max_defect,
@@ -67,6 +71,7 @@ def run_set(
         )
     its = np.array([r["iterations"] for r in rows])
     statuses = [r["status"] for r in rows]
+    solvers = [r["solver"] for r in rows]
     ok = [r["status"] == "converged" and r["verified"] for r in rows]
     return {
         "robot": robot,
@@ -80,6 +85,8 @@ def run_set(
         "converged_and_verified": int(sum(ok)),
         "rate": float(np.mean(ok)),
         "status_counts": {k: statuses.count(k) for k in sorted(set(statuses))},
+        "solver_counts": {k: solvers.count(k) for k in sorted(set(solvers))},
+        "tasks_with_ipopt_restart": int(sum(bool(r["restarted_from"]) for r in rows)),
         "iterations_p50_p90_p99_max": [float(np.percentile(its, p)) for p in (50, 90, 99)] + [int(its.max())],
         "wall_s": wall,
         "failures": [r for r, good in zip(rows, ok, strict=True) if not good],
