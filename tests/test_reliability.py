@@ -105,3 +105,21 @@ def test_acceptable_phase1_is_restarted_to_convergence():
     assert before["status_before"] == "acceptable"
     assert s.tf <= before["tf_before"] + 1e-12
     assert s.iterations - before["iterations_before"] <= 60
+
+
+def test_no_bound_relaxation_keeps_the_defects_clean():
+    """ROCR6 random task 0 (0-1 kg set of the robustness suite): with IPOPT's default bound relaxation (1e-8)
+    its success left raw defects of 2.1e-8 (the clip back into the bounds, amplified by D); jaxocp's default
+    (no relaxation) converges with defects near 1e-11 and needs no restart."""
+    from jaxocp.solvers.ipopt import IpoptOptions, solve_ipopt
+    from jaxocp.transcription import build
+
+    base = jaxocp.preset("rocr6", nodes=20)
+    p = random_tasks(base, 50, seed=0, spread=0.95, keep_first=False, load_range_kg=(0.0, 1.0))[0]
+    tr = build(p)
+    relaxed = solve_ipopt(tr, options=IpoptOptions(bound_relax_factor=1e-8), open_loop=False, restart=False)
+    assert relaxed.timings["ipopt_status"] == 0 and relaxed.max_defect > 1e-8
+    assert relaxed.status == "tolerance_not_met"
+    clean = solve_ipopt(tr, open_loop=False, restart=False)
+    assert clean.status == "converged" and clean.max_defect < 1e-10
+    assert abs(clean.tf - relaxed.tf) < 1e-8
