@@ -52,7 +52,7 @@ CACHE_DIR: str | None = None
 if _cache_dir and _cache_dir.lower() != "off":
     CACHE_DIR = _cache_dir.rstrip("/")
     jax.config.update("jax_compilation_cache_dir", _cache_dir)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)  # the ~45 small jits too: -0.7 s warm
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 with warnings.catch_warnings():  # jaxopt warns once, on first import, that it is unmaintained

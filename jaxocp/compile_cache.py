@@ -29,7 +29,8 @@ import numpy as np
 
 STATS = {"trace_s": 0.0, "load_s": 0.0, "compile_s": 0.0, "exported": 0, "loaded": 0, "traced_under_transform": 0}
 """Per-process seconds spent exporting (trace + lower), loading exports, and compiling (first call of each
-executable, including XLA's persistent-cache lookup); counts of exports written and loaded."""
+executable, including XLA's persistent-cache lookup; summed over executables, so loads that run side by side
+count each); counts of exports written and loaded."""
 
 
 def _code_key() -> str:

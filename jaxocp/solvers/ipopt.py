@@ -8,6 +8,7 @@ blocks by vmap, constant D part, t_f column), so no dense NLP Jacobian is ever b
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from jaxocp.errors import JaxocpInputError
@@ -178,11 +179,14 @@ def solve_ipopt(
     cb = _Callbacks(tr, task)
 
     exact = tr.problem.dynamics.exact_hessian
-    t0 = time.perf_counter()  # compile (or load from the persistent cache) every callback once
-    cb.constraints(z0)
-    cb.jacobian(z0)
+    t0 = time.perf_counter()  # compile (or load from the persistent cache) every callback once, side by side:
+    # XLA compiles and loads without the GIL (warm R3M2: the three node executables load in 0.13, 0.61, 1.67 s)
+    warm_up = [lambda: cb.constraints(z0), lambda: cb.jacobian(z0)]
     if exact:
-        cb.hessian(z0, np.ones(cb.m), 1.0)
+        warm_up.append(lambda: cb.hessian(z0, np.ones(cb.m), 1.0))
+    with ThreadPoolExecutor(len(warm_up)) as pool:
+        for future in [pool.submit(f) for f in warm_up]:
+            future.result()
     compile_s = time.perf_counter() - t0
     cb.eval_s = 0.0
 
