@@ -120,8 +120,11 @@ def _solve_once(problem, solver, warm_start, options, open_loop) -> Solution:
         from jaxocp.solvers.ipm import solve_ipm
         from jaxocp.solvers.ipopt import restart_from
 
-        sol = solve_ipm(tr, z0=z0, lam0=lam0, options=_checked(options, kind, solver), open_loop=open_loop)
-        sol = restart_from(sol, open_loop)
+        sol = restart_from(solve_ipm(tr, z0=z0, lam0=lam0, options=_checked(options, kind, solver), open_loop=False))
+        if open_loop:
+            from jaxocp.solution import attach_open_loop
+
+            attach_open_loop(sol)
     else:
         from jaxocp.solvers.ipopt import IpoptOptions as kind
         from jaxocp.solvers.ipopt import solve_ipopt
@@ -265,8 +268,8 @@ def solve_batch(
     "continuous": ``slots`` tasks in flight, a stopped one's slot taking the next task from the queue);
     ``effort_phase``/``effort_tol`` as in :func:`solve`: phase 2 runs as a second batch through the same
     executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
-    ``ipopt_restart``: members that stop at the acceptable level or the iteration cap get one warm IPOPT
-    restart on the host (:func:`jaxocp.solvers.ipopt.restart_from`; solver "ipm+ipopt" when it converges).
+    ``ipopt_restart``: members that stop at the acceptable level get one warm IPOPT restart on the host
+    (:func:`jaxocp.solvers.ipopt.restart_from`; solver "ipm+ipopt" when it converges).
     """
     from jaxocp.solvers.ipm import solve_ipm_batch
     from jaxocp.solvers.ipopt import restart_from

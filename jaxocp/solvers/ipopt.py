@@ -12,7 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from jaxocp.errors import JaxocpInputError
-from jaxocp.solution import Solution, make_solution
+from jaxocp.solution import Solution, attach_open_loop, make_solution
 from jaxocp.transcription import Task, Transcription, task_of
 
 import jax
@@ -240,26 +240,17 @@ def solve_ipopt(
         compile_s=compile_s,
         multipliers=np.asarray(info["mult_g"])[: tr.ncon],
         timings=timings,
-        open_loop=open_loop,
+        open_loop=False,
     )
-    if restart and sol.status in RESTART_STATUSES and sol.max_defect <= RESTART_DEFECT:
+    if restart and _restartable(sol):
         # one warm restart from the returned point and its multipliers (mu from 1e-6, a fresh filter). Measured
         # on R3M1 random tasks: the 12 that ended "acceptable" after 84-738 iterations (dual infeasibility stuck
         # near 1e-7 while the Hessian regularization grows: the non-critical joints' controls make the reduced
         # Hessian nearly singular) all converge in 11-29 more iterations, each at a t_f no higher than before
-        again = solve_ipopt(
-            tr, z0=z, options=options, lam0=np.asarray(info["mult_g"]), open_loop=open_loop, restart=False
-        )
-        if again.converged:
-            object.__setattr__(again, "iterations", sol.iterations + again.iterations)
-            object.__setattr__(again, "wall_s", sol.wall_s + again.wall_s)
-            again.timings["restarted"] = {
-                "status_before": sol.status,
-                "defect_before": sol.max_defect,
-                "tf_before": sol.tf,
-                "iterations_before": sol.iterations,
-            }
-            return again
+        again = solve_ipopt(tr, z0=z, options=options, lam0=np.asarray(info["mult_g"]), open_loop=False, restart=False)
+        sol = _restarted(sol, again) if again.converged else sol
+    if open_loop:
+        attach_open_loop(sol)
     return sol
 
 
@@ -270,43 +261,48 @@ RESTART_DEFECT = 1e-4
 """Largest raw defect of such a result that a warm restart may repair."""
 
 
-def restart_from(sol: Solution, open_loop: bool = False) -> Solution:
-    """One warm IPOPT restart of another solver's result (its z and defect multipliers, on its own problem),
-    for a result in :data:`RESTART_STATUSES` with a raw defect <= :data:`RESTART_DEFECT` (not for one at the
-    iteration cap: that one never met the acceptable tolerance).
+def _restartable(sol: Solution) -> bool:
+    return sol.status in RESTART_STATUSES and sol.multipliers is not None and sol.max_defect <= RESTART_DEFECT
 
-    Returns the restart when it converges (``solver`` "ipm+ipopt", ``timings["restarted"]`` says from what),
-    else ``sol`` unchanged. Measured on R3M1 random tasks: the ipm's own warm restart of its "acceptable"
-    members runs to its 300-iteration cap again (its barrier and Cholesky-based inertia correction do not
-    settle where the free joints' controls flatten the reduced Hessian); IPOPT's converges.
-    """
-    from jaxocp.transcription import build
 
-    if sol.status not in RESTART_STATUSES or sol.multipliers is None or not sol.max_defect <= RESTART_DEFECT:
-        return sol
-    again = solve_ipopt(build(sol.problem), z0=sol.z, lam0=sol.multipliers, open_loop=open_loop, restart=False)
-    if not again.converged:
-        return sol
-    timings = {
-        **sol.timings,
-        "restarted": {
-            "by": "ipopt",
-            "status_before": sol.status,
-            "defect_before": sol.max_defect,
-            "tf_before": sol.tf,
-            "iterations_before": sol.iterations,
-            "restart_s": again.wall_s,
-            "restart_compile_s": again.compile_s,
-            "restart_iterations": again.iterations,
-        },
+def _restarted(before: Solution, again: Solution) -> Solution:
+    """The converged restart ``again`` with the counts of both runs and ``timings["restarted"]`` saying what it
+    started from; solver "ipopt", or "ipm+ipopt" after another solver."""
+    restarted = {
+        "by": "ipopt",
+        "status_before": before.status,
+        "defect_before": before.max_defect,
+        "tf_before": before.tf,
+        "iterations_before": before.iterations,
+        "restart_s": again.wall_s,
+        "restart_compile_s": again.compile_s,
+        "restart_iterations": again.iterations,
     }
     for key, value in (
-        ("solver", f"{sol.solver}+ipopt"),
-        ("iterations", sol.iterations + again.iterations),
-        ("wall_s", sol.wall_s + again.wall_s),
-        ("compile_s", sol.compile_s + again.compile_s),
-        ("timings", timings),
-        ("options", sol.options),
+        ("solver", before.solver if before.solver == "ipopt" else f"{before.solver}+ipopt"),
+        ("iterations", before.iterations + again.iterations),
+        ("wall_s", before.wall_s + again.wall_s),
+        ("compile_s", before.compile_s + again.compile_s),
+        ("timings", {**before.timings, **again.timings, "restarted": restarted}),
+        ("options", before.options),
     ):
         object.__setattr__(again, key, value)
     return again
+
+
+def restart_from(sol: Solution) -> Solution:
+    """One warm IPOPT restart of another solver's result (its z and defect multipliers, on its own problem),
+    for a result in :data:`RESTART_STATUSES` with a raw defect <= :data:`RESTART_DEFECT` (not for one at the
+    iteration cap: that one never met the acceptable tolerance). No open-loop check (the caller's).
+
+    Returns the restart when it converges (see :func:`_restarted`), else ``sol`` unchanged. Measured on R3M1
+    random tasks: the ipm's own warm restart of its "acceptable" members runs to its 300-iteration cap again
+    (its barrier and Cholesky-based inertia correction do not settle where the free joints' controls flatten the
+    reduced Hessian); IPOPT's converges.
+    """
+    from jaxocp.transcription import build
+
+    if not _restartable(sol):
+        return sol
+    again = solve_ipopt(build(sol.problem), z0=sol.z, lam0=sol.multipliers, open_loop=False, restart=False)
+    return _restarted(sol, again) if again.converged else sol
