@@ -161,6 +161,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         f"(compile {sol.compile_s:.1f} s), max defect {sol.max_defect:.2e}, "
         f"max bound violation {sol.max_bound_violation:.2e}, total {time.perf_counter() - t0:.1f} s"
     )
+    _report_restarts(sol)
     _report_effort_phase(sol)
     for hint in sol.hints:
         _log(f"jaxocp: hint: {hint}")
@@ -297,6 +298,19 @@ def _report_effort_phase(sol) -> None:
         _log(f"jaxocp: effort phase not used: returned {e['used']}")
 
 
+def _report_restarts(sol) -> None:
+    """Say when a result came from a warm IPOPT restart (see :func:`jaxocp.solvers.ipopt.restart_from`)."""
+    phase1 = (sol.effort_phase or {}).get("restarted_phase1")
+    final = sol.timings.get("restarted")
+    for label, r in (("phase 1", phase1), ("the result", None if final is phase1 else final)):
+        if r:
+            _log(
+                f"jaxocp: {label} stopped {r['status_before']!r} after {r['iterations_before']} iterations; a warm "
+                f"IPOPT restart from there converged in {r['restart_iterations']} more "
+                f"(t_f {r['tf_before']:.6f} s before)"
+            )
+
+
 def _report_execution(sol, interp: str) -> None:
     """Say plainly what a controller gets between the nodes and how far open loop ends from the goal."""
     from jaxocp.trajectory import export_interp
@@ -325,6 +339,7 @@ def _report_execution(sol, interp: str) -> None:
             f"jaxocp: between the nodes, each interval integrated under the exported controls ends up to "
             f"{integ['max_q_error_rad']:.2e} rad / {integ['max_qd_error_rad_s']:.2e} rad/s from the next node "
             f"({integ['max_rel_error']:.2e} of a state's half range, interval {integ['worst_interval']})"
+            + ("; more --nodes, or --mesh-tol with ipopt, make that smaller" if integ["max_rel_error"] > 1e-2 else "")
         )
     if sol.open_loop:
         within = "stays within every bound"

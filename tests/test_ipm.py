@@ -80,7 +80,7 @@ def test_iteration_budget_is_honest():
     assert sol.status == "max_iterations" and not sol.converged
 
 
-def test_acceptable_ipm_result_is_restarted_with_ipopt():
+def test_acceptable_ipm_result_is_restarted_with_ipopt(capsys):
     """An ipm run stopped at the acceptable level (here forced: a loose acceptable tolerance and a short
     budget) gets one warm IPOPT restart; the restart converges to IPOPT's own t_f and says what it came from."""
     from jaxocp.solvers.ipm import IPMOptions
@@ -93,6 +93,10 @@ def test_acceptable_ipm_result_is_restarted_with_ipopt():
     assert before["by"] == "ipopt" and before["status_before"] == "acceptable" and before["iterations_before"] == 24
     assert sol.iterations == 24 + before["restart_iterations"]
     assert abs(sol.tf - ref.tf) <= 1e-9 * ref.tf
+    from jaxocp.cli import _report_restarts
+
+    _report_restarts(sol)  # the CLI says it
+    assert "the result stopped 'acceptable' after 24 iterations; a warm IPOPT restart" in capsys.readouterr().err
     off = solve_batch([p], options=IPMOptions(max_iter=24, acceptable_tol=1e-3), ipopt_restart=False)[0]
     assert off.solver == "ipm" and off.status == "acceptable"
 
