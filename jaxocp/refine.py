@@ -98,7 +98,6 @@ def refine(
     NLP variables, t_f, error, status, iterations, solve time, changes, which one was returned).
     """
     from jaxocp.solvers import solve
-    from jaxocp.transcription import build
 
     if solver != "ipopt":
         raise JaxocpInputError(f"mesh refinement needs solver 'ipopt' (free segment durations), got {solver!r}")
@@ -116,7 +115,7 @@ def refine(
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
             raise JaxocpInputError(f"{key} must be an integer in [{lo}, {hi}], got {value!r}")
     rows: list[dict] = []
-    results: list[Solution] = []
+    results: list[tuple[Solution, float]] = []  # each round's solution and its largest segment error
 
     def run(prob: TimeOptimalProblem, start: Solution | None, stage: str, phase: str = "off") -> tuple[Solution, bool]:
         t0 = time.perf_counter()
@@ -130,7 +129,7 @@ def refine(
                 "stage": stage,
                 "segments": mesh.segments,
                 "nodes": mesh.n,
-                "variables": build(prob).nz,
+                "variables": int(np.size(sol.z)),
                 "points": list(mesh.points),
                 "tf": sol.tf,
                 "status": sol.status,
@@ -141,7 +140,7 @@ def refine(
                 "round_s": time.perf_counter() - t0,
             }
         )
-        results.append(sol)
+        results.append((sol, float(errors.max())))
         return sol, met
 
     first, met = run(problem, warm_start, "start")
@@ -166,9 +165,9 @@ def refine(
                 break
             chosen, chosen_met = run(problem.replace(mesh=new_mesh, tf_guess=chosen.tf), chosen, "refine")
     if not chosen_met:  # none met the tolerance: the converged round with the smallest error
-        done = [r for r in results if r.converged]
+        done = [(r, err) for r, err in results if r.converged]
         if done:
-            chosen = min(done, key=lambda r: segment_errors(r).max())
+            chosen = min(done, key=lambda pair: pair[1])[0]
     two_phase = effort_phase == "on" or (effort_phase == "auto" and problem.dynamics.nq >= 6)
     if two_phase and chosen.converged:  # the effort phase once, on the chosen mesh (kept if it still meets it)
         second, second_met = run(chosen.problem, chosen, "effort phase", effort_phase)

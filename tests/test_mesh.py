@@ -132,4 +132,5 @@ def test_refined_table1_meets_issue_17_targets():
     assert sol.open_loop["max_terminal_q_error_rad"] < 1e-3
     rows = ref["rounds"]
     assert rows[0]["segments"] == 1 and sum(r["returned"] for r in rows) == 1
+    assert [r["variables"] for r in rows if r["returned"]] == [build(sol.problem).nz]
     assert min(r["tf"] for r in rows if r["met"]) == sol.tf
