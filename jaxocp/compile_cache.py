@@ -114,7 +114,7 @@ class CachedFunction:
         return exe
 
     def _exported(self, args, sig: tuple):
-        digest = hashlib.sha256(f"{CODE_KEY}|{self.key}|{sig}".encode()).hexdigest()[:32]
+        digest = hashlib.sha256(f"{CODE_KEY}|{jax.default_backend()}|{self.key}|{sig}".encode()).hexdigest()[:32]
         folder = export_dir()
         path = None if folder is None else folder / f"{digest}.jaxexport"
         if path is not None and path.is_file():

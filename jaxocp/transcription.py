@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from jaxocp.compile_cache import CODE_KEY, export_dir, register_types
-from jaxocp.dynamics.base import RHS, Array, Dynamics, hessian_cover
+from jaxocp.dynamics.base import RHS, Array, Dynamics
 from jaxocp.mesh import Mesh, in_batches
 from jaxocp.problem import TimeOptimalProblem
 
@@ -90,11 +90,15 @@ def task_of(problem: TimeOptimalProblem) -> Task:
 
 
 def _probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale):
-    """Structural nonzeros of df/dx (nx, nx), df/du (nx, nu) and of the Hessian of mu . f over w = (x, u).
+    """Structural nonzeros of df/dx (nx, nx), df/du (nx, nu) and of the Hessian of mu . f over w = (x, u), and
+    the Hessian's cover (the directions its node executable pushes through the model).
 
-    Probed at n random nodes with the same compiled node functions the solvers use (so it costs no extra
-    compile); an entry is kept if it is nonzero at any of them. Kept on disk beside the traced functions, so a
-    warm ipm or al start loads no derivative executable it does not use.
+    Probed at n random nodes with the compiled node functions the solvers use; an entry is kept if it is
+    nonzero at any of them. The cover comes from the Jacobians alone: every variable f depends on, less the
+    controls that f is affine in (df/du bitwise unchanged when a control moves: a control's tangent meets only
+    linear operations, whose coefficients depend on x), so only the cover's Hessian is ever compiled (for a
+    rigid arm the states, 2 of 3 directions for R3M2, or fewer where f ignores a joint). Kept on disk beside
+    the traced functions, so a warm ipm or al start loads no derivative executable it does not use.
     """
     rng = np.random.default_rng(12345)
     nx, nu = dyn.nx, dyn.nu
@@ -105,20 +109,27 @@ def _probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale)
     stored = pattern_file(dyn, X, U, mu, load)
     if stored is not None and stored.is_file():
         with np.load(stored) as f:
-            return f["jx"], f["ju"], f["h"]
+            return f["jx"], f["ju"], f["h"], tuple(int(i) for i in f["cover"])
     X, U, mu, load = jnp.asarray(X), jnp.asarray(U), jnp.asarray(mu), jnp.float64(load)
     _, JX, JU = dyn.node_jacobians(X, U, load)
     px, pu = (np.asarray(JX) != 0).any(0), (np.asarray(JU) != 0).any(0)
     if not dyn.exact_hessian:  # no second derivatives: dense node blocks (unused by quasi-Newton solvers)
-        return px, pu, np.ones((nx + nu, nx + nu), bool)
-    _, H = dyn.node_hessians(X, U, mu, load)
+        return px, pu, np.ones((nx + nu, nx + nu), bool), tuple(range(nx + nu))
+    curved = np.zeros(nu, bool)  # controls with a nonzero second derivative against some control
+    for b in range(nu):
+        _, _, JUb = dyn.node_jacobians(X, U.at[:, b].add(0.37 * u_scale[b]), load)
+        moved = (np.asarray(JUb) != np.asarray(JU)).any(axis=(0, 1))
+        curved |= moved
+        curved[b] |= moved.any()
+    cover = tuple(int(i) for i in np.nonzero(np.r_[px.any(0), pu.any(0) & curved])[0])
+    _, H = dyn.node_hessians(X, U, mu, load, cover)
     ph = (np.asarray(H) != 0).any(0)
     if stored is not None:
         stored.parent.mkdir(parents=True, exist_ok=True)
         tmp = stored.with_suffix(f".tmp{os.getpid()}.npz")
-        np.savez(tmp, jx=px, ju=pu, h=ph)
+        np.savez(tmp, jx=px, ju=pu, h=ph, cover=np.asarray(cover, int))
         tmp.replace(stored)
-    return px, pu, ph
+    return px, pu, ph, cover
 
 
 def pattern_file(dyn: Dynamics, *probe) -> Path | None:
@@ -493,7 +504,7 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     xl, xu, ul, uu = problem.x_lower, problem.x_upper, problem.u_lower, problem.u_upper
     x_center, x_scale = 0.5 * (xl + xu), 0.5 * (xu - xl)
     u_center, u_scale = 0.5 * (ul + uu), 0.5 * (uu - ul)
-    px, pu, ph = _probe_patterns(dyn, problem.node_batch, x_center, x_scale, u_center, u_scale)
+    px, pu, ph, cover = _probe_patterns(dyn, problem.node_batch, x_center, x_scale, u_center, u_scale)
     px |= np.eye(nx, dtype=bool)  # the D diagonal lands on the node block
 
     lo = np.concatenate([np.full(S, problem.tf_bounds[0]), -np.ones((ns - 2) * nx), -np.ones(n * nu)])
@@ -528,8 +539,7 @@ def build(problem: TimeOptimalProblem, tf_scale: float = 0.1) -> Transcription:
     cols.append(tr.u_col(kk, u_l[None]).ravel())
 
     # Hessian pattern (lower triangle, row >= col): node blocks over free (x, u), then t_f cross terms.
-    ph = ph | ph.T
-    cover = hessian_cover(ph)  # of the dynamics' Hessian; the effort term's diagonal is added separately
+    ph = ph | ph.T  # of the dynamics' Hessian; the effort term's diagonal is added separately
     if effort_weight:
         ph[np.arange(nx, nx + nu), np.arange(nx, nx + nu)] = True
     a, b = np.nonzero(np.tril(ph))

@@ -75,18 +75,58 @@ def test_fused_derivatives_and_dense_forms_equal_dense_autodiff(robot, dynamics)
     np.testing.assert_allclose(H, np.tril(H_ref), rtol=1e-11, atol=1e-11)
 
 
-def test_hessian_cover_is_a_vertex_cover():
-    from jaxocp.dynamics.base import hessian_cover
+def _toy_dynamics():
+    """Two joints: f ignores q_b, is cubic in u_a and affine in u_b (x-dependent gain)."""
+    from jaxocp.dynamics.base import Dynamics
 
-    star = np.zeros((5, 5), bool)
-    star[0, 1:] = True  # no diagonal: the centre alone covers every nonzero
-    assert hessian_cover(star) == (0,)
-    p = np.eye(4, dtype=bool)
-    p[3, 2] = True
-    assert hessian_cover(p) == (0, 1, 2, 3)
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        q = rng.random((7, 7)) < 0.3
-        cover = set(hessian_cover(q))
-        a, b = np.nonzero(q | q.T)
-        assert all(i in cover or j in cover for i, j in zip(a, b, strict=True))
+    def rhs(x, u, params):
+        qa, _, qda, qdb = x
+        qdd = jnp.stack([-jnp.sin(qa) + u[0] + 0.2 * u[0] ** 3, u[1] * (1 + 0.1 * jnp.cos(qa)) - 0.05 * qdb])
+        return jnp.concatenate([jnp.stack([qda, qdb]), qdd])
+
+    return Dynamics(
+        name="toy",
+        nq=2,
+        nu=2,
+        rhs=rhs,
+        joint_torque=lambda x, u, p: u,
+        joint_names=("a", "b"),
+        actuator_names=("ua", "ub"),
+        has_payload=False,
+        kind="custom",
+        payload_body=None,
+    )
+
+
+def test_hessian_cover_skips_what_f_ignores_and_controls_it_is_affine_in():
+    """The probed cover: q_b (f ignores it) and u_b (affine) are left out, u_a (cubic) is in, and the sparse
+    Hessian along that cover still equals the dense autodiff Hessian of the whole constraint vector."""
+    from jaxocp.problem import TimeOptimalProblem
+
+    p = TimeOptimalProblem(_toy_dynamics(), nodes=5, q0=[0.0, 0.0], qf=[1.0, 0.5], q_max=2.0, qd_max=3.0, u_max=2.0)
+    tr = build(p)
+    assert tr.hess_cover == (0, 2, 3, 4)  # q_a, qd_a, qd_b, u_a
+    task = task_of(p)
+    rng = np.random.default_rng(3)
+    z = jnp.asarray(tr.initial_guess() + 0.3 * rng.normal(size=tr.nz))
+    lam = jnp.asarray(rng.normal(size=tr.ncon))
+    H = _dense(tr.hess_rows, tr.hess_cols, tr.hessian_values(z, lam, task), (tr.nz, tr.nz))
+    H_ref = np.asarray(jax.hessian(lambda v: jnp.dot(lam, tr.constraints(v, task)))(z))
+    np.testing.assert_allclose(H, np.tril(H_ref), rtol=1e-12, atol=1e-12)
+    assert np.count_nonzero(np.tril(H_ref)) > 0
+
+
+def test_chunked_node_passes_equal_one_vmap(monkeypatch):
+    """On the CPU a second-order node pass runs in padded chunks (lax.map); the result is that of one vmap."""
+    import jaxocp.dynamics.base as base
+
+    dyn = preset("r3m2", nodes=7, dynamics="ref").dynamics
+    rng = np.random.default_rng(4)
+    X, U, MU = (jnp.asarray(rng.normal(size=(7, k))) for k in (6, 3, 6))
+    cover = tuple(range(6))
+    whole = dyn._second_order_jit(cover, True).make()(X, U, MU, jnp.float64(2.0))
+    monkeypatch.setattr(base, "CPU_NODE_WORK", 40)  # 7 nodes x 9 directions x 3 joints: 5 chunks of 2, 3 padded
+    chunked = dyn._second_order_jit(cover, True).make()(X, U, MU, jnp.float64(2.0))
+    for a, b in zip(whole, chunked, strict=True):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14)

@@ -154,8 +154,8 @@ class Dynamics:
         """Gradient (n, nx+nu) and Hessian (n, nx+nu, nx+nu) of mu_k . f(x_k, u_k) over w_k = (x_k, u_k).
 
         ``cover``: the directions (indices into w) along which Hessian-vector products are taken; the other
-        columns follow by symmetry, so every structural nonzero H[a, b] needs a or b in it (see
-        :func:`hessian_cover`). Default: all directions.
+        columns follow by symmetry, so every structural nonzero H[a, b] needs a or b in it (the transcription
+        probes one, :attr:`Transcription.hess_cover`). Default: all directions.
         """
         return self._second_order_jit(cover, False)(X, U, mu, load_kg)
 
@@ -195,7 +195,8 @@ class Dynamics:
             Jw = jnp.zeros((nx, nw)).at[:, s_idx].set(js.T).at[:, t_idx].set(jt.T)
             return fw, Jw[:, :nx], Jw[:, nx:], grad, H
 
-        return self._cached_jit(("second_order", cover, with_jacobian), lambda: jax.vmap(one, (0, 0, 0, None)))
+        work = (len(cover) + (len(t_idx) if with_jacobian else 0)) * self.nq
+        return self._cached_jit(("second_order", cover, with_jacobian), lambda: over_nodes(one, work))
 
     def check_inputs(self, x: np.ndarray, u: np.ndarray, load_kg: float) -> None:
         """Raise :class:`JaxocpInputError` for wrong shapes or non-finite x, u or load (batch dims allowed)."""
@@ -225,21 +226,30 @@ class Dynamics:
         return np.asarray(out).reshape(batch + (self.nx,))
 
 
-def hessian_cover(pattern: np.ndarray) -> tuple[int, ...]:
-    """Directions whose Hessian-vector products determine a symmetric Hessian with this nonzero pattern.
+CPU_NODE_WORK = 768
+"""On the CPU, a second-order node pass runs over chunks of at most this many node x direction x joint
+units (``lax.map`` over vmapped chunks): one ``vmap`` over all nodes outgrows the caches. Measured on 2 cores,
+the node Hessian along the states: R3M2 at 100 nodes 46.6 ms vmapped (all 9 directions) -> 11 ms in chunks of
+~34 nodes; R3M1 at 100 nodes 222 ms -> 45 ms in chunks of 10 (60 or 240 lanes: 57, 67 ms); R3M1 at 20 nodes
+17.5 -> 11 ms. Other backends vmap over every node."""
 
-    A vertex cover of the pattern's graph: every variable with a diagonal nonzero, then, greedily, the
-    variable touching most uncovered off-diagonal nonzeros. For a rigid arm f is affine in the controls, so
-    the cover is the state (2 nq of the 2 nq + nu directions).
-    """
-    p = np.asarray(pattern, bool)
-    p = p | p.T
-    cover = set(np.nonzero(np.diag(p))[0].tolist())
-    left = p.copy()
-    for v in cover:
-        left[v, :] = left[:, v] = False
-    while left.any():
-        v = int(np.argmax(left.sum(axis=0)))
-        cover.add(v)
-        left[v, :] = left[:, v] = False
-    return tuple(sorted(cover))
+
+def over_nodes(one: Callable, work_per_node: int) -> Callable:
+    """``one(x_k, u_k, ..., load)`` over the leading (node) axis of its array arguments, ``load`` shared:
+    ``vmap``, on the CPU in equal chunks of about ``CPU_NODE_WORK / work_per_node`` nodes (a ``lax.map`` over
+    vmapped chunks, the last padded with copies of the last node), ``work_per_node`` being the tangent
+    directions times the joints. Chosen at trace time from the shapes and the backend."""
+
+    def batched(*args):
+        *nodes, load = args
+        n = nodes[0].shape[0]
+        every = jax.vmap(one, (0,) * len(nodes) + (None,))
+        chunks = -(-n * max(1, work_per_node) // CPU_NODE_WORK)
+        if jax.default_backend() != "cpu" or chunks <= 1:
+            return every(*args)
+        size = -(-n // chunks)
+        rows = [jnp.concatenate([a, jnp.repeat(a[-1:], chunks * size - n, 0)]) for a in nodes]
+        out = jax.lax.map(lambda r: every(*r, load), tuple(r.reshape(chunks, size, *r.shape[1:]) for r in rows))
+        return jax.tree.map(lambda o: o.reshape(chunks * size, *o.shape[2:])[:n], out)
+
+    return batched

@@ -61,8 +61,7 @@ class _Callbacks:
         self._jac = jax.jit(tr.jacobian_from_nodes)
         self._hess = jax.jit(tr.hessian_from_nodes)
         self._mu = jax.jit(tr.multipliers_raw)
-        # the executables that build() probed the sparsity with: no further compile (the cover-restricted
-        # Hessian would save ~1/3 of its directions but cost a second compile, ~25 s cold for MJX R3M2)
+        # the executables that build() probed the sparsity with (the Hessian along the cover): no further compile
         self._node_rhs, self._node_jac, self._node_hess = dyn.node_rhs, dyn.node_jacobians, dyn.node_hessians
         if tr.problem.node_batch != tr.n:  # a mesh: the node arrays padded to the shared batch size
             self._node_rhs, self._node_jac, self._node_hess = tr.node_rhs, tr.node_jacobians, tr.node_hessians
@@ -140,7 +139,7 @@ class _Callbacks:
         t0 = time.perf_counter()
         _, X, U = self._unpack(jnp.asarray(z), self.task)
         lam = jnp.asarray(lagrange)
-        G, H = self._node_hess(X, U, self._mu(lam[: self.tr.ncon]), self.task.load_kg)
+        G, H = self._node_hess(X, U, self._mu(lam[: self.tr.ncon]), self.task.load_kg, self.tr.hess_cover)
         out = np.asarray(self._hess(self._stages(jnp.asarray(z)), G, H, obj_factor))
         if self.path is not None:
             out = np.append(out, float(self._path_hess(jnp.asarray(z), lam[self.tr.ncon :])))
