@@ -35,6 +35,7 @@ def row(label: str, problem) -> dict:
         "solve_s": sol.wall_s,
         "s_per_iteration": sol.wall_s / max(sol.iterations, 1),
         "derivative_eval_s": sol.timings.get("derivative_eval_s"),
+        "ipopt_internal_s": sol.timings.get("ipopt_internal_s"),
         "first_call_s": first_s,
     }
     print(json.dumps(r), flush=True)
@@ -50,14 +51,16 @@ def main() -> None:
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     result = {"solver": "ipopt", "by_nodes": [], "by_joints": []}
-    for robot in a.robots:
+    arm7 = jaxocp.TimeOptimalProblem.from_mjcf(ARM7, "key:home", "key:ready", nodes=20, payload_body="tool")
+    for robot in a.robots:  # the 20-node rows of by_nodes are by_joints' rows; arm7 after the first robot
         for n in a.nodes:
             result["by_nodes"].append(row(robot, jaxocp.preset(robot, nodes=n)))
+            if n == 20:
+                result["by_joints"].append(result["by_nodes"][-1])
             out.write_text(json.dumps(result, indent=1))
-    arm7 = jaxocp.TimeOptimalProblem.from_mjcf(ARM7, "key:home", "key:ready", nodes=20, payload_body="tool")
-    for label, p in (("r3m2", jaxocp.preset("r3m2")), ("r3m1", jaxocp.preset("r3m1")), ("arm7", arm7)):
-        result["by_joints"].append(row(label, p))
-        out.write_text(json.dumps(result, indent=1))
+        if robot == a.robots[0]:
+            result["by_joints"].append(row("arm7", arm7))
+            out.write_text(json.dumps(result, indent=1))
     print("wrote", out)
 
 
