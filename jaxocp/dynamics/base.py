@@ -195,8 +195,9 @@ class Dynamics:
             Jw = jnp.zeros((nx, nw)).at[:, s_idx].set(js.T).at[:, t_idx].set(jt.T)
             return fw, Jw[:, :nx], Jw[:, nx:], grad, H
 
-        work = (len(cover) + (len(t_idx) if with_jacobian else 0)) * self.nq
-        return self._cached_jit(("second_order", cover, with_jacobian), lambda: over_nodes(one, work))
+        if with_jacobian:  # the ipm's pass, traced inside its solver: one vmap (chunking it is unmeasured there)
+            return self._cached_jit(("second_order", cover, True), lambda: jax.vmap(one, (0, 0, 0, None)))
+        return self._cached_jit(("second_order", cover, False), lambda: over_nodes(one, len(cover) * self.nq))
 
     def check_inputs(self, x: np.ndarray, u: np.ndarray, load_kg: float) -> None:
         """Raise :class:`JaxocpInputError` for wrong shapes or non-finite x, u or load (batch dims allowed)."""
@@ -227,8 +228,8 @@ class Dynamics:
 
 
 CPU_NODE_WORK = 768
-"""On the CPU, a second-order node pass runs over chunks of at most this many node x direction x joint
-units (``lax.map`` over vmapped chunks): one ``vmap`` over all nodes outgrows the caches. Measured on 2 cores,
+"""On the CPU, the node Hessian pass that IPOPT calls runs over chunks of at most this many node x direction x
+joint units (``lax.map`` over vmapped chunks): one ``vmap`` over all nodes outgrows the caches. Measured on 2 cores,
 the node Hessian along the states: R3M2 at 100 nodes 46.6 ms vmapped (all 9 directions) -> 11 ms in chunks of
 ~34 nodes; R3M1 at 100 nodes 222 ms -> 45 ms in chunks of 10 (60 or 240 lanes: 57, 67 ms); R3M1 at 20 nodes
 17.5 -> 11 ms. Other backends vmap over every node."""
