@@ -125,7 +125,7 @@ def test_chunked_node_passes_equal_one_vmap(monkeypatch):
     X, U, MU = (jnp.asarray(rng.normal(size=(7, k))) for k in (6, 3, 6))
     cover = tuple(range(6))
     whole = dyn._second_order_jit(cover, False).make()(X, U, MU, jnp.float64(2.0))
-    monkeypatch.setattr(base, "CPU_NODE_WORK", 30)  # 7 nodes x 6 directions x 3 joints: 5 chunks of 2, 3 padded
+    monkeypatch.setattr(base, "CPU_NODE_WORK", 30)  # 7 nodes x 6 directions x 3 joints: 4 chunks of 2, 1 padded
     chunked = dyn._second_order_jit(cover, False).make()(X, U, MU, jnp.float64(2.0))
     for a, b in zip(whole, chunked, strict=True):
         assert a.shape == b.shape

@@ -248,9 +248,11 @@ def over_nodes(one: Callable, work_per_node: int) -> Callable:
         chunks = -(-n * max(1, work_per_node) // CPU_NODE_WORK)
         if jax.default_backend() != "cpu" or chunks <= 1:
             return every(*args)
+        from jaxocp.solvers.batching import pad_to_multiple
+
         size = -(-n // chunks)
-        rows = [jnp.concatenate([a, jnp.repeat(a[-1:], chunks * size - n, 0)]) for a in nodes]
-        out = jax.lax.map(lambda r: every(*r, load), tuple(r.reshape(chunks, size, *r.shape[1:]) for r in rows))
-        return jax.tree.map(lambda o: o.reshape(chunks * size, *o.shape[2:])[:n], out)
+        rows, _ = pad_to_multiple(tuple(nodes), size)
+        out = jax.lax.map(lambda r: every(*r, load), tuple(r.reshape(-1, size, *r.shape[1:]) for r in rows))
+        return jax.tree.map(lambda o: o.reshape(-1, *o.shape[2:])[:n], out)
 
     return batched
