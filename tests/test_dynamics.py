@@ -87,6 +87,18 @@ def test_missing_mjcf(tmp_path):
         from_mjcf(tmp_path / "nope.xml")
 
 
+def test_mjx_that_cannot_read_this_mujoco_is_named(monkeypatch, r3m2_xml):
+    # an MJX older than MuJoCo fails inside put_model on a renamed MjModel field (mujoco 4.1 with mjx 3.17)
+    import jaxocp.dynamics.mjx as jm
+
+    def old_put_model(model, impl):
+        raise AttributeError("'mujoco._structs.MjModel' object has no attribute 'geom_solmix'")
+
+    monkeypatch.setattr(jm.mjx, "put_model", old_put_model)
+    with pytest.raises(RuntimeError, match=r"mujoco \S+ with mujoco-mjx \S+ do not fit together.*geom_solmix"):
+        from_mjcf(r3m2_xml)
+
+
 def test_malformed_mjcf(tmp_path):
     bad = tmp_path / "bad.xml"
     bad.write_text("<mujoco><worldbody><body><joint type='hinge'/></worldbody></mujoco>")

@@ -137,6 +137,20 @@ def apply_changes(model: mujoco.MjModel, changes: dict) -> None:
             target[row] = value
 
 
+def _version_mismatch(exc: Exception) -> str:
+    """Message for an MJX that cannot read this MuJoCo's MjModel (the two are released in step)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        have = f"mujoco {version('mujoco')} with mujoco-mjx {version('mujoco-mjx')}"
+    except PackageNotFoundError:
+        have = "this mujoco and mujoco-mjx"
+    return (
+        f"{have} do not fit together ({exc}); install matching releases, "
+        f'e.g. pip install "mujoco-mjx=={mujoco.__version__}"'
+    )
+
+
 def from_mjcf(
     path: str | Path,
     payload_body: str | None = None,
@@ -169,6 +183,8 @@ def from_mjcf(
         mx = mjx.put_model(model, impl="jax")
     except NotImplementedError as exc:
         raise JaxocpInputError(f"{path}: MuJoCo MJX does not support a feature of this model: {exc}") from None
+    except AttributeError as exc:  # an MJX older than MuJoCo reads model fields MuJoCo has renamed or removed
+        raise RuntimeError(_version_mismatch(exc)) from None
     d0 = mjx.make_data(mx)
     pid = payload_id(model, payload_body, str(path))
     base_mass = float(model.body_mass[pid]) if pid >= 0 else 0.0
