@@ -4,7 +4,7 @@
 # The wheels (cp312, manylinux), fetched here into wheels/ (gitignored) and carried with the call:
 #   pip download --only-binary=:all: --python-version 3.12 --platform manylinux_2_28_x86_64 \
 #     --platform manylinux2014_x86_64 --platform manylinux_2_17_x86_64 --platform any --no-deps -d wheels \
-#     mujoco==4.0.1 mujoco-core==4.0.1 mujoco-studio==4.0.1 mujoco-studio-wasm==4.0.1 mujoco-mjx==3.17.0 \
+#     mujoco==4.1.0 mujoco-core==4.1.0 mujoco-studio==4.1.0 mujoco-studio-wasm==4.1.0 mujoco-mjx==4.1.0 \
 #     jaxopt==0.8.5 optax==0.2.9 fmpy==0.3.32 cyipopt-wheels flatbuffers glfw pyopengl websockets absl-py etils \
 #     trimesh importlib_resources zipp fsspec
 set -uo pipefail

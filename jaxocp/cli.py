@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 import time
@@ -761,5 +762,15 @@ def main(argv: list[str] | None = None) -> int:
         return 4
 
 
+def entry() -> None:
+    """The console script: :func:`main`, then an exit that skips the interpreter's teardown once the output is
+    flushed (XLA freeing every loaded executable at exit took ~0.6 s of a ~5 s warm ``jaxocp solve r3m2``).
+    An exception (``--debug``) still unwinds and prints its traceback as usual."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

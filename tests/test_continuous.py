@@ -35,3 +35,24 @@ def test_more_slots_than_tasks_and_bad_slots(queue):
     assert [s.converged for s in few] == [True, True]
     with pytest.raises(jaxocp.JaxocpInputError, match="slots must be a positive integer"):
         jaxocp.solve_batch(queue[:2], batch_mode="continuous", slots=0)
+
+
+def test_tail_batch_keeps_each_tasks_own_solve(queue):
+    # 4 slots with a tail batch of 2: the last running tasks move to the smaller compiled batch mid-solve
+    from jaxocp.solvers.ipm import run_ipm_batch
+    from jaxocp.transcription import build, task_of
+
+    import jax
+    import jax.numpy as jnp
+
+    tr = build(queue[0])
+    tasks = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in queue])
+    z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in queue]))
+    res, _, _, info = run_ipm_batch(tr, tasks, z0, batch_mode="continuous", slots=4, tail_slots=2)
+    solo = jaxocp.solve_batch(queue, batch_mode="map", effort_phase="off")
+    assert info["slots"] == 4 and info["tail_slots"] == 2 and info["rounds"] > info["tail_rounds"] > 0
+    assert [int(c) for c in res.code] == [{"converged": 0, "infeasible": 5}[s.status] for s in solo]
+    assert [int(i) for i in res.iterations] == [s.iterations for s in solo]
+    np.testing.assert_allclose(np.asarray(res.z[:, 0]) * tr.tf_scale, [s.tf for s in solo], rtol=1e-12, atol=0)
+    with pytest.raises(jaxocp.JaxocpInputError, match=r"tail_slots must be an integer in \[0, slots\)"):
+        run_ipm_batch(tr, tasks, z0, batch_mode="continuous", slots=4, tail_slots=4)

@@ -8,8 +8,8 @@
   batch over the 2-thread intra-op pool while both threads are already inside such a kernel (seen with
   ``gdb``: both workers wait in ``jax::ParallelBatchMap``), and the solve never returns.
 * ``"continuous"``: a fixed number of vmapped slots, each running one task; a slot whose task stops takes the
-  next one from the queue (:func:`jaxocp.solvers.ipm.make_continuous_ipm`), so the batch never waits for its
-  slowest member. One device.
+  next one from the queue between rounds of a few iterations (:mod:`jaxocp.solvers.continuous`), so the
+  batch never waits for its slowest member. One device.
 * ``"auto"``: ``"vmap"`` on accelerators, ``"map"`` on CPUs.
 
 ``devices`` shards the batch axis over a 1-D mesh with ``jax.shard_map``: each device runs the batched solve

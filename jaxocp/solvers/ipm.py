@@ -400,86 +400,9 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
     def running(s: IPMState):
         return (s.code < 0) & (s.it < o.max_iter)
 
-    # for step-by-step inspection and for continuous batching (:func:`make_continuous_ipm`)
+    # for step-by-step inspection and for continuous batching (:mod:`jaxocp.solvers.continuous`)
     solve.init, solve.step, solve.converged, solve.finish, solve.running = init, step, converged, finish, running
     return solve
-
-
-def make_continuous_ipm(tr: Transcription, options: IPMOptions | None = None, slots: int = 64):
-    """Continuous batching: ``run(tasks, z0, lam0, mu0) -> IPMResult`` over N queued tasks with ``slots``
-    members in flight (vmapped). When a member stops (converged, failed or at the iteration cap), its result
-    is written at its task's index and its slot takes the next task from the queue, so the batch never
-    waits for its slowest member. Each task follows exactly the iterations of its own solve.
-    """
-    solve = make_ipm(tr, options)
-    v_init, v_step = jax.vmap(solve.init), jax.vmap(solve.step)
-    v_finish, v_running = jax.vmap(solve.finish), jax.vmap(solve.running)
-
-    def take(tree, idx):
-        return jax.tree.map(lambda a: a[idx], tree)
-
-    def run(tasks: Task, z0: Array, lam0: Array, mu0: Array) -> IPMResult:
-        n = z0.shape[0]
-        k = min(slots, n)
-        first = jnp.arange(k)
-        state = v_init(take(tasks, first), z0[:k], lam0[:k], mu0[:k])
-        out = IPMResult(
-            jnp.zeros((n + 1,) + z0.shape[1:]),  # row n: where idle slots write
-            jnp.zeros((n + 1,) + lam0.shape[1:]),
-            jnp.zeros(n + 1, jnp.int32),
-            jnp.zeros(n + 1, jnp.int32),
-            jnp.zeros(n + 1),
-            jnp.zeros(n + 1),
-        )
-
-        def cond(c):
-            return jnp.any(c[1] >= 0)
-
-        def body(c):
-            state, slot_task, next_task, out = c
-            active = slot_task >= 0
-            task = take(tasks, jnp.maximum(slot_task, 0))
-            stepped = v_step(state, task)
-            state = jax.tree.map(lambda a, b: jnp.where(_rows(active, a), a, b), stepped, state)
-            stopping = active & ~v_running(state)
-
-            def record(out):
-                res = v_finish(state, task)
-                at = jnp.where(stopping, slot_task, n)
-                return IPMResult(
-                    out.z.at[at].set(res.z),
-                    out.lam.at[at].set(res.lam),
-                    out.iterations.at[at].set(res.iterations.astype(jnp.int32)),
-                    out.code.at[at].set(res.code.astype(jnp.int32)),
-                    out.kkt_error.at[at].set(res.kkt_error),
-                    out.mu.at[at].set(res.mu),
-                )
-
-            out = jax.lax.cond(jnp.any(stopping), record, lambda o: o, out)
-            # refill the stopped slots from the queue, in order
-            rank = jnp.cumsum(stopping) - 1
-            new_task = jnp.where(stopping, next_task + rank, slot_task)
-            refill = stopping & (new_task < n)
-            new_task = jnp.where(stopping & ~refill, -1, new_task)
-            idx = jnp.clip(new_task, 0, n - 1)
-
-            def fresh(state):
-                init = v_init(take(tasks, idx), z0[idx], lam0[idx], mu0[idx])
-                return jax.tree.map(lambda a, b: jnp.where(_rows(refill, a), a, b), init, state)
-
-            state = jax.lax.cond(jnp.any(refill), fresh, lambda s: s, state)
-            return state, new_task, next_task + jnp.sum(stopping), out
-
-        carry = (state, first, jnp.asarray(k), out)
-        _, _, _, out = jax.lax.while_loop(cond, body, carry)
-        return jax.tree.map(lambda a: a[:n], out)
-
-    return run
-
-
-def _rows(mask: Array, like: Array) -> Array:
-    """``mask`` (slots,) broadcast against an array whose leading axis is the slots."""
-    return mask.reshape(mask.shape + (1,) * (like.ndim - 1))
 
 
 def solve_ipm(
@@ -533,12 +456,14 @@ def run_ipm_batch(
     batch_mode: str = "auto",
     lam0: Array | None = None,
     slots: int = 64,
+    tail_slots: int | None = None,
 ) -> tuple[IPMResult, float, float, dict]:
     """Run the compiled batched ipm on stacked ``tasks`` (leading axis B) from ``z0`` (B, nz): cold starts, or
     warm starts with multipliers ``lam0`` (B, ncon) (barrier from ``options.warm_mu``).
 
     ``devices`` (None, "all", a count or a list) shards the batch with ``jax.shard_map``; ``batch_mode``
-    ("auto", "vmap", "map", "continuous" with ``slots`` members in flight) is how each device runs its slice
+    ("auto", "vmap", "map", "continuous" with ``slots`` members in flight, the last ``tail_slots`` running ones
+    moved to a smaller batch; see :mod:`jaxocp.solvers.continuous`) is how each device runs its slice
     (see :mod:`jaxocp.solvers.batching`).
     Returns (result with the padding dropped, compile s, wall s, {"devices", "batch_mode"}).
     """
@@ -555,10 +480,12 @@ def run_ipm_batch(
             raise JaxocpInputError("batch_mode 'continuous' runs on one device; shard with 'vmap' or 'map'")
         if not isinstance(slots, int) or slots < 1:
             raise JaxocpInputError(f"slots must be a positive integer, got {slots!r}")
-        args = batching.place(args, devs)
-        key = ("ipm-continuous", structure_key(tr.problem), options, slots, devs[0].id)
-        res, compile_s, wall_s = compile_and_run(key, lambda: make_continuous_ipm(tr, options, slots), *args)
-        return res, compile_s, wall_s, {"devices": 1, "batch_mode": mode, "slots": min(slots, size)}
+        if tail_slots is not None and (not isinstance(tail_slots, int) or not 0 <= tail_slots < slots):
+            raise JaxocpInputError(f"tail_slots must be an integer in [0, slots), got {tail_slots!r}")
+        from jaxocp.solvers.continuous import run_continuous  # it builds on this module
+
+        res, compile_s, wall_s, info = run_continuous(tr, *args, options, slots, tail_slots, device=devs[0])
+        return res, compile_s, wall_s, {"devices": 1, "batch_mode": mode, **info}
     args, size = batching.pad_to_multiple(args, len(devs))
     args = batching.place(args, devs)
     key = ("ipm-batch", structure_key(tr.problem), options, mode, tuple(d.id for d in devs))

@@ -1,0 +1,176 @@
+"""Continuous batching of the JAX interior point, driven from the host in rounds.
+
+A fixed number of vmapped slots each run one task. The device advances every slot by up to ``round_iters``
+iterations of its own solve (a member that stops inside a round stays as it is); between rounds the host
+writes the results of the slots that stopped, at their tasks' indices, and starts the next queued tasks in
+those slots. When the queue is empty and at most ``tail_slots`` tasks are still running, they move to a
+smaller compiled batch, so the last slow members do not pay for a full batch of idle slots. Each task follows
+exactly the iterations of its own solve: results equal one-by-one solves, in input order.
+
+Why rounds on the host rather than one ``lax.while_loop`` over slots: refilling after every iteration ran the
+finish and start-up passes of every slot at almost every iteration, and on an H200 it cost ~350 us per
+member-iteration against 47 us for a lock-step batch of 1024 (session 9, NOTES.md).
+"""
+
+from __future__ import annotations
+
+import time
+
+from jaxocp.compile_cache import register_types
+from jaxocp.solvers._compile import executable, structure_key
+from jaxocp.solvers.ipm import IPMOptions, IPMResult, IPMState, make_ipm
+from jaxocp.transcription import Task, Transcription
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+Array = jax.Array
+
+ROUND_ITERS = 6
+"""Iterations per round: a slot whose task stops inside a round idles for the rest of it (on average half a
+round per task); each round costs one finish and one start-up pass (cheap next to an iteration's KKT solve)."""
+
+register_types(IPMState)
+
+
+def default_tail_slots(slots: int) -> int:
+    """Size of the batch the last running tasks move to (0: no tail batch): an eighth, from 64 slots on."""
+    return slots // 8 if slots >= 64 else 0
+
+
+def _select(mask: Array, new, old):
+    """Rows of ``new`` where ``mask`` (slots,) holds, else of ``old``."""
+    return jax.tree.map(lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b), new, old)
+
+
+def _pieces(tr: Transcription, o: IPMOptions):
+    """The vmapped functions one slot count compiles: advance a round, finish, start, merge."""
+    solve = make_ipm(tr, o)
+
+    def advance_one(state: IPMState, task: Task, k: Array) -> IPMState:
+        def cond(c):
+            return solve.running(c[0]) & (c[1] < k)
+
+        return jax.lax.while_loop(cond, lambda c: (solve.step(c[0], task), c[1] + 1), (state, 0))[0]
+
+    def advance(state, task, k):
+        state = jax.vmap(advance_one, in_axes=(0, 0, None))(state, task, k)
+        return state, jax.vmap(solve.running)(state)
+
+    def merge(state, fresh, mask):
+        return _select(mask, fresh, state)
+
+    return {
+        "advance": lambda: advance,
+        "finish": lambda: jax.vmap(solve.finish),
+        "init": lambda: jax.vmap(solve.init),
+        "merge": lambda: merge,
+    }
+
+
+class _Batch:
+    """Compiled pieces for one slot count (compiled on construction, so rounds time only the run)."""
+
+    def __init__(self, key: tuple, pieces: dict, start_args: tuple, k: Array):
+        self.init, c0 = executable(key + ("init",), pieces["init"], *start_args)
+        state = self.init(*start_args)
+        self.advance, c1 = executable(key + ("advance",), pieces["advance"], state, start_args[0], k)
+        self.finish, c2 = executable(key + ("finish",), pieces["finish"], state, start_args[0])
+        mask = jnp.zeros(start_args[1].shape[0], bool)
+        self.merge, c3 = executable(key + ("merge",), pieces["merge"], state, state, mask)
+        self.compile_s = c0 + c1 + c2 + c3
+        self.first_state = state
+
+
+def _rows(tree, idx: np.ndarray):
+    return jax.tree.map(lambda a: a[idx], tree)
+
+
+def run_continuous(
+    tr: Transcription,
+    tasks: Task,
+    z0: Array,
+    lam0: Array,
+    mu0: Array,
+    options: IPMOptions,
+    slots: int,
+    tail_slots: int | None = None,
+    round_iters: int = ROUND_ITERS,
+    device=None,
+) -> tuple[IPMResult, float, float, dict]:
+    """Solve N queued tasks (leading axis N of ``tasks``, ``z0`` (N, nz), ``lam0`` (N, ncon), ``mu0`` (N,))
+    with ``slots`` members in flight.
+
+    Returns (result in input order, compile s, wall s of the run, {"slots", "tail_slots", "rounds",
+    "tail_rounds"}).
+    """
+    host = jax.device_get((tasks, z0, lam0, mu0))
+    n = int(host[1].shape[0])
+    b = min(slots, n)
+    tail = default_tail_slots(b) if tail_slots is None else min(tail_slots, b)
+    pieces = _pieces(tr, options)
+    base_key = ("ipm-continuous", structure_key(tr.problem), options)
+    k = jnp.asarray(round_iters, jnp.int32)
+
+    def put(x):
+        return jax.device_put(x, device)
+
+    def upload(idx: np.ndarray) -> tuple:
+        return put(_rows(host, idx))
+
+    t0 = time.perf_counter()
+    main = _Batch(base_key, pieces, upload(np.arange(b)), k)
+    small = _Batch(base_key, pieces, upload(np.arange(tail)), k) if 0 < tail < b else None
+    compile_s = time.perf_counter() - t0
+
+    out = {
+        "z": np.zeros((n,) + host[1].shape[1:]),
+        "lam": np.zeros((n,) + host[2].shape[1:]),
+        "iterations": np.zeros(n, np.int32),
+        "code": np.zeros(n, np.int32),
+        "kkt_error": np.zeros(n),
+        "mu": np.zeros(n),
+    }
+    t0 = time.perf_counter()
+    batch = main
+    slot_task = np.arange(b)  # the task each slot runs; -1: idle
+    state = main.first_state  # its tasks: the first b, started while compiling
+    slot_tasks = put(_rows(host[0], slot_task))
+    next_task, rounds, tail_rounds = b, 0, 0
+    while np.any(slot_task >= 0):
+        state, running = batch.advance(state, slot_tasks, k)
+        rounds += 1
+        tail_rounds += batch is small
+        stopped = (slot_task >= 0) & ~np.asarray(running)
+        if np.any(stopped):
+            res = jax.device_get(batch.finish(state, slot_tasks))
+            rows = np.nonzero(stopped)[0]
+            for name in out:
+                out[name][slot_task[rows]] = getattr(res, name)[rows]
+            take = rows[: max(0, n - next_task)]  # refill in slot order from the queue
+            slot_task[rows] = -1
+            if take.size:
+                slot_task[take] = np.arange(next_task, next_task + take.size)
+                next_task += take.size
+                idx = np.where(slot_task >= 0, slot_task, 0)
+                fresh = batch.init(*upload(idx))
+                mask = np.zeros(slot_task.size, bool)
+                mask[take] = True
+                state = batch.merge(state, fresh, put(mask))
+                slot_tasks = put(_rows(host[0], idx))
+        live = np.nonzero(slot_task >= 0)[0]
+        if small is not None and batch is main and next_task >= n and 0 < live.size <= tail:
+            # the queue is empty and few tasks run: go on in the small batch (idle rows repeat a live one, as
+            # stopped members they do nothing and are never read)
+            keep = np.concatenate([live, np.full(tail - live.size, live[0])])
+            state = _rows(state, put(keep))
+            idle = np.arange(tail) >= live.size
+            state = state._replace(code=jnp.where(put(idle), 0, state.code))
+            slot_task = np.where(idle, -1, slot_task[keep])
+            slot_tasks = put(_rows(host[0], np.maximum(slot_task, 0)))
+            batch = small
+    wall_s = time.perf_counter() - t0
+    result = IPMResult(**{name: jnp.asarray(a) for name, a in out.items()})
+    info = {"slots": b, "tail_slots": tail if small is not None else 0, "rounds": rounds, "tail_rounds": tail_rounds}
+    return result, compile_s, wall_s, info
