@@ -86,7 +86,8 @@ def test_acceptable_ipm_result_is_restarted_with_ipopt(capsys):
     from jaxocp.solvers.ipm import IPMOptions
 
     p = preset("r3m2", nodes=20, dynamics="ref")
-    sol = solve(p, solver="ipm", options=IPMOptions(max_iter=24, acceptable_tol=1e-3), open_loop=False)
+    at_cap = IPMOptions(max_iter=24, acceptable_tol=1e-3, acceptable_iter=0)  # judged at the cap only
+    sol = solve(p, solver="ipm", options=at_cap, open_loop=False)
     ref = solve(p, solver="ipopt", open_loop=False)
     assert sol.solver == "ipm+ipopt" and sol.converged and sol.verification.meets()
     before = sol.timings["restarted"]
@@ -97,8 +98,22 @@ def test_acceptable_ipm_result_is_restarted_with_ipopt(capsys):
 
     _report_restarts(sol)  # the CLI says it
     assert "the result stopped 'acceptable' after 24 iterations; a warm IPOPT restart" in capsys.readouterr().err
-    off = solve_batch([p], options=IPMOptions(max_iter=24, acceptable_tol=1e-3), ipopt_restart=False)[0]
+    off = solve_batch([p], options=at_cap, ipopt_restart=False)[0]
     assert off.solver == "ipm" and off.status == "acceptable"
+
+
+def test_ipm_stops_acceptable_after_acceptable_iter_in_a_row():
+    """A run that stays at the acceptable level for ``acceptable_iter`` iterations stops there (IPOPT's
+    acceptable_iter) with its best iterate, before the cap; the same run without it goes on to converge."""
+    from jaxocp.solvers.ipm import IPMOptions
+
+    p = preset("r3m2", nodes=20, dynamics="ref")
+    free = solve_batch([p], options=IPMOptions(acceptable_iter=0), ipopt_restart=False, effort_phase="off")[0]
+    loose = IPMOptions(acceptable_tol=1e-2, acceptable_iter=3)
+    early = solve_batch([p], options=loose, ipopt_restart=False, effort_phase="off")[0]
+    assert free.status == "converged" and early.status == "acceptable"
+    assert early.iterations < free.iterations
+    assert early.max_defect <= 1e-2 and abs(early.tf - free.tf) <= 1e-2 * free.tf
 
 
 def test_batch_rejects_mixed_structures():

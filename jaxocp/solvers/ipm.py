@@ -48,8 +48,9 @@ STATUS_CODES = {
     4: "acceptable",
     5: "infeasible",
 }
-"""4: the iteration cap was reached, and the best iterate met ``acceptable_tol`` (IPOPT's "solved to acceptable
-level"): that iterate is returned, optimal and feasible to the acceptable tolerance, not to ``tol``."""
+"""4: the best iterate met ``acceptable_tol`` (IPOPT's "solved to acceptable level"), either when the iteration cap
+was reached or after ``acceptable_iter`` iterations in a row at the acceptable level without converging: that
+iterate is returned, optimal and feasible to the acceptable tolerance, not to ``tol``."""
 
 
 class IPMOptions(NamedTuple):
@@ -72,6 +73,7 @@ class IPMOptions(NamedTuple):
     armijo: float = 1e-8
     filter_size: int = 64
     acceptable_tol: float = 1e-6  # scaled KKT error (it bounds max |c| too) of an acceptable best iterate
+    acceptable_iter: int = 15  # stop "acceptable" after this many acceptable iterations in a row (0: at the cap only)
     stall_iter: int = 60  # iterations without a 10 % lower constraint violation that end a run "infeasible"
     stall_theta: float = 1e-4  # ... while the smallest max |c| seen stays above this
 
@@ -93,6 +95,7 @@ class IPMState(NamedTuple):
     best_lam: Array
     theta_best: Array  # max |c| at the last 10 % improvement of the constraint violation
     it_best: Array  # the iteration of that improvement
+    acc_count: Array  # acceptable iterations in a row
 
 
 class IPMResult(NamedTuple):
@@ -315,7 +318,9 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         # the constraint violation has stalled far from feasibility: a locally infeasible task (IPOPT would
         # end in restoration); ends the run with "infeasible"
         stalled = (state.it - state.it_best > o.stall_iter) & (state.theta_best > o.stall_theta)
-        code = jnp.where(finite, jnp.where(stalled, 5, -1), 3)
+        acc_count = jnp.where(err0 <= o.acceptable_tol, state.acc_count + 1, 0)
+        settled = (o.acceptable_iter > 0) & (acc_count >= o.acceptable_iter)  # stuck at the acceptable level
+        code = jnp.where(finite, jnp.where(stalled, 5, jnp.where(settled, 4, -1)), 3)
         new = IPMState(
             jnp.where(finite, z_new, z),
             jnp.where(finite, lam_new, lam),
@@ -333,6 +338,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             jnp.where(better, lam, state.best_lam),
             jnp.where(improved, cmax0, state.theta_best),
             jnp.where(improved, state.it, state.it_best),
+            acc_count,
         )
         # a converged point stays as it is (only its status changes)
         kept = state._replace(err=err0, code=jnp.asarray(0))
@@ -372,6 +378,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             z,
             lam0,
             jnp.asarray(jnp.inf),
+            jnp.asarray(0),
             jnp.asarray(0),
         )
 
