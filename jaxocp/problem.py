@@ -65,13 +65,23 @@ def _interval(name: str, value, size: int, names) -> np.ndarray:
     return arr
 
 
-def _check_within(name: str, value: np.ndarray, bounds: np.ndarray, bounds_name: str, names) -> None:
+def _check_within(
+    name: str, value: np.ndarray, bounds: np.ndarray, bounds_name: str, names, degrees_file: str | None = None
+) -> None:
+    """``degrees_file``: the MJCF the bounds came from, when it gives angles in degrees (named in the error)."""
     bad = np.nonzero((value < bounds[:, 0]) | (value > bounds[:, 1]))[0]
     if bad.size:
         i = int(bad[0])
+        note = ""
+        if degrees_file:
+            lo, hi = np.degrees(bounds[i])
+            note = (
+                f'; {degrees_file} gives angles in degrees (MuJoCo\'s default without <compiler angle="radian"/>), '
+                f"so it reads this range as [{lo:.6g}, {hi:.6g}] deg; {name} is in rad"
+            )
         raise JaxocpInputError(
             f"{name}[{i}] ({names[i]}) = {value[i]:.6g} is outside [{bounds[i, 0]:.6g}, {bounds[i, 1]:.6g}] "
-            f"given by {bounds_name}"
+            f"given by {bounds_name}{note}"
         )
 
 
@@ -165,6 +175,8 @@ class TimeOptimalProblem:
             label = key
             if value is None and short is not None:
                 value, label = short, _SHORTHAND[key]
+            if key == "q_bounds":
+                q_bounds_from_model = value is None
             if value is None:
                 value = defaults[key]
                 if value is None:
@@ -183,8 +195,10 @@ class TimeOptimalProblem:
         for key in ("qd0", "qdf"):
             value = getattr(self, key)
             set_(self, key, _vector(key, np.zeros(nq) if value is None else value, nq))
-        _check_within("q0", self.q0, self.q_bounds, "q_bounds", names)
-        _check_within("qf", self.qf, self.q_bounds, "q_bounds", names)
+        from_degrees = dyn.mjcf_degrees and q_bounds_from_model
+        degrees_file = (dyn.mjcf_path.name if dyn.mjcf_path else "the MJCF") if from_degrees else None
+        _check_within("q0", self.q0, self.q_bounds, "q_bounds", names, degrees_file)
+        _check_within("qf", self.qf, self.q_bounds, "q_bounds", names, degrees_file)
         _check_within("qd0", self.qd0, self.qd_bounds, "qd_bounds", names)
         _check_within("qdf", self.qdf, self.qd_bounds, "qd_bounds", names)
 

@@ -79,3 +79,21 @@ def test_shorthand_and_intervals():
     # moving down a joint whose lower speed bound is smaller sets the speed bound on t_f
     b = base.replace(qd_bounds=[[-3, 3], [-0.5, 1.5], [-5.2, 5.2]])
     assert b.tf_speed_bound == pytest.approx(0.45 / 0.5)
+
+
+def test_start_outside_a_range_read_in_degrees_names_the_angle_unit(tmp_path):
+    # a file written in rad without <compiler angle="radian"/>: MuJoCo reads "-2 2" as degrees
+    body = (
+        "<worldbody><body><joint name='j' type='hinge' axis='0 1 0' range='-2 2'/>"
+        "<inertial pos='0 0 0.1' mass='1' diaginertia='0.01 0.01 0.01'/></body></worldbody>"
+        "<actuator><motor joint='j' ctrlrange='-5 5' ctrllimited='true'/></actuator>"
+    )
+    for compiler, unit_named in (("", True), ("<compiler angle='radian'/>", False)):
+        xml = tmp_path / f"arm{int(unit_named)}.xml"
+        xml.write_text(f"<mujoco>{compiler}{body}</mujoco>")
+        problem = dict(q0=[1.0] if unit_named else [2.5], qf=[0.0], qd_max=[3.0])
+        with pytest.raises(JaxocpInputError, match=r"q0\[0\] \(j\) = ") as err:
+            TimeOptimalProblem.from_mjcf(xml, **problem)
+        assert ("gives angles in degrees" in str(err.value)) == unit_named, str(err.value)
+        if unit_named:
+            assert f"{xml.name} gives angles in degrees" in str(err.value) and "[-2, 2] deg" in str(err.value)

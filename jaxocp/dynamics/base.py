@@ -62,6 +62,7 @@ class Dynamics:
       lock: MJCF joints held fixed at their reference position.
       notes: what loading the model dropped or changed (e.g. frictionloss).
       removed_assets: asset files that were not loaded (not needed for the dynamics).
+      mjcf_degrees: whether the MJCF file gives angles in degrees (MuJoCo's default); ranges here are in rad.
       source: how to build this model again ({"preset": NAME, "dynamics": KIND} or {"mjcf": PATH, ...}).
       rhs_model: for MJX models, ``rhs`` with offsets added to MJX model fields, (x, u, Params, {field: offset})
         -> xdot: what :mod:`jaxocp.sensitivity` differentiates for MJCF parameters; None otherwise.
@@ -89,6 +90,7 @@ class Dynamics:
     lock: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
     removed_assets: tuple[str, ...] = ()
+    mjcf_degrees: bool = False
     source: dict = field(default_factory=dict)
     cache_key: str | None = None
     rhs_model: Callable | None = field(default=None, repr=False)

@@ -83,6 +83,8 @@ class ArmModel:
       removed_assets: asset files that were not loaded (meshes, textures, height fields).
       notes: warnings issued while loading (also emitted through :mod:`warnings`).
       locked: joints welded at their reference position.
+      degrees: whether the file gives angles in degrees (MuJoCo's default without ``<compiler angle="radian"/>``);
+        the model holds radians either way.
     """
 
     model: mujoco.MjModel
@@ -91,6 +93,7 @@ class ArmModel:
     removed_assets: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
     locked: tuple[str, ...] = ()
+    degrees: bool = False
 
     @property
     def ctrl_bounds(self) -> np.ndarray:
@@ -435,7 +438,7 @@ def load_arm(path: str | Path, lock: tuple[str, ...] = ()) -> ArmModel:
     # batched CPU kernels deadlock in jaxlib 0.10 when two of them run at once (seen in the R3M1 100-node
     # Hessian). Same values to 1e-14, same speed on the CPU for these arms.
     model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
-    return ArmModel(model, actuators, keys, removed, tuple(notes), tuple(lock))
+    return ArmModel(model, actuators, keys, removed, tuple(notes), tuple(lock), bool(spec.compiler.degree))
 
 
 def _keyframes(model: mujoco.MjModel) -> dict:

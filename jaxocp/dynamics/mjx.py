@@ -234,6 +234,7 @@ def from_mjcf(
         lock=tuple(lock),
         notes=arm.notes,
         removed_assets=arm.removed_assets,
+        mjcf_degrees=arm.degrees,
         source={"mjcf": str(path.resolve()), "payload_body": payload_body, "lock": list(lock)}
         | ({"changes": {str(k): np.asarray(v).tolist() for k, v in changes.items()}} if changes else {}),
         rhs_model=rhs_model,

@@ -5,7 +5,10 @@ iterations of its own solve (a member that stops inside a round stays as it is);
 writes the results of the slots that stopped, at their tasks' indices, and starts the next queued tasks in
 those slots. When the queue is empty and at most ``tail_slots`` tasks are still running, they move to a
 smaller compiled batch, so the last slow members do not pay for a full batch of idle slots. Each task follows
-exactly the iterations of its own solve: results equal one-by-one solves, in input order.
+the iterations of its own solve (up to round-off of the batched linear algebra: on the CPU, R3M2 MJX at 20 nodes,
+t_f agreed with ``lax.map`` solves to 1e-8 relative and the largest iteration count moved from 53 to 55), and
+results come back in input order. On the CPU ``lax.map`` is faster (64 R3M2 tasks: 9.6 s against 25 s with 8
+slots); this mode is for accelerators.
 
 Why rounds on the host rather than one ``lax.while_loop`` over slots: refilling after every iteration ran the
 finish and start-up passes of every slot at almost every iteration, and on an H200 it cost ~350 us per
