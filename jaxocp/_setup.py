@@ -5,8 +5,8 @@
   slowdown of MJX kinematics on the CPU, and it is an unknown (fatal) flag on jaxlib >= 0.11;
 * a persistent compilation cache (``$JAXOCP_CACHE_DIR``, default ``~/.cache/jaxocp/xla``; ``off`` disables it
   and the store of traced functions beside it, see :mod:`jaxocp.compile_cache`);
-* the deprecation warning that unmaintained jaxopt emits on import is filtered, and MJX's optional-Warp
-  import message is kept off stdout.
+* MJX's optional-Warp import message is kept off stdout (jaxopt, and its unmaintained-package warning, wait
+  for the first AL solve: :func:`jaxocp.solvers.al._jaxopt`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-import warnings
 from importlib import metadata
 
 CPU_FUSION_FLAG = "--xla_cpu_use_fusion_emitters=false"
@@ -54,10 +53,6 @@ if _cache_dir and _cache_dir.lower() != "off":
     jax.config.update("jax_compilation_cache_dir", _cache_dir)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)  # the ~45 small jits too: -0.7 s warm
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-
-with warnings.catch_warnings():  # jaxopt warns once, on first import, that it is unmaintained
-    warnings.filterwarnings("ignore", message=r"(?i).*jaxopt.*", category=DeprecationWarning)
-    import jaxopt  # noqa: E402,F401
 
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx  # noqa: E402,F401  (MJX prints a note when the optional Warp backend is absent)

@@ -76,7 +76,7 @@ def test_node_jacobians_match_finite_differences(r3m2_mjx):
 
 
 def test_import_emits_no_warning_or_output():
-    code = "import jaxocp, jaxocp.solvers.ipopt, jaxopt"
+    code = "import jaxocp, jaxocp.solvers.ipopt, jaxocp.solvers.al as al; al._jaxopt(); import jaxopt"
     res = subprocess.run([sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert res.stdout == "" and "Warning" not in res.stderr, (res.stdout, res.stderr)

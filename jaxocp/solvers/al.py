@@ -15,9 +15,10 @@ Useful as a fast planner and as a warm start for ipm or IPOPT.
 
 from __future__ import annotations
 
+import warnings
 from typing import NamedTuple
 
-import jaxocp._setup  # noqa: F401  (filters jaxopt's deprecation warning)
+import jaxocp._setup  # noqa: F401  (x64 and XLA flags)
 from jaxocp.compile_cache import register_types
 from jaxocp.solution import DEFECT_TOL, Solution, make_solution
 from jaxocp.solvers._compile import compile_and_run, structure_key
@@ -62,9 +63,18 @@ def integral_form(D: np.ndarray) -> np.ndarray:
     return np.concatenate([v[None], B @ np.linalg.pinv(D)], axis=0)
 
 
+def _jaxopt():
+    """jaxopt, imported on first use (0.46 s of ``import jaxocp`` otherwise), without the warning it emits on its
+    first import that it is unmaintained."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"(?i).*jaxopt.*", category=DeprecationWarning)
+        import jaxopt
+    return jaxopt
+
+
 def make_al(tr: Transcription, options: ALOptions | None = None):
     """Return ``solve(task, z0, lam0) -> ALResult``, pure (jit- and vmap-able)."""
-    import jaxopt
+    jaxopt = _jaxopt()
 
     o = options or ALOptions()
     Q = jnp.asarray(integral_form(tr.mesh.D))
