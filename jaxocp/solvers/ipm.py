@@ -73,7 +73,9 @@ class IPMOptions(NamedTuple):
     armijo: float = 1e-8
     filter_size: int = 64
     acceptable_tol: float = 1e-6  # scaled KKT error (it bounds max |c| too) of an acceptable best iterate
-    acceptable_iter: int = 15  # stop "acceptable" after this many acceptable iterations in a row (0: at the cap only)
+    # stop "acceptable" after this many acceptable iterations in a row (IPOPT: 15); 0, the default, judges at the cap
+    # only: with 15 a Table 2 member's phase 1 stopped acceptable and phase 2 then ended below its t_f
+    acceptable_iter: int = 0
     stall_iter: int = 60  # iterations without a 10 % lower constraint violation that end a run "infeasible"
     stall_theta: float = 1e-4  # ... while the smallest max |c| seen stays above this
 
