@@ -160,6 +160,7 @@ class TimeOptimalProblem:
         set_ = object.__setattr__
         set_(self, "nodes", int(self.nodes))
 
+        q_range_of_model = self.q_bounds is None and q_max is None
         shorthand = {"q_bounds": q_max, "qd_bounds": qd_max, "u_bounds": u_max}
         defaults = {"q_bounds": dyn.q_range, "qd_bounds": dyn.qd_max, "u_bounds": dyn.ctrl_range}
         sources = {
@@ -175,8 +176,6 @@ class TimeOptimalProblem:
             label = key
             if value is None and short is not None:
                 value, label = short, _SHORTHAND[key]
-            if key == "q_bounds":
-                q_bounds_from_model = value is None
             if value is None:
                 value = defaults[key]
                 if value is None:
@@ -195,7 +194,7 @@ class TimeOptimalProblem:
         for key in ("qd0", "qdf"):
             value = getattr(self, key)
             set_(self, key, _vector(key, np.zeros(nq) if value is None else value, nq))
-        from_degrees = dyn.mjcf_degrees and q_bounds_from_model
+        from_degrees = dyn.mjcf_degrees and q_range_of_model
         degrees_file = (dyn.mjcf_path.name if dyn.mjcf_path else "the MJCF") if from_degrees else None
         _check_within("q0", self.q0, self.q_bounds, "q_bounds", names, degrees_file)
         _check_within("qf", self.qf, self.q_bounds, "q_bounds", names, degrees_file)

@@ -73,17 +73,18 @@ def _pieces(tr: Transcription, o: IPMOptions):
 
 
 class _Batch:
-    """Compiled pieces for one slot count (compiled on construction, so rounds time only the run)."""
+    """Compiled pieces for one slot count (compiled on construction, so rounds time only the run). With
+    ``start_args`` (tasks, z0, lam0, mu0 of the first tasks) it also starts tasks (init, merge) and holds their
+    first state; without (the tail batch, which only finishes what runs) ``state`` is an example state."""
 
-    def __init__(self, key: tuple, pieces: dict, start_args: tuple, k: Array):
-        self.init, c0 = executable(key + ("init",), pieces["init"], *start_args)
-        state = self.init(*start_args)
-        self.advance, c1 = executable(key + ("advance",), pieces["advance"], state, start_args[0], k)
-        self.finish, c2 = executable(key + ("finish",), pieces["finish"], state, start_args[0])
-        mask = jnp.zeros(start_args[1].shape[0], bool)
-        self.merge, c3 = executable(key + ("merge",), pieces["merge"], state, state, mask)
-        self.compile_s = c0 + c1 + c2 + c3
-        self.first_state = state
+    def __init__(self, key: tuple, pieces: dict, tasks: Task, k: Array, start_args=None, state=None):
+        if start_args is not None:
+            self.init = executable(key + ("init",), pieces["init"], *start_args)[0]
+            state = self.first_state = self.init(*start_args)
+            mask = jnp.zeros(start_args[1].shape[0], bool)
+            self.merge = executable(key + ("merge",), pieces["merge"], state, state, mask)[0]
+        self.advance = executable(key + ("advance",), pieces["advance"], state, tasks, k)[0]
+        self.finish = executable(key + ("finish",), pieces["finish"], state, tasks)[0]
 
 
 def _rows(tree, idx: np.ndarray):
@@ -123,8 +124,12 @@ def run_continuous(
         return put(_rows(host, idx))
 
     t0 = time.perf_counter()
-    main = _Batch(base_key, pieces, upload(np.arange(b)), k)
-    small = _Batch(base_key, pieces, upload(np.arange(tail)), k) if 0 < tail < b else None
+    first = upload(np.arange(b))
+    main = _Batch(base_key, pieces, first[0], k, start_args=first)
+    small = None
+    if 0 < tail < b:
+        example = _rows((main.first_state, first[0]), np.arange(tail))
+        small = _Batch(base_key, pieces, example[1], k, state=example[0])
     compile_s = time.perf_counter() - t0
 
     out = {
