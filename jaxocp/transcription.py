@@ -22,7 +22,8 @@ Derivatives are exact and structured: the defect Jacobian is the constant D-part
 df/d(x, u) and a t_f column; the Lagrangian Hessian is block diagonal per node plus t_f cross terms. Blocks
 come from ``vmap`` over nodes of one forward-over-reverse pass of the RHS (Hessian-vector products along
 ``hess_cover`` only); the sparsity pattern drops entries that are structurally zero in df/d(x, u) and in the
-node Hessians (probed at random points). Dense solvers get J = A + N (A constant) and J^T J from that structure.
+node Hessians (probed at random points with the node Jacobians only, see :func:`_probe_patterns`). Dense
+solvers get J = A + N (A constant) and J^T J from that structure.
 """
 
 from __future__ import annotations
@@ -93,37 +94,42 @@ def _probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale)
     """Structural nonzeros of df/dx (nx, nx), df/du (nx, nu) and of the Hessian of mu . f over w = (x, u), and
     the Hessian's cover (the directions its node executable pushes through the model).
 
-    Probed at n random nodes with the compiled node functions the solvers use; an entry is kept if it is
-    nonzero at any of them. The cover comes from the Jacobians alone: every variable f depends on, less the
-    controls that f is affine in (df/du bitwise unchanged when a control moves: a control's tangent meets only
-    linear operations, whose coefficients depend on x), so only the cover's Hessian is ever compiled (for a
-    rigid arm the states, 2 of 3 directions for R3M2, or fewer where f ignores a joint). Kept on disk beside
-    the traced functions, so a warm ipm or al start loads no derivative executable it does not use.
+    Probed at n random nodes with the compiled node Jacobians alone (no second-order executable is compiled
+    for it: the ipm and al never use IPOPT's node Hessian): an entry of df/dw is kept if it is nonzero at any
+    node, and H[a, b] if df/dw_a changes (bitwise) when w_b moves, or df/dw_b when w_a moves; a pair whose
+    second derivative vanishes leaves the other's tangent computed from unchanged values. The cover is every
+    variable f depends on, less the controls that f is affine in (no control's df/du column moves when a
+    control moves: a control's tangent meets only linear operations, whose coefficients depend on x); for a
+    rigid arm it is the states. Kept on disk beside the traced functions.
     """
     rng = np.random.default_rng(12345)
     nx, nu = dyn.nx, dyn.nu
     X = x_center + rng.uniform(-0.9, 0.9, (n, nx)) * x_scale
     U = u_center + rng.uniform(-0.9, 0.9, (n, nu)) * u_scale
-    mu = rng.normal(size=(n, nx))
     load = rng.uniform(0.5, 10.0)
-    stored = pattern_file(dyn, X, U, mu, load)
+    stored = pattern_file(dyn, X, U, load)
     if stored is not None and stored.is_file():
         with np.load(stored) as f:
             return f["jx"], f["ju"], f["h"], tuple(int(i) for i in f["cover"])
-    X, U, mu, load = jnp.asarray(X), jnp.asarray(U), jnp.asarray(mu), jnp.float64(load)
-    _, JX, JU = dyn.node_jacobians(X, U, load)
-    px, pu = (np.asarray(JX) != 0).any(0), (np.asarray(JU) != 0).any(0)
+    X, U, load = jnp.asarray(X), jnp.asarray(U), jnp.float64(load)
+
+    def jacobian(X, U):
+        _, JX, JU = dyn.node_jacobians(X, U, load)
+        return np.concatenate([np.asarray(JX), np.asarray(JU)], axis=2)  # (n, nx, nx + nu)
+
+    J = jacobian(X, U)
+    px, pu = (J[:, :, :nx] != 0).any(0), (J[:, :, nx:] != 0).any(0)
     if not dyn.exact_hessian:  # no second derivatives: dense node blocks (unused by quasi-Newton solvers)
         return px, pu, np.ones((nx + nu, nx + nu), bool), tuple(range(nx + nu))
-    curved = np.zeros(nu, bool)  # controls with a nonzero second derivative against some control
-    for b in range(nu):
-        _, _, JUb = dyn.node_jacobians(X, U.at[:, b].add(0.37 * u_scale[b]), load)
-        moved = (np.asarray(JUb) != np.asarray(JU)).any(axis=(0, 1))
-        curved |= moved
-        curved[b] |= moved.any()
+    moves = np.zeros((nx + nu, nx + nu), bool)  # moves[a, b]: df/dw_a changed when w_b moved
+    scale = np.r_[x_scale, u_scale]
+    for b in range(nx + nu):
+        step = 0.37 * scale[b]
+        Jb = jacobian(X.at[:, b].add(step), U) if b < nx else jacobian(X, U.at[:, b - nx].add(step))
+        moves[:, b] = (Jb != J).any(axis=(0, 1))
+    curved = moves[nx:, nx:].any(axis=0) | moves[nx:, nx:].any(axis=1)  # controls with a second derivative
     cover = tuple(int(i) for i in np.nonzero(np.r_[px.any(0), pu.any(0) & curved])[0])
-    _, H = dyn.node_hessians(X, U, mu, load, cover)
-    ph = (np.asarray(H) != 0).any(0)
+    ph = moves | moves.T
     if stored is not None:
         stored.parent.mkdir(parents=True, exist_ok=True)
         tmp = stored.with_suffix(f".tmp{os.getpid()}.npz")
@@ -265,8 +271,8 @@ class Transcription:
         return self.at_nodes(self.problem.dynamics.node_jacobians, X, U, load_kg)
 
     def node_hessians(self, X: Array, U: Array, mu: Array, load_kg: Array, cover: tuple[int, ...] | None = None):
-        """Gradients and Hessians of mu_k . f_k over (x_k, u_k), along ``cover`` (default: all directions, the
-        executable the sparsity probe compiled)."""
+        """Gradients and Hessians of mu_k . f_k over (x_k, u_k), along ``cover`` (default: all directions; IPOPT's
+        node Hessian, compiled on its first call)."""
 
         def fn(X, U, mu, load):
             return self.problem.dynamics.node_hessians(X, U, mu, load, cover)

@@ -17,22 +17,29 @@ def _dense(rows, cols, vals, shape):
     return out
 
 
-@pytest.mark.parametrize("dynamics", ["ref", "mjx"])
-def test_sparse_jacobian_and_hessian_equal_dense_autodiff(dynamics):
-    p = preset("r3m2", nodes=5, dynamics=dynamics, load_kg=4.0)
+@pytest.fixture(scope="module", params=["ref", "mjx"])
+def dense_reference(request):
+    """R3M2 at 20 nodes (the node functions the other tests compile), a perturbed point and multipliers, and
+    jacfwd / hessian of the whole constraint vector there: the reference both derivative tests compare to."""
+    p = preset("r3m2", nodes=20, dynamics=request.param, load_kg=4.0)
     tr = build(p)
     task = task_of(p)
     rng = np.random.default_rng(0)
     z = jnp.asarray(tr.initial_guess() + 0.3 * rng.normal(size=tr.nz))
+    lam = jnp.asarray(rng.normal(size=tr.ncon))
+    J_ref = np.asarray(jax.jit(jax.jacfwd(tr.constraints))(z, task))
+    H_ref = np.asarray(jax.jit(jax.hessian(lambda v, t: jnp.dot(lam, tr.constraints(v, t))))(z, task))
+    assert np.count_nonzero(J_ref) > tr.ncon and np.count_nonzero(np.tril(H_ref)) > tr.nz  # not trivially sparse
+    return tr, task, z, lam, J_ref, H_ref
+
+
+def test_sparse_jacobian_and_hessian_equal_dense_autodiff(dense_reference):
+    tr, task, z, lam, J_ref, H_ref = dense_reference
     assert len(set(zip(tr.jac_rows, tr.jac_cols, strict=True))) == tr.jac_rows.size  # no duplicates
     J = _dense(tr.jac_rows, tr.jac_cols, tr.jacobian_values(z, task), (tr.ncon, tr.nz))
-    J_ref = np.asarray(jax.jacfwd(tr.constraints)(z, task))
     np.testing.assert_allclose(J, J_ref, rtol=1e-12, atol=1e-12)
-
-    lam = jnp.asarray(rng.normal(size=tr.ncon))
     assert np.all(tr.hess_rows >= tr.hess_cols)  # lower triangle, as IPOPT expects
     H = _dense(tr.hess_rows, tr.hess_cols, tr.hessian_values(z, lam, task), (tr.nz, tr.nz))
-    H_ref = np.asarray(jax.hessian(lambda v: jnp.dot(lam, tr.constraints(v, task)))(z))
     np.testing.assert_allclose(H, np.tril(H_ref), rtol=1e-11, atol=1e-11)
 
 
@@ -52,26 +59,18 @@ def test_layout_and_defects_vanish_on_exact_polynomial():
     np.testing.assert_allclose(D @ np.ones(6), 0.0, atol=1e-13)
 
 
-@pytest.mark.parametrize(("robot", "dynamics"), [("r3m2", "ref"), ("r3m2", "mjx")])
-def test_fused_derivatives_and_dense_forms_equal_dense_autodiff(robot, dynamics):
+def test_fused_derivatives_and_dense_forms_equal_dense_autodiff(dense_reference):
     """One forward-over-reverse pass (Hessian along the cover only), the dense Jacobian A + N and the
     structured J^T J against jacfwd/hessian of the whole constraint vector."""
-    p = preset(robot, nodes=5, dynamics=dynamics, load_kg=3.0)
-    tr = build(p)
-    task = task_of(p)
+    tr, task, z, lam, J_ref, H_ref = dense_reference
     # f is affine in the controls (and independent of the base angle q1): state directions suffice
     assert set(tr.hess_cover) <= set(range(tr.nx))
-    rng = np.random.default_rng(1)
-    z = jnp.asarray(tr.initial_guess() + 0.3 * rng.normal(size=tr.nz))
-    lam = jnp.asarray(rng.normal(size=tr.ncon))
     d = tr.derivatives(z, lam, task)
     np.testing.assert_allclose(d.c, tr.constraints(z, task), rtol=1e-13, atol=1e-13)
-    J_ref = np.asarray(jax.jacfwd(tr.constraints)(z, task))
     J = np.asarray(tr.dense_jacobian(d.jac))
     np.testing.assert_allclose(J, J_ref, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(tr.jacobian_gram(d.jac), J_ref.T @ J_ref, rtol=1e-11, atol=1e-10)
     H = _dense(tr.hess_rows, tr.hess_cols, d.hess_vals, (tr.nz, tr.nz))
-    H_ref = np.asarray(jax.hessian(lambda v: jnp.dot(lam, tr.constraints(v, task)))(z))
     np.testing.assert_allclose(H, np.tril(H_ref), rtol=1e-11, atol=1e-11)
 
 
@@ -101,10 +100,13 @@ def _toy_dynamics():
 def test_hessian_cover_skips_what_f_ignores_and_controls_it_is_affine_in():
     """The probed cover: q_b (f ignores it) and u_b (affine) are left out, u_a (cubic) is in, and the sparse
     Hessian along that cover still equals the dense autodiff Hessian of the whole constraint vector."""
+    from jaxocp.dynamics.base import TRACE_COUNTS
     from jaxocp.problem import TimeOptimalProblem
 
     p = TimeOptimalProblem(_toy_dynamics(), nodes=5, q0=[0.0, 0.0], qf=[1.0, 0.5], q_max=2.0, qd_max=3.0, u_max=2.0)
+    traced = TRACE_COUNTS["second_order"]
     tr = build(p)
+    assert TRACE_COUNTS["second_order"] == traced  # the probe traced no second-order pass (the ipm needs none)
     assert tr.hess_cover == (0, 2, 3, 4)  # q_a, qd_a, qd_b, u_a
     task = task_of(p)
     rng = np.random.default_rng(3)

@@ -61,7 +61,8 @@ class _Callbacks:
         self._jac = jax.jit(tr.jacobian_from_nodes)
         self._hess = jax.jit(tr.hessian_from_nodes)
         self._mu = jax.jit(tr.multipliers_raw)
-        # the executables that build() probed the sparsity with (the Hessian along the cover): no further compile
+        # the node functions (build() compiled the Jacobians to probe the sparsity; the Hessian along the cover
+        # compiles in the warm-up below, beside the others)
         self._node_rhs, self._node_jac, self._node_hess = dyn.node_rhs, dyn.node_jacobians, dyn.node_hessians
         if tr.problem.node_batch != tr.n:  # a mesh: the node arrays padded to the shared batch size
             self._node_rhs, self._node_jac, self._node_hess = tr.node_rhs, tr.node_jacobians, tr.node_hessians
