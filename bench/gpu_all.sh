@@ -5,7 +5,8 @@
 #   bash bench/gpu_all.sh continuous 1024 1 8192      (1024 slots working through a queue of 8192 tasks)
 #   bash bench/gpu_all.sh vmap 0 2 1 64 1024           (lock-step; RUNS 2 times the second run after compile)
 # Each batch shape compiles anew (~70 s R3M2, ~120 s R3M1 on the H100): keep one call under 10 minutes.
-# ROBOTS (default "r3m2 r3m1") and LIMIT (seconds per robot, default 280) may be set in the environment.
+# ROBOTS (default "r3m2 r3m1"), LIMIT (seconds per robot, default 280) and ACC_ITER (IPMOptions.acceptable_iter,
+# default 0; its value is added to the file name when set) may be set in the environment.
 set -uo pipefail
 out=${OUT:-bench/results}
 mode=$1; slots=$2; runs=$3; shift 3
@@ -17,6 +18,7 @@ python -c "import jax; print(jax.__version__, jax.devices())"
 quiet() { grep -v -i "constant fold\|slow_operation\|dynamic-slice\|necessarily a bug\|XLA_FLAGS\|operation took\|^$"; }
 for robot in ${ROBOTS:-r3m2 r3m1}; do
   tag=$mode; [ "$mode" = continuous ] && tag=continuous$slots
+  [ "${ACC_ITER:-0}" != 0 ] && tag=${tag}_acc${ACC_ITER}
   timeout "${LIMIT:-280}" python bench/bench_ipm_batch.py --robot "$robot" --sizes $sizes --batch-mode "$mode" \
-    --slots "${slots/#0/64}" --runs "$runs" --out "$out/ipm_batch_${robot}_gpu_${tag}_${sizes// /_}.json" 2>&1 | quiet
+    --slots "${slots/#0/64}" --runs "$runs" --acceptable-iter "${ACC_ITER:-0}" --out "$out/ipm_batch_${robot}_gpu_${tag}_${sizes// /_}.json" 2>&1 | quiet
 done
