@@ -95,9 +95,15 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=2, help="1: report the first run after the compile (big batches)")
     ap.add_argument("--effort-weight", type=float, default=0.0, help="effort weight (s) of every task")
     ap.add_argument("--acceptable-iter", type=int, default=0, help="IPMOptions.acceptable_iter (0: off)")
+    ap.add_argument("--batch-factorizations", type=int, default=0, help="IPMOptions.batch_factorizations")
+    ap.add_argument("--batch-trials", type=int, default=0, help="IPMOptions.batch_trials")
     ap.add_argument("--out", default="bench/results/ipm_batch.json")
     args = ap.parse_args()
-    options = IPMOptions(acceptable_iter=args.acceptable_iter)
+    options = IPMOptions(
+        acceptable_iter=args.acceptable_iter,
+        batch_factorizations=args.batch_factorizations,
+        batch_trials=args.batch_trials,
+    )
     result = {
         "device": str(jax.devices()[0]),
         "device_count": jax.device_count(),

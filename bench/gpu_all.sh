@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # A GPU session in one call (the wheels in wheels/ carried with it, see bench/gpu_run.sh): batched ipm on random
-# R3M2 and R3M1 tasks (20 nodes, loads 0-15 kg). JSON to $OUT, each file written as it goes.
+# R3M2 and R3M1 tasks (20 nodes, loads 0-15 kg). JSON to $OUT (the card, e.g. h100, in the file name), each file
+# written as it goes.
 # Usage: bash bench/gpu_all.sh MODE SLOTS RUNS SIZES...   e.g.
 #   bash bench/gpu_all.sh continuous 1024 1 8192      (1024 slots working through a queue of 8192 tasks)
 #   bash bench/gpu_all.sh vmap 0 2 1 64 1024           (lock-step; RUNS 2 times the second run after compile)
 # Each batch shape compiles anew (~70 s R3M2, ~120 s R3M1 on the H100): keep one call under 10 minutes.
 # ROBOTS (default "r3m2 r3m1"), LIMIT (seconds per robot, default 280) and ACC_ITER (IPMOptions.acceptable_iter,
-# default 0; its value is added to the file name when set) may be set in the environment.
+# default 0; its value is added to the file name when set), BATCH_F and BATCH_T (IPMOptions.batch_factorizations and
+# batch_trials, default 0 = no limit; added to the file name when set) may be set in the environment.
 set -uo pipefail
 out=${OUT:-bench/results}
 mode=$1; slots=$2; runs=$3; shift 3
@@ -14,11 +16,14 @@ sizes=${*:-1 64 1024 8192}
 python -m pip install --no-deps -q wheels/*.whl 2>&1 | grep -v WARNING | tail -3
 export JAXOCP_MJCF_DIR=$PWD/mjcf PYTHONPATH=$PWD JAXOCP_CACHE_DIR=/tmp/jaxocp-xla
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
+card=$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1 | grep -o -i "h100\|h200\|a100" | tr A-Z a-z)
 python -c "import jax; print(jax.__version__, jax.devices())"
 quiet() { grep -v -i "constant fold\|slow_operation\|dynamic-slice\|necessarily a bug\|XLA_FLAGS\|operation took\|^$"; }
 for robot in ${ROBOTS:-r3m2 r3m1}; do
   tag=$mode; [ "$mode" = continuous ] && tag=continuous$slots
   [ "${ACC_ITER:-0}" != 0 ] && tag=${tag}_acc${ACC_ITER}
+  [ "${BATCH_F:-0}${BATCH_T:-0}" != 00 ] && tag=${tag}_f${BATCH_F:-0}t${BATCH_T:-0}
   timeout "${LIMIT:-280}" python bench/bench_ipm_batch.py --robot "$robot" --sizes $sizes --batch-mode "$mode" \
-    --slots "${slots/#0/64}" --runs "$runs" --acceptable-iter "${ACC_ITER:-0}" --out "$out/ipm_batch_${robot}_gpu_${tag}_${sizes// /_}.json" 2>&1 | quiet
+    --slots "${slots/#0/64}" --runs "$runs" --acceptable-iter "${ACC_ITER:-0}" \
+    --batch-factorizations "${BATCH_F:-0}" --batch-trials "${BATCH_T:-0}" --out "$out/ipm_batch_${robot}_gpu_${card:-gpu}_${tag}_${sizes// /_}.json" 2>&1 | quiet
 done

@@ -30,6 +30,21 @@ def test_continuous_batch_equals_one_by_one(queue):
     assert cont[0].timings["batch_mode"] == "continuous" and cont[0].timings["slots"] == 3
 
 
+def test_bounded_work_per_call_keeps_each_tasks_own_solve(queue):
+    # one Cholesky attempt and one line-search trial per call: iterations needing more span several calls
+    from jaxocp.solvers.ipm import IPMOptions
+
+    tight = IPMOptions(batch_factorizations=1, batch_trials=1)
+    cont = jaxocp.solve_batch(queue, tight, batch_mode="continuous", slots=3, effort_phase="off")
+    free = jaxocp.solve_batch(queue, batch_mode="continuous", slots=3, effort_phase="off")
+    solo = jaxocp.solve_batch(queue, batch_mode="map", effort_phase="off")
+    assert [s.status for s in cont] == [s.status for s in solo]
+    assert [s.iterations for s in cont] == [s.iterations for s in solo]
+    np.testing.assert_allclose([s.tf for s in cont], [s.tf for s in solo], rtol=1e-12, atol=0)
+    # the limit took effect: the same iterations needed more calls, so more rounds
+    assert cont[0].timings["rounds"] > free[0].timings["rounds"]
+
+
 def test_more_slots_than_tasks_and_bad_slots(queue):
     few = jaxocp.solve_batch(queue[:2], batch_mode="continuous", slots=8, effort_phase="off")
     assert [s.converged for s in few] == [True, True]

@@ -78,6 +78,11 @@ class IPMOptions(NamedTuple):
     acceptable_iter: int = 0
     stall_iter: int = 60  # iterations without a 10 % lower constraint violation that end a run "infeasible"
     stall_theta: float = 1e-4  # ... while the smallest max |c| seen stays above this
+    # work per call of ``step`` (0: no limit): an iteration that needs more Cholesky attempts or line-search
+    # trials goes on at the next call. Under vmap every member pays for the busiest member's inner loops; with
+    # a limit an iteration of a busy member spans several calls instead (same iterates and result)
+    batch_factorizations: int = 0
+    batch_trials: int = 0
 
 
 class IPMState(NamedTuple):
@@ -98,6 +103,15 @@ class IPMState(NamedTuple):
     theta_best: Array  # max |c| at the last 10 % improvement of the constraint violation
     it_best: Array  # the iteration of that improvement
     acc_count: Array  # acceptable iterations in a row
+    factorizations: Array  # Cholesky attempts of the last call (inertia correction included)
+    trials: Array  # line-search trial points of the last call (second-order corrections included)
+    phase: Array  # 0: next call starts an iteration; 1: it resumes the inertia correction; 2: the line search
+    delta_try: Array  # phase 1: the next inertia attempt's delta_w ...
+    inertia_k: Array  # ... and its index in the schedule
+    dz: Array  # phase 2: the Newton step (primal, constraint multipliers) being searched along ...
+    dlam: Array
+    ls_a: Array  # ... the next trial step size and the trials made
+    ls_k: Array
 
 
 class IPMResult(NamedTuple):
@@ -142,41 +156,46 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         comp = jnp.maximum(jnp.max(jnp.abs((z - lo) * zl - mu)), jnp.max(jnp.abs((hi - z) * zu - mu)))
         return jnp.maximum(jnp.maximum(jnp.max(jnp.abs(rd)) / sd, jnp.max(jnp.abs(c))), comp / sc)
 
-    def newton(W, sigma, J, JtJ, rz, c, delta_prev):
-        """Primal-dual Newton step with IPOPT's inertia correction, by Cholesky factorisations only.
+    def inertia(W, sigma, JtJ, delta_prev, d_start, k_start, active):
+        """IPOPT's inertia-correction schedule by Cholesky factorisations only, resumable across calls.
 
         With a dual regularisation delta_c > 0 the KKT matrix K = [[H, J^T], [J, -delta_c I]],
         H = W + Sigma + delta_w I, has the inertia (nz, m, 0) exactly when M = H + J^T J / delta_c is positive
         definite (Haynsworth), so one Cholesky of M both tests the inertia and solves K; delta_w follows
-        IPOPT's schedule until it succeeds. The test is conservative for any delta_c: M positive definite
-        implies v^T H v > 0 on null(J), i.e. the unregularised K has the inertia of a local minimiser.
+        IPOPT's schedule (0 first, then delta_prev / 3 or 1e-4, growing 8x or 100x) until it succeeds. The
+        test is conservative for any delta_c: M positive definite implies v^T H v > 0 on null(J), i.e. the
+        unregularised K has the inertia of a local minimiser.
         delta_c trades the conditioning of M against the contraction of the refinement: with 1e-7 the
         refined solve stalled at a relative residual of 1e-6 near the solution (cond(K) ~ 1e14; poor steps,
         2 of 64 random R3M2 tasks at the iteration cap); 1e-5 refines to 1e-15 there but stalls on other
         tasks (one load-sweep task needed 192 iterations); 1e-6 served all (256 random tasks, <= 74
-        iterations). ``refine_steps`` of iterative refinement against the unregularised K recover the
-        Newton step.
-        Returns (dz, dlam, solve_K(rhs), delta_w).
+        iterations).
+        The schedule starts at attempt ``k_start`` (-1: the attempt at 0) with ``d_start`` and makes at most
+        ``o.batch_factorizations`` attempts (0: no limit) while ``active``. Returns (L, ok, d, k, attempts):
+        the last factor, whether it succeeded, the successful (or next) delta, the attempt index reached and
+        the attempts made.
         """
         base = W + jnp.diag(sigma) + JtJ / o.delta_c
-
-        def attempt(d):
-            L = jnp.linalg.cholesky(base + d * jnp.eye(nz))
-            return L, jnp.all(jnp.isfinite(L))
-
-        L0, ok0 = attempt(0.0)
         d_first = jnp.where(delta_prev > 0, jnp.maximum(1e-20, delta_prev / 3.0), 1e-4)
+        cap = o.batch_factorizations if o.batch_factorizations > 0 else 1 << 30
 
         def cond(s):
-            return (~s[1]) & (s[3] < 40)
+            return active & (~s[1]) & (s[3] < 40) & (s[4] < cap)
 
         def body(s):
-            _, _, d, k = s
-            L, ok = attempt(d)
-            return L, ok, jnp.where(ok, d, jnp.where(delta_prev > 0, 8.0 * d, 100.0 * d)), k + 1
+            _, _, d, k, j = s
+            L = jnp.linalg.cholesky(base + d * jnp.eye(nz))
+            ok = jnp.all(jnp.isfinite(L))
+            grown = jnp.where(k < 0, d_first, jnp.where(delta_prev > 0, 8.0 * d, 100.0 * d))
+            return L, ok, jnp.where(ok, d, grown), k + 1, j + 1
 
-        L, _, d, k = jax.lax.while_loop(cond, body, (L0, ok0, d_first, 0))
-        delta_w = jnp.where(k == 0, 0.0, d)
+        start = (jnp.zeros_like(base), jnp.asarray(False), d_start, k_start, 0)
+        return jax.lax.while_loop(cond, body, start)
+
+    def newton(L, W, sigma, J, delta_w, rz, c):
+        """Primal-dual Newton step from the factor L of M = W + Sigma + delta_w I + J^T J / delta_c:
+        ``refine_steps`` of iterative refinement against the unregularised K recover it.
+        Returns (dz, dlam, solve_K(rhs))."""
         H = W + jnp.diag(sigma) + delta_w * jnp.eye(nz)
 
         def solve_reg(rhs):
@@ -203,10 +222,15 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             return best
 
         sol = ksolve(-jnp.concatenate([rz, c]))
-        return sol[:nz], sol[nz:], ksolve, delta_w
+        return sol[:nz], sol[nz:], ksolve
 
     def step(state: IPMState, task: Task) -> IPMState:
-        z, lam, zl, zu, mu = state.z, state.lam, state.zl, state.zu, state.mu
+        """One call: a whole iteration, or (with ``batch_factorizations`` / ``batch_trials`` set) the part of
+        one that fits the per-call budget; a member whose inertia correction or line search is not done
+        yet keeps it in ``phase`` and resumes at the next call from the same point (same z, so the same
+        derivatives), so its iterates, iteration count and result do not depend on the budget."""
+        z, lam, zl, zu = state.z, state.lam, state.zl, state.zu
+        fresh, resumed_inertia, searching = state.phase == 0, state.phase == 1, state.phase == 2
         lo, hi = tr.z_bounds(task)
         d = tr.derivatives(z, lam, task)
         c, J = d.c, tr.dense_jacobian(d.jac)
@@ -216,24 +240,40 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         better = err0 < state.best_err
         improved = cmax0 < 0.9 * state.theta_best
 
-        # barrier update (possibly several at once, as IPOPT does)
+        # barrier update (possibly several at once, as IPOPT does), at the start of an iteration only
         def mu_next(mu_):
             return jnp.maximum(mu_floor, jnp.minimum(o.kappa_mu * mu_, mu_**o.theta_mu))
 
         def dec_cond(s):
             mu_, k = s
-            return (kkt_error(z, lam, zl, zu, c, J, mu_, task) <= o.kappa_eps * mu_) & (mu_ > mu_floor) & (k < 5)
+            return (
+                fresh & (kkt_error(z, lam, zl, zu, c, J, mu_, task) <= o.kappa_eps * mu_) & (mu_ > mu_floor) & (k < 5)
+            )
 
-        mu_old = mu
-        mu, _ = jax.lax.while_loop(dec_cond, lambda s: (mu_next(s[0]), s[1] + 1), (mu, 0))
-        mu_changed = mu != mu_old
+        mu, _ = jax.lax.while_loop(dec_cond, lambda s: (mu_next(s[0]), s[1] + 1), (state.mu, 0))
+        mu_changed = mu != state.mu
+        filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
 
         dl, du = z - lo, hi - z
         sigma = zl / dl + zu / du
         W = _dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
         g = tr.objective_grad(z, task)
         rz = g + J.T @ lam - mu / dl + mu / du
-        dz, dlam, ksolve, delta_w = newton(W, sigma, J, tr.jacobian_gram(d.jac), rz, c, state.delta_w)
+        L, ok, d_next, k_att, factorizations = inertia(
+            W,
+            sigma,
+            tr.jacobian_gram(d.jac),
+            state.delta_w,
+            jnp.where(resumed_inertia, state.delta_try, 0.0),
+            jnp.where(resumed_inertia, state.inertia_k, -1),
+            ~searching,
+        )
+        # the step exists once the schedule succeeded or ran out (a failed factor gives a non-finite step)
+        direction_now = (~searching) & (ok | (k_att >= 40))
+        delta_w = jnp.where(searching, state.delta_w, jnp.where(k_att == 0, 0.0, d_next))
+        dz_n, dlam_n, ksolve = newton(L, W, sigma, J, delta_w, rz, c)
+        dz = jnp.where(searching, state.dz, dz_n)
+        dlam = jnp.where(searching, state.dlam, dlam_n)
         dzl = mu / dl - zl - (zl / dl) * dz
         dzu = mu / du - zu + (zu / du) * dz
 
@@ -247,7 +287,6 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         a_dual = jnp.minimum(max_step(zl, dzl), max_step(zu, dzu))
 
         # ---- filter line search (Waechter & Biegler 2006) on (theta = |c|_1, phi = barrier objective) ----
-        filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
         theta0 = jnp.sum(jnp.abs(c))
         phi0 = barrier(z, mu, task)
         dphi = jnp.dot(g - mu / dl + mu / du, dz)
@@ -268,11 +307,14 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             ok = finite & (theta_t <= theta_max) & (~in_filter) & jnp.where(switching, armijo, suff)
             return ok, switching & armijo, ct, theta_t
 
+        can_search = searching | direction_now
+        trial_cap = o.batch_trials if o.batch_trials > 0 else 1 << 30
+
         def ls_cond(s):
-            return (~s[2]) & (s[1] < o.max_backtracks)
+            return can_search & (~s[2]) & (s[1] < o.max_backtracks) & (s[5] < trial_cap)
 
         def ls_body(s):
-            a, k, _, _, _ = s
+            a, k, _, _, _, n_trials = s
             zt = z + a * dz
             ok, f_type, ct, theta_t = judge(zt, a)
 
@@ -294,19 +336,23 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
                 accepted,
                 jnp.where(use_soc, zs, zt),
                 jnp.where(use_soc, f_type_s, f_type),
+                n_trials + 1 + try_soc,
             )
 
         # a step that changes z only at round-off level is taken in full, without a search (IPOPT's tiny step)
-        tiny = jnp.max(jnp.abs(dz) / (1.0 + jnp.abs(z))) < 10.0 * EPS
-        a, _, accepted, z_new, f_type = jax.lax.while_loop(
-            ls_cond, ls_body, (a_max, jnp.where(tiny, o.max_backtracks, 0), tiny, z + a_max * dz, tiny)
+        tiny = (~searching) & (jnp.max(jnp.abs(dz) / (1.0 + jnp.abs(z))) < 10.0 * EPS)
+        a0 = jnp.where(searching, state.ls_a, a_max)
+        k0 = jnp.where(searching, state.ls_k, jnp.where(tiny, o.max_backtracks, 0))
+        a, k_ls, accepted, z_new, f_type, trials = jax.lax.while_loop(
+            ls_cond, ls_body, (a0, k0, tiny, z + a0 * dz, tiny, 0)
         )
+        complete = can_search & (accepted | (k_ls >= o.max_backtracks))
         # no acceptable step (IPOPT would enter restoration): take the smallest trial step and go on
         z_new = jnp.where(accepted, z_new, z + a * dz)
         # augment the filter after steps that were not f-type
         entry = jnp.array([(1 - 1e-5) * theta0, phi0 - 1e-8 * theta0])
         slot = state.it % filt.shape[0]
-        filt = jnp.where(f_type & accepted, filt, filt.at[slot].set(entry))
+        filt_new = jnp.where(f_type & accepted, filt, filt.at[slot].set(entry))
         lam_new = lam + a * dlam
         zl_new = zl + a_dual * dzl
         zu_new = zu + a_dual * dzu
@@ -323,28 +369,44 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         acc_count = jnp.where(err0 <= o.acceptable_tol, state.acc_count + 1, 0)
         settled = (o.acceptable_iter > 0) & (acc_count >= o.acceptable_iter)  # stuck at the acceptable level
         code = jnp.where(finite, jnp.where(stalled, 5, jnp.where(settled, 4, -1)), 3)
-        new = IPMState(
-            jnp.where(finite, z_new, z),
-            jnp.where(finite, lam_new, lam),
-            jnp.where(finite, zl_new, zl),
-            jnp.where(finite, zu_new, zu),
-            mu,
-            delta_w,
-            state.it + 1,
-            err0,
-            code,
-            filt,
-            state.theta_init,
-            jnp.where(better, err0, state.best_err),
-            jnp.where(better, z, state.best_z),
-            jnp.where(better, lam, state.best_lam),
-            jnp.where(improved, cmax0, state.theta_best),
-            jnp.where(improved, state.it, state.it_best),
-            acc_count,
+        work = {"factorizations": factorizations, "trials": trials}
+        new = state._replace(
+            z=jnp.where(finite, z_new, z),
+            lam=jnp.where(finite, lam_new, lam),
+            zl=jnp.where(finite, zl_new, zl),
+            zu=jnp.where(finite, zu_new, zu),
+            mu=mu,
+            delta_w=delta_w,
+            it=state.it + 1,
+            err=err0,
+            code=code,
+            filt=filt_new,
+            best_err=jnp.where(better, err0, state.best_err),
+            best_z=jnp.where(better, z, state.best_z),
+            best_lam=jnp.where(better, lam, state.best_lam),
+            theta_best=jnp.where(improved, cmax0, state.theta_best),
+            it_best=jnp.where(improved, state.it, state.it_best),
+            acc_count=acc_count,
+            phase=jnp.asarray(0),
+            **work,
+        )
+        # an unfinished iteration: the barrier and filter of its start, and where to resume
+        pending = state._replace(
+            mu=mu,
+            filt=filt,
+            delta_w=jnp.where(direction_now, delta_w, state.delta_w),
+            phase=jnp.where(can_search, 2, 1),
+            delta_try=d_next,
+            inertia_k=k_att,
+            dz=dz,
+            dlam=dlam,
+            ls_a=a,
+            ls_k=k_ls,
+            **work,
         )
         # a converged point stays as it is (only its status changes)
         kept = state._replace(err=err0, code=jnp.asarray(0))
-        return jax.tree.map(lambda a, b: jnp.where(done, a, b), kept, new)
+        return jax.tree.map(lambda x, y, w: jnp.where(done, x, jnp.where(complete, y, w)), kept, new, pending)
 
     def converged(state: IPMState, task: Task):
         c, jac = tr.first_derivatives(state.z, task)
@@ -381,6 +443,15 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             lam0,
             jnp.asarray(jnp.inf),
             jnp.asarray(0),
+            jnp.asarray(0),
+            jnp.asarray(0),
+            jnp.asarray(0),
+            jnp.asarray(0),
+            jnp.asarray(0.0),
+            jnp.asarray(-1),
+            jnp.zeros_like(z),
+            jnp.zeros_like(lam0),
+            jnp.asarray(0.0),
             jnp.asarray(0),
         )
 
