@@ -77,6 +77,8 @@ def run(
         "status_counts": {STATUS_CODES[int(c)]: int(np.sum(codes == c)) for c in np.unique(codes)},
         "iterations_max": int(its.max()),
         "iterations_median": float(np.median(its)),
+        "factorizations_per_iteration": float(np.sum(res.factorizations) / max(1, its.sum())),
+        "trials_per_iteration": float(np.sum(res.trials) / max(1, its.sum())),
         "tf_table_task_member0": float(tf[0]),
         "tf_min": float(tf.min()),
         "tf_max": float(tf.max()),

@@ -55,9 +55,10 @@ def measure(base, size: int, warm_steps: int, repeats: int, row: dict, save) -> 
     t0 = time.perf_counter()
     factorizations, trials = [], []
     for _ in range(warm_steps):
+        f0, t0_ = np.asarray(state.factorizations), np.asarray(state.trials)
         state = jax.block_until_ready(step(state, tasks))
-        factorizations.append(np.asarray(state.factorizations))
-        trials.append(np.asarray(state.trials))
+        factorizations.append(np.asarray(state.factorizations) - f0)
+        trials.append(np.asarray(state.trials) - t0_)
     z, lam = state.z, state.lam
     row.update(batch=size, nz=tr.nz, ncon=tr.ncon, warm_steps_s=time.perf_counter() - t0)
     f, t = np.stack(factorizations), np.stack(trials)  # (steps, B)

@@ -41,6 +41,10 @@ def test_bounded_work_per_call_keeps_each_tasks_own_solve(queue):
     assert [s.status for s in cont] == [s.status for s in solo]
     assert [s.iterations for s in cont] == [s.iterations for s in solo]
     np.testing.assert_allclose([s.tf for s in cont], [s.tf for s in solo], rtol=1e-12, atol=0)
+    # the same work, spread over more calls: every Cholesky attempt and line-search trial of each solve
+    for key in ("factorizations", "line_search_trials"):
+        assert [s.timings[key] for s in cont] == [s.timings[key] for s in solo]
+    assert all(s.timings["factorizations"] >= s.iterations for s in solo)
     # the limit took effect: the same iterations needed more calls, so more rounds
     assert cont[0].timings["rounds"] > free[0].timings["rounds"]
 

@@ -139,6 +139,8 @@ def run_continuous(
         "code": np.zeros(n, np.int32),
         "kkt_error": np.zeros(n),
         "mu": np.zeros(n),
+        "factorizations": np.zeros(n, np.int64),
+        "trials": np.zeros(n, np.int64),
     }
     t0 = time.perf_counter()
     batch = main

@@ -103,8 +103,8 @@ class IPMState(NamedTuple):
     theta_best: Array  # max |c| at the last 10 % improvement of the constraint violation
     it_best: Array  # the iteration of that improvement
     acc_count: Array  # acceptable iterations in a row
-    factorizations: Array  # Cholesky attempts of the last call (inertia correction included)
-    trials: Array  # line-search trial points of the last call (second-order corrections included)
+    factorizations: Array  # Cholesky attempts so far (inertia correction included)
+    trials: Array  # line-search trial points so far (second-order corrections included)
     phase: Array  # 0: next call starts an iteration; 1: it resumes the inertia correction; 2: the line search
     delta_try: Array  # phase 1: the next inertia attempt's delta_w ...
     inertia_k: Array  # ... and its index in the schedule
@@ -121,6 +121,8 @@ class IPMResult(NamedTuple):
     code: Array
     kkt_error: Array
     mu: Array
+    factorizations: Array  # Cholesky attempts of the solve
+    trials: Array  # line-search trial points of the solve
 
 
 register_types(IPMResult)
@@ -369,7 +371,7 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
         acc_count = jnp.where(err0 <= o.acceptable_tol, state.acc_count + 1, 0)
         settled = (o.acceptable_iter > 0) & (acc_count >= o.acceptable_iter)  # stuck at the acceptable level
         code = jnp.where(finite, jnp.where(stalled, 5, jnp.where(settled, 4, -1)), 3)
-        work = {"factorizations": factorizations, "trials": trials}
+        work = {"factorizations": state.factorizations + factorizations, "trials": state.trials + trials}
         new = state._replace(
             z=jnp.where(finite, z_new, z),
             lam=jnp.where(finite, lam_new, lam),
@@ -475,6 +477,8 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
             code,
             jnp.where(best, s.best_err, err),
             s.mu,
+            s.factorizations,
+            s.trials,
         )
 
     def running(s: IPMState):
@@ -517,7 +521,12 @@ def solve_ipm(
         wall_s=wall_s,
         compile_s=compile_s,
         multipliers=np.asarray(res.lam),
-        timings={"kkt_error": float(res.kkt_error), "final_mu": float(res.mu)},
+        timings={
+            "kkt_error": float(res.kkt_error),
+            "final_mu": float(res.mu),
+            "factorizations": int(res.factorizations),
+            "line_search_trials": int(res.trials),
+        },
         open_loop=open_loop,
     )
 
@@ -622,7 +631,13 @@ def solve_ipm_batch(
                 wall_s=wall_s,
                 compile_s=compile_s,
                 multipliers=np.asarray(res.lam[i]),
-                timings={"kkt_error": float(res.kkt_error[i]), "batch_size": len(problems), **how},
+                timings={
+                    "kkt_error": float(res.kkt_error[i]),
+                    "factorizations": int(res.factorizations[i]),
+                    "line_search_trials": int(res.trials[i]),
+                    "batch_size": len(problems),
+                    **how,
+                },
                 open_loop=open_loop,
             )
         )
