@@ -5,6 +5,7 @@
 # Usage: bash bench/gpu_all.sh MODE SLOTS RUNS SIZES...   e.g.
 #   bash bench/gpu_all.sh continuous 1024 1 8192      (1024 slots working through a queue of 8192 tasks)
 #   bash bench/gpu_all.sh vmap 0 2 1 64 1024           (lock-step; RUNS 2 times the second run after compile)
+#   bash bench/gpu_all.sh parts 0 0 1024                (where one batched iteration of 1024 members spends its time)
 # Each batch shape compiles anew (~70 s R3M2, ~120 s R3M1 on the H100): keep one call under 10 minutes.
 # ROBOTS (default "r3m2 r3m1"), LIMIT (seconds per robot, default 280) and ACC_ITER (IPMOptions.acceptable_iter,
 # default 0; its value is added to the file name when set), BATCH_F and BATCH_T (IPMOptions.batch_factorizations and
@@ -20,6 +21,11 @@ card=$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1 | grep -o -i 
 python -c "import jax; print(jax.__version__, jax.devices())"
 quiet() { grep -v -i "constant fold\|slow_operation\|dynamic-slice\|necessarily a bug\|XLA_FLAGS\|operation took\|^$"; }
 for robot in ${ROBOTS:-r3m2 r3m1}; do
+  if [ "$mode" = parts ]; then  # one batched iteration by parts (bench/bench_ipm_parts.py), SIZES as batch sizes
+    timeout "${LIMIT:-280}" python bench/bench_ipm_parts.py --robot "$robot" --batch $sizes \
+      --out "$out/ipm_parts_${robot}_gpu_${card:-gpu}_${sizes// /_}.json" 2>&1 | quiet
+    continue
+  fi
   tag=$mode; [ "$mode" = continuous ] && tag=continuous$slots
   [ "${ACC_ITER:-0}" != 0 ] && tag=${tag}_acc${ACC_ITER}
   [ "${BATCH_F:-0}${BATCH_T:-0}" != 00 ] && tag=${tag}_f${BATCH_F:-0}t${BATCH_T:-0}
