@@ -21,7 +21,7 @@ import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
 from jaxocp.solution import BOUND_TOL, DEFECT_TOL, verification_arrays
 from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions, run_ipm_batch
 from jaxocp.sweep import random_tasks
-from jaxocp.transcription import build, task_of
+from jaxocp.transcription import build, tasks_of
 
 import jax
 import jax.numpy as jnp
@@ -43,7 +43,7 @@ def run(
     base = jaxocp.preset(robot, nodes=nodes, dynamics=dynamics).replace(effort_weight=effort)
     problems = random_tasks(base, size)
     tr = build(problems[0])
-    batch = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
+    batch = tasks_of(problems)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
     res, compile_s, first_s, how = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots)  # compile
     wall_s = first_s

@@ -20,7 +20,7 @@ from pathlib import Path
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
 from jaxocp.solvers.ipm import IPMOptions, _dense_hessian, make_ipm
 from jaxocp.sweep import random_tasks
-from jaxocp.transcription import build, task_of
+from jaxocp.transcription import build, tasks_of
 
 import jax
 import jax.numpy as jnp
@@ -48,7 +48,7 @@ def measure(base, size: int, warm_steps: int, repeats: int, row: dict, save) -> 
     tr = build(problems[0])
     o = IPMOptions()
     solve = make_ipm(tr, o)
-    tasks = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
+    tasks = tasks_of(problems)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
     state = jax.vmap(solve.init)(tasks, z0, jnp.zeros((size, tr.ncon)), jnp.full(size, o.mu_init))
     step = jax.jit(jax.vmap(solve.step))

@@ -40,6 +40,7 @@ from jaxocp.dynamics.base import RHS, Array, Dynamics
 from jaxocp.mesh import Mesh, in_batches
 from jaxocp.problem import TimeOptimalProblem
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -88,6 +89,11 @@ def task_of(problem: TimeOptimalProblem) -> Task:
         jnp.asarray(problem.tf_bounds, f64),
         jnp.asarray(problem.effort_weight, f64),
     )
+
+
+def tasks_of(problems) -> Task:
+    """The tasks of ``problems`` stacked along a leading axis (what a batched solve takes)."""
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
 
 
 def _probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale):

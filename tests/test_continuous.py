@@ -59,13 +59,12 @@ def test_more_slots_than_tasks_and_bad_slots(queue):
 def test_tail_batch_keeps_each_tasks_own_solve(queue):
     # 4 slots with a tail batch of 2: the last running tasks move to the smaller compiled batch mid-solve
     from jaxocp.solvers.ipm import run_ipm_batch
-    from jaxocp.transcription import build, task_of
+    from jaxocp.transcription import build, tasks_of
 
-    import jax
     import jax.numpy as jnp
 
     tr = build(queue[0])
-    tasks = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in queue])
+    tasks = tasks_of(queue)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in queue]))
     res, _, _, info = run_ipm_batch(tr, tasks, z0, batch_mode="continuous", slots=4, tail_slots=2)
     solo = jaxocp.solve_batch(queue, batch_mode="map", effort_phase="off")

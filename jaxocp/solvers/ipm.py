@@ -34,7 +34,7 @@ from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution, make_solution
 from jaxocp.solvers import batching
 from jaxocp.solvers._compile import compile_and_run, structure_key
-from jaxocp.transcription import Task, Transcription, build, task_of
+from jaxocp.transcription import Task, Transcription, build, task_of, tasks_of
 
 import jax
 import jax.numpy as jnp
@@ -614,7 +614,7 @@ def solve_ipm_batch(
                 "shares them (only q0, qf, qd0, qdf, load_kg, tf_guess, tf_bounds and effort_weight may vary)"
             )
     tr = build(first)
-    tasks = jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
+    tasks = tasks_of(problems)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
     res, compile_s, wall_s, how = run_ipm_batch(tr, tasks, z0, options, devices, batch_mode, lam0, slots)
     res = jax.device_get(res)
