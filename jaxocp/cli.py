@@ -11,6 +11,7 @@ import time
 import warnings
 from pathlib import Path
 
+from jaxocp import executable_store
 from jaxocp.errors import JaxocpInputError
 
 import numpy as np
@@ -767,6 +768,7 @@ def entry() -> None:
     flushed (XLA freeing every loaded executable at exit took ~0.6 s of a ~5 s warm ``jaxocp solve r3m2``).
     An exception (``--debug``) still unwinds and prints its traceback as usual."""
     code = main()
+    executable_store.write_manifest()  # what the next run of this command prefetches
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

@@ -22,7 +22,8 @@ from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
 
-import jaxocp._setup as _setup
+import jaxocp._setup  # noqa: F401  (x64 and the cache folder before jax is used)
+from jaxocp import executable_store
 
 import jax
 import numpy as np
@@ -52,8 +53,8 @@ CODE_KEY = _code_key()
 
 
 def export_dir() -> Path | None:
-    """Folder of the stored exports (beside XLA's cache), or None when the cache is off."""
-    return None if _setup.CACHE_DIR is None else Path(_setup.CACHE_DIR + "-export")
+    """Folder of the stored exports and executables (beside XLA's cache), or None when the cache is off."""
+    return executable_store.folder()
 
 
 def register_types(*types) -> None:
@@ -96,8 +97,8 @@ class CachedFunction:
         sig = _signature(args)
         call = self._calls.get(sig)
         if call is None:
-            call = self._calls[sig] = jax.jit(self._exported(args, sig).call)
             t0 = time.perf_counter()
+            call = self._calls[sig] = self._compiled(args, sig)
             out = jax.block_until_ready(call(*args))
             STATS["compile_s"] += time.perf_counter() - t0
             return out
@@ -106,15 +107,20 @@ class CachedFunction:
     def compile(self, *args) -> Callable:
         """Ahead-of-time compiled executable for these (concrete, strongly typed) arguments."""
         t0 = time.perf_counter()
-        if self.key is None:
-            exe = self._plain().lower(*args).compile()
-        else:
-            exe = jax.jit(self._exported(args, _signature(args)).call).lower(*args).compile()
+        exe = self._plain().lower(*args).compile() if self.key is None else self._compiled(args, _signature(args))
         STATS["compile_s"] += time.perf_counter() - t0
         return exe
 
-    def _exported(self, args, sig: tuple):
+    def _compiled(self, args, sig: tuple):
+        """The executable: from the store (prefetched by the CLI, or read now), else compiled from the stored
+        (or a new) trace and stored."""
         digest = hashlib.sha256(f"{CODE_KEY}|{jax.default_backend()}|{self.key}|{sig}".encode()).hexdigest()[:32]
+        exe = executable_store.load(digest)
+        if exe is None:
+            exe = executable_store.compile_and_save(digest, self._exported(args, digest).call, args)
+        return exe
+
+    def _exported(self, args, digest: str):
         folder = export_dir()
         path = None if folder is None else folder / f"{digest}.jaxexport"
         if path is not None and path.is_file():

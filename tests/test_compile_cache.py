@@ -19,10 +19,11 @@ _RUN = """
 import json, sys
 import jaxocp
 from jaxocp.compile_cache import STATS
+from jaxocp.executable_store import STATS as STORED
 from jaxocp.dynamics.base import TRACE_COUNTS
 p = jaxocp.preset("r3m2", dynamics="ref", nodes=9)
 s = jaxocp.solve(p, solver=sys.argv[1], open_loop=False)
-print(json.dumps({"tf": repr(s.tf), "z": s.z.tolist(), "status": s.status, "stats": STATS,
+print(json.dumps({"tf": repr(s.tf), "z": s.z.tolist(), "status": s.status, "stats": STATS, "stored": STORED,
                   "traces": TRACE_COUNTS, "timings": s.timings}))
 """
 
@@ -40,12 +41,15 @@ def test_warm_process_traces_nothing_and_agrees_bit_for_bit(tmp_path, solver):
     cold = _fresh_process(cache, solver)
     warm = _fresh_process(cache, solver)
     assert cold["stats"]["exported"] > 0 and cold["traces"]["second_order"] >= 1
-    # warm loads what it runs; ipm's warm start also skips the sparsity probe's executables (pattern on disk)
-    assert warm["stats"]["exported"] == 0 and 1 <= warm["stats"]["loaded"] <= cold["stats"]["exported"]
+    assert cold["stored"]["stored_loaded"] == 0
+    # warm runs the stored executables: nothing traced, no trace even loaded; ipm's warm start also skips the
+    # sparsity probe's executables (pattern on disk)
+    assert warm["stats"]["exported"] == 0 and warm["stats"]["loaded"] == 0
+    assert 1 <= warm["stored"]["stored_loaded"] <= cold["stats"]["exported"]
     assert warm["traces"]["second_order"] == 0  # the node Hessian pass was not traced again
     assert warm["stats"]["trace_s"] == 0.0
     assert warm["tf"] == cold["tf"] and warm["z"] == cold["z"] and warm["status"] == "converged"
-    for key in ("build_s", "solve_s", "verification_s", "traced_s", "compiled_s"):
+    for key in ("build_s", "solve_s", "verification_s", "traced_s", "compiled_s", "executables_loaded"):
         assert key in warm["timings"]
 
 
@@ -79,3 +83,43 @@ def test_changed_mass_never_reuses_a_stale_executable(tmp_path):
         np.testing.assert_allclose(qdd, data.qacc, rtol=1e-10)
         got.append(qdd)
     assert np.max(np.abs(got[0] - got[1])) > 1e-3
+
+
+def test_cli_prefetches_what_its_last_run_used_and_agrees_bit_for_bit(tmp_path):
+    """The second run of one CLI command loads its executables in the background while MJX imports
+    (jaxocp.executable_store.prefetch) and gives the same trajectory as the first."""
+    env = {**os.environ, "JAXOCP_CACHE_DIR": str(tmp_path / "xla")}
+    cmd = [sys.executable, "-m", "jaxocp.cli", "solve", "r3m2", "--dynamics", "ref", "--nodes", "9", "--json"]
+    runs = []
+    for _ in range(2):
+        res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+        assert res.returncode == 0, res.stderr
+        runs.append(json.loads(res.stdout))
+    cold, warm = (r["timings"] for r in runs)
+    assert cold["executables_loaded"] == 0 and cold["prefetched_used"] == 0
+    assert warm["prefetched_used"] >= 1 and warm["executables_loaded"] >= warm["prefetched_used"]
+    assert warm["traced_s"] == 0.0
+    assert all(runs[1][k] == runs[0][k] for k in ("tf", "q", "qd", "u", "tau"))
+
+
+def test_store_never_keeps_an_executable_xla_served_from_its_cache(tmp_path):
+    """XLA:CPU re-serialises an executable it loaded from its persistent cache without the object code; such a
+    file would fail when run, so it is not stored. A damaged file is dropped and compiled again."""
+    from jaxocp import executable_store
+
+    import jax
+    import jax.numpy as jnp
+
+    digest = f"test{os.getpid()}{tmp_path.name}"[:32]
+    x = jnp.linspace(0.0, 1.0, 5)
+    fn = jax.jit(lambda v: jnp.sin(v) * 3.0 + v)
+    first = executable_store.compile_and_save(digest, fn, (x,))
+    stored = executable_store._path(digest)
+    assert stored.is_file()  # a fresh compile is kept
+    stored.unlink()
+    jax.clear_caches()  # the next compile is served by XLA's persistent cache
+    second = executable_store.compile_and_save(digest, fn, (x,))
+    assert not stored.is_file()
+    np.testing.assert_array_equal(first(x), second(x))
+    stored.write_bytes(b"not an executable")
+    assert executable_store.load(digest) is None and not stored.is_file()

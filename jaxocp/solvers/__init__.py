@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+from jaxocp import executable_store
 from jaxocp.compile_cache import STATS
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import interpolate
@@ -102,6 +103,7 @@ def solve(
 
 def _solve_once(problem, solver, warm_start, options, open_loop) -> Solution:
     before = dict(STATS)
+    stored_before = dict(executable_store.STATS)
     t0 = time.perf_counter()
     tr = build(problem)
     build_s = time.perf_counter() - t0
@@ -138,6 +140,9 @@ def _solve_once(problem, solver, warm_start, options, open_loop) -> Solution:
         traced_s=STATS["trace_s"] - before["trace_s"],
         export_loaded_s=STATS["load_s"] - before["load_s"],
         compiled_s=STATS["compile_s"] - before["compile_s"],
+        executables_loaded=executable_store.STATS["stored_loaded"] - stored_before["stored_loaded"],
+        prefetched_used=executable_store.STATS["prefetch_used"] - stored_before["prefetch_used"],
+        prefetch_wait_s=executable_store.STATS["prefetch_wait_s"] - stored_before["prefetch_wait_s"],
     )
     return sol
 

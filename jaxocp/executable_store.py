@@ -1,0 +1,220 @@
+"""Compiled executables kept on disk beside the stored traces, and loaded ahead of need by the CLI.
+
+A warm ``jaxocp`` command spends most of its time after ``import jaxocp`` waiting for XLA to load the node
+executables (R3M2's node Hessian: 11.9 MB, ~1.7 s on this 2-core CPU, almost all of it rebuilding the HLO module
+and the thunk graph). Those loads need only jax, not MuJoCo or the rest of jaxocp. So each :class:`CachedFunction
+<jaxocp.compile_cache.CachedFunction>` also stores its compiled executable (``jax.experimental.
+serialize_executable``) under its content digest, the CLI writes a manifest of the digests a command used, and
+the next run of the same command starts loading them in background threads right after ``import jax``
+(:func:`prefetch`, from :mod:`jaxocp._setup`), while the main thread imports MuJoCo MJX and the rest.
+
+An executable is only ever used under the digest it was stored with (the function's content key, argument
+shapes, jaxocp's code and the jax/jaxlib/MuJoCo versions, see :mod:`jaxocp.compile_cache`) and this machine's
+CPU (:data:`HOST_KEY`: XLA:CPU compiles for the host's instruction set). A manifest is only a hint of what to
+load early: a stale one costs load time, never a wrong result. ``JAXOCP_PREFETCH=0`` turns the prefetch off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pickle
+import platform
+import sys
+import threading
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+
+import jaxocp._setup as _setup
+
+STATS = {"stored_loaded": 0, "prefetched": 0, "prefetch_used": 0, "prefetch_wait_s": 0.0}
+"""Per process: executables loaded from this store (prefetched ones included), loads a prefetch started, those
+of them a function used, and seconds spent waiting for a prefetch to finish."""
+
+_PREFETCH: dict[str, Future] = {}
+_USED: list[str] = []
+_LOCK = threading.Lock()
+
+
+def _host_key() -> str:
+    """The CPU's model and instruction-set flags (Linux), else the machine type: executables are not portable."""
+    text = platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith(("model name", "flags")):
+                text += line
+            if line.startswith("flags"):
+                break
+    except OSError:
+        pass
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
+
+
+HOST_KEY = _host_key()
+
+
+def folder() -> Path | None:
+    """Where executables and manifests live (beside XLA's cache), or None when the cache is off."""
+    return None if _setup.CACHE_DIR is None else Path(_setup.CACHE_DIR + "-export")
+
+
+def _path(digest: str) -> Path | None:
+    base = folder()
+    return None if base is None else base / f"{digest}-{HOST_KEY}.xlaexe"
+
+
+def _linalg_kernels_ready() -> None:
+    """Register jaxlib's LAPACK kernels, as the lowering of a linalg op (or of a ``jax.export`` call) does:
+    a deserialised executable with a LAPACK custom call (a Cholesky, a solve) crashes without them."""
+    if getattr(_linalg_kernels_ready, "done", False):
+        return
+    import jax
+    import numpy as np
+
+    with _LOCK:
+        if not getattr(_linalg_kernels_ready, "done", False):
+            jax.jit(jax.numpy.linalg.cholesky).lower(np.eye(2))
+            _linalg_kernels_ready.done = True
+
+
+def _read(path: Path):
+    """The Compiled executable stored at ``path`` (None: absent or unreadable)."""
+    from jax.experimental.serialize_executable import deserialize_and_load
+
+    try:
+        payload, in_tree, out_tree = pickle.loads(path.read_bytes())
+        _linalg_kernels_ready()
+        return deserialize_and_load(payload, in_tree, out_tree)
+    except FileNotFoundError:
+        return None
+    except Exception:  # noqa: BLE001  (truncated, foreign or from another jaxlib: compile again)
+        path.unlink(missing_ok=True)
+        return None
+
+
+def load(digest: str):
+    """The stored executable for ``digest`` (waiting for its prefetch if one runs), or None."""
+    with _LOCK:
+        _USED.append(digest)
+        future = _PREFETCH.pop(digest, None)
+    if future is not None:
+        t0 = time.perf_counter()
+        exe = future.result()
+        STATS["prefetch_wait_s"] += time.perf_counter() - t0
+        STATS["prefetch_used"] += exe is not None
+    else:
+        path = _path(digest)
+        exe = None if path is None else _read(path)
+    if exe is not None:
+        STATS["stored_loaded"] += 1
+    return exe
+
+
+_THREAD = threading.local()
+
+
+def _on_event(event: str, **_) -> None:
+    if event == "/jax/compilation_cache/cache_hits":
+        _THREAD.cache_hit = True
+
+
+def compile_and_save(digest: str, fn, args):
+    """Compile ``fn`` for ``args`` and store the executable under ``digest``.
+
+    The jit is named after the digest, so XLA's persistent cache keeps it under a key of its own. An executable
+    XLA served from that cache is not stored: XLA:CPU re-serialises a loaded executable without its object code,
+    and such a file would fail when run ("Function ... not found")."""
+    import jax
+
+    if not getattr(_on_event, "registered", False):
+        jax.monitoring.register_event_listener(_on_event)
+        _on_event.registered = True
+
+    def named(*a):
+        return fn(*a)
+
+    named.__name__ = named.__qualname__ = f"jaxocp_{digest[:16]}"
+    _THREAD.cache_hit = False
+    compiled = jax.jit(named).lower(*args).compile()
+    if not _THREAD.cache_hit:
+        _save(digest, compiled)
+    return compiled
+
+
+def _save(digest: str, compiled) -> None:
+    """Store a ``jax.stages.Compiled`` under ``digest`` (atomically; silently skipped where XLA can't)."""
+    from jax.experimental.serialize_executable import serialize
+
+    path = _path(digest)
+    if path is None:
+        return
+    try:
+        blob = pickle.dumps(serialize(compiled))
+    except Exception:  # noqa: BLE001  (an executable XLA cannot serialise: it is compiled in each process)
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{time.monotonic_ns()}")
+    tmp.write_bytes(blob)
+    tmp.replace(path)
+
+
+def command_key(argv: list[str]) -> str | None:
+    """A key for a CLI invocation (its arguments), or None when ``argv`` is not the jaxocp CLI: the console
+    script, ``.../jaxocp/cli.py``, or (``argv[0]`` is ``"-m"`` while ``python -m jaxocp.cli`` imports jaxocp)
+    that module in ``sys.orig_argv``."""
+    if not argv:
+        return None
+    prog = Path(argv[0]).parts[-2:]
+    if argv[0] == "-m":
+        orig = getattr(sys, "orig_argv", [])
+        cli = any(a == "-m" and b == "jaxocp.cli" for a, b in zip(orig, orig[1:], strict=False))
+    else:
+        cli = prog[-1:] == ("jaxocp",) or prog == ("jaxocp", "cli.py")
+    return hashlib.sha256("\0".join(argv[1:]).encode()).hexdigest()[:20] if cli else None
+
+
+def _manifest(key: str) -> Path | None:
+    base = folder()
+    return None if base is None else base / f"manifest-{key}-{HOST_KEY}.json"
+
+
+def prefetch(argv: list[str] | None = None, workers: int = 2) -> int:
+    """Start loading, in ``workers`` background threads, the executables the last run of this CLI command used
+    (largest first: the node Hessian is the critical path). Returns how many loads were started."""
+    key = command_key(sys.argv if argv is None else argv)
+    manifest = None if key is None or os.environ.get("JAXOCP_PREFETCH", "1") == "0" else _manifest(key)
+    try:
+        digests = json.loads(manifest.read_text()) if manifest is not None else []
+    except (OSError, ValueError):
+        return 0
+    paths = [(d, p) for d in dict.fromkeys(digests) if (p := _path(d)) is not None and p.is_file()]
+    paths.sort(key=lambda dp: -dp[1].stat().st_size)
+    if not paths:
+        return 0
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="jaxocp-prefetch")
+    with _LOCK:
+        for digest, path in paths:
+            _PREFETCH[digest] = pool.submit(_read, path)
+    pool.shutdown(wait=False)
+    STATS["prefetched"] += len(paths)
+    return len(paths)
+
+
+def write_manifest(argv: list[str] | None = None) -> None:
+    """Record the digests this CLI command loaded or compiled, for the next run's :func:`prefetch`."""
+    key = command_key(sys.argv if argv is None else argv)
+    path = None if key is None else _manifest(key)
+    if path is None or not _USED:
+        return
+    used = list(dict.fromkeys(_USED))
+    try:
+        if json.loads(path.read_text()) == used:
+            return
+    except (OSError, ValueError):
+        pass
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{time.monotonic_ns()}")
+    tmp.write_text(json.dumps(used))
+    tmp.replace(path)
