@@ -1,7 +1,8 @@
 """Start-up cost of the CLI: cold (empty compile cache) and warm (the same command again) wall time of a
 ``jaxocp solve`` process, split into import, model load, build (transcription and sparsity probe), tracing,
 compiling, solve, verification and open-loop check (from the result's ``timings``), beside the wall time of
-``python -c "import jaxocp"``.
+``python -c "import jaxocp"``. ``warm_no_prefetch`` is a third run with ``JAXOCP_PREFETCH=0`` (the stored
+executables load when first called instead of in the background during the import).
 
 Usage: python bench/bench_startup.py [--cases r3m2 r3m2-ipm ...] [--out bench/results/startup_cpu.json]
 """
@@ -29,7 +30,8 @@ CASES = {
     "arm7-mjcf": ["--mjcf", ARM7, "--q0", "key:home", "--qf", "key:ready", "--payload-body", "tool", "--nodes", "15"],
 }
 SPLIT = ("import_s", "model_load_s", "build_s", "traced_s", "export_loaded_s", "compiled_s", "solve_s",
-         "verification_s", "open_loop_s", "total_s")  # fmt: skip
+         "verification_s", "open_loop_s", "total_s", "executables_loaded", "prefetched_used",
+         "prefetch_wait_s")  # fmt: skip
 
 
 def _wall(cmd: list[str], env: dict) -> tuple[float, subprocess.CompletedProcess]:
@@ -56,9 +58,10 @@ def main() -> None:
             env = {**os.environ, "JAXOCP_CACHE_DIR": str(Path(tmp) / name / "xla")}  # cold: an empty cache
             cmd = [sys.executable, "-m", "jaxocp.cli", "solve", *CASES[name], "--json"]
             row = {"command": " ".join(["jaxocp", "solve", *CASES[name]]).replace(str(ROOT) + "/", "")}
-            for phase in ("cold", "warm"):
-                wall, res = _wall(cmd, env)
-                rec = json.loads(res.stdout) if res.stdout.strip() else {}
+            records = {}
+            for phase in ("cold", "warm", "warm_no_prefetch"):
+                wall, res = _wall(cmd, {**env, "JAXOCP_PREFETCH": "0" if phase == "warm_no_prefetch" else "1"})
+                rec = records[phase] = json.loads(res.stdout) if res.stdout.strip() else {}
                 row[phase] = {
                     "wall_s": wall,
                     "status": rec.get("status"),
@@ -66,7 +69,9 @@ def main() -> None:
                     **{k: rec.get("timings", {}).get(k) for k in SPLIT},
                 }
             row["warm_over_import"] = row["warm"]["wall_s"] / result["import_jaxocp_s"]
-            row["bit_identical"] = row["cold"]["tf"] == row["warm"]["tf"]
+            row["bit_identical"] = all(
+                records[p].get(k) == records["cold"].get(k) for p in records for k in ("tf", "q", "qd", "u")
+            )
             result["cases"][name] = row
             print(name, json.dumps(row), flush=True)
             out.write_text(json.dumps(result, indent=1))

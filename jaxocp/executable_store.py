@@ -81,12 +81,16 @@ def _linalg_kernels_ready() -> None:
 
 def _read(path: Path):
     """The Compiled executable stored at ``path`` (None: absent or unreadable)."""
+    import jax
     from jax.experimental.serialize_executable import deserialize_and_load
 
     try:
-        payload, in_tree, out_tree = pickle.loads(path.read_bytes())
+        payload, in_tree, out_tree, device_ids = pickle.loads(path.read_bytes())
+        by_id = {d.id: d for d in jax.devices()}
+        if not set(device_ids) <= set(by_id):  # compiled for devices this process lacks
+            return None
         _linalg_kernels_ready()
-        return deserialize_and_load(payload, in_tree, out_tree)
+        return deserialize_and_load(payload, in_tree, out_tree, execution_devices=[by_id[i] for i in device_ids])
     except FileNotFoundError:
         return None
     except Exception:  # noqa: BLE001  (truncated, foreign or from another jaxlib: compile again)
@@ -151,7 +155,11 @@ def _save(digest: str, compiled) -> None:
     if path is None:
         return
     try:
-        blob = pickle.dumps(serialize(compiled))
+        unloaded = compiled._executable._unloaded_executable
+        if unloaded.host_callbacks:  # a host callback lives in this process only
+            return
+        device_ids = [d.id for d in unloaded.device_list]  # the devices it runs on, in its assignment's order
+        blob = pickle.dumps((*serialize(compiled), device_ids))
     except Exception:  # noqa: BLE001  (an executable XLA cannot serialise: it is compiled in each process)
         return
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -41,12 +41,18 @@ SHARDED_VS_SINGLE = textwrap.dedent(
 
 
 def test_sharded_sweep_equals_single_device_sweep():
+    """Twice: the second process runs the executables the first stored, each on the devices it was compiled for
+    (1, 4 and 2 of the 4), with the same results."""
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4")
-    res = subprocess.run(
-        [sys.executable, "-c", SHARDED_VS_SINGLE], capture_output=True, text=True, timeout=600, env=env
-    )
-    assert res.returncode == 0, res.stderr[-3000:]
-    out = json.loads(res.stdout.strip().splitlines()[-1])
+    outs = []
+    for _ in range(2):
+        res = subprocess.run(
+            [sys.executable, "-c", SHARDED_VS_SINGLE], capture_output=True, text=True, timeout=600, env=env
+        )
+        assert res.returncode == 0, res.stderr[-3000:]
+        outs.append(json.loads(res.stdout.strip().splitlines()[-1]))
+    assert outs[1] == outs[0]
+    out = outs[0]
     assert out["device_count"] == 4
     runs = out["runs"]
     assert (runs["single_map"]["devices"], runs["all_map"]["devices"], runs["two_vmap"]["devices"]) == (1, 4, 2)
