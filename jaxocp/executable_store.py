@@ -24,6 +24,7 @@ import platform
 import sys
 import threading
 import time
+import zlib
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
@@ -70,27 +71,54 @@ def _linalg_kernels_ready() -> None:
     a deserialised executable with a LAPACK custom call (a Cholesky, a solve) crashes without them."""
     if getattr(_linalg_kernels_ready, "done", False):
         return
-    import jax
-    import numpy as np
-
     with _LOCK:
         if not getattr(_linalg_kernels_ready, "done", False):
-            jax.jit(jax.numpy.linalg.cholesky).lower(np.eye(2))
+            try:  # what jax.export's call does for a CPU module
+                from jax._src.lax.linalg import initialize_lapack
+            except ImportError:  # another jax: lower a Cholesky, which registers them too
+                import jax
+                import numpy as np
+
+                jax.jit(jax.numpy.linalg.cholesky).lower(np.eye(2))
+            else:
+                initialize_lapack()
             _linalg_kernels_ready.done = True
 
 
+class _Stored:
+    """A stored executable, compiled for flat argument and result lists, called with the original pytrees.
+
+    The flat form lets a background thread deserialise it while jaxocp is still importing: unpickling the
+    original trees would import jaxocp's NamedTuple types from that thread, half-initialised."""
+
+    def __init__(self, flat, trees: bytes):
+        self.flat = flat
+        self.in_tree, self.out_tree = pickle.loads(trees)
+
+    def __call__(self, *args):
+        import jax
+
+        leaves, tree = jax.tree.flatten((args, {}))
+        if tree != self.in_tree:
+            raise TypeError(f"stored executable called with {tree}, compiled for {self.in_tree}")
+        return jax.tree.unflatten(self.out_tree, self.flat(*leaves))
+
+
 def _read(path: Path):
-    """The Compiled executable stored at ``path`` (None: absent or unreadable)."""
+    """(flat executable, pickled trees) stored at ``path``, or None when absent or unreadable."""
     import jax
     from jax.experimental.serialize_executable import deserialize_and_load
 
     try:
-        payload, in_tree, out_tree, device_ids = pickle.loads(path.read_bytes())
+        rec = pickle.loads(zlib.decompress(path.read_bytes()))  # bytes, ints and lists only
         by_id = {d.id: d for d in jax.devices()}
-        if not set(device_ids) <= set(by_id):  # compiled for devices this process lacks
+        if not set(rec["devices"]) <= set(by_id):  # compiled for devices this process lacks
             return None
         _linalg_kernels_ready()
-        return deserialize_and_load(payload, in_tree, out_tree, execution_devices=[by_id[i] for i in device_ids])
+        flat_in = jax.tree.structure((tuple(range(rec["n_in"])), {}))
+        flat_out = jax.tree.structure(tuple(range(rec["n_out"])))
+        devices = [by_id[i] for i in rec["devices"]]
+        return deserialize_and_load(rec["payload"], flat_in, flat_out, execution_devices=devices), rec["trees"]
     except FileNotFoundError:
         return None
     except Exception:  # noqa: BLE001  (truncated, foreign or from another jaxlib: compile again)
@@ -105,15 +133,16 @@ def load(digest: str):
         future = _PREFETCH.pop(digest, None)
     if future is not None:
         t0 = time.perf_counter()
-        exe = future.result()
+        got = future.result()
         STATS["prefetch_wait_s"] += time.perf_counter() - t0
-        STATS["prefetch_used"] += exe is not None
+        STATS["prefetch_used"] += got is not None
     else:
         path = _path(digest)
-        exe = None if path is None else _read(path)
-    if exe is not None:
-        STATS["stored_loaded"] += 1
-    return exe
+        got = None if path is None else _read(path)
+    if got is None:
+        return None
+    STATS["stored_loaded"] += 1
+    return _Stored(*got)
 
 
 _THREAD = threading.local()
@@ -158,8 +187,15 @@ def _save(digest: str, compiled) -> None:
         unloaded = compiled._executable._unloaded_executable
         if unloaded.host_callbacks:  # a host callback lives in this process only
             return
-        device_ids = [d.id for d in unloaded.device_list]  # the devices it runs on, in its assignment's order
-        blob = pickle.dumps((*serialize(compiled), device_ids))
+        payload, in_tree, out_tree = serialize(compiled)
+        rec = {
+            "payload": payload,  # XLA's executable and the flat argument info: jax types only
+            "trees": pickle.dumps((in_tree, out_tree)),  # these may name jaxocp's types: unpickled at first use
+            "n_in": in_tree.num_leaves,
+            "n_out": out_tree.num_leaves,
+            "devices": [d.id for d in unloaded.device_list],  # what it runs on, in its assignment's order
+        }
+        blob = zlib.compress(pickle.dumps(rec), 1)  # 12.8 -> 2.0 MB for R3M2's node Hessian, 0.04 s to inflate
     except Exception:  # noqa: BLE001  (an executable XLA cannot serialise: it is compiled in each process)
         return
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -101,6 +101,11 @@ def solve(
     return _effort_phase(sol, solver, options, open_loop, effort_tol)
 
 
+STARTUP_KEYS = ("build_s", "traced_s", "export_loaded_s", "compiled_s", "executables_loaded", "prefetched_used",
+                "prefetch_wait_s")  # fmt: skip
+"""``Solution.timings`` entries of start-up work: a two-phase solve reports their sums over both phases."""
+
+
 def _solve_once(problem, solver, warm_start, options, open_loop) -> Solution:
     before = dict(STATS)
     stored_before = dict(executable_store.STATS)
@@ -229,7 +234,7 @@ def _finish(first: Solution, chosen: Solution, report: dict, open_loop: bool) ->
         object.__setattr__(chosen, "problem", first.problem)
         if first.status != "converged":  # t_f is optimal to phase 1's acceptable level only: say so
             object.__setattr__(chosen, "status", first.status)
-        for key in ("build_s", "traced_s", "export_loaded_s", "compiled_s"):
+        for key in STARTUP_KEYS:
             chosen.timings[key] = chosen.timings.get(key, 0.0) + first.timings.get(key, 0.0)
         chosen.timings["solve_s"] = first.wall_s + chosen.wall_s
         object.__setattr__(chosen, "wall_s", first.wall_s + chosen.wall_s)
