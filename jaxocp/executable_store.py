@@ -131,12 +131,12 @@ def load(digest: str):
     with _LOCK:
         _USED.append(digest)
         future = _PREFETCH.pop(digest, None)
-    if future is not None:
+    if future is not None and not future.cancel():  # started (or done) in the background: wait for it
         t0 = time.perf_counter()
         got = future.result()
         STATS["prefetch_wait_s"] += time.perf_counter() - t0
         STATS["prefetch_used"] += got is not None
-    else:
+    else:  # not prefetched, or still queued: read it in this thread, beside the prefetch
         path = _path(digest)
         got = None if path is None else _read(path)
     if got is None:
@@ -224,9 +224,11 @@ def _manifest(key: str) -> Path | None:
     return None if base is None else base / f"manifest-{key}-{HOST_KEY}.json"
 
 
-def prefetch(argv: list[str] | None = None, workers: int = 2) -> int:
-    """Start loading, in ``workers`` background threads, the executables the last run of this CLI command used
-    (largest first: the node Hessian is the critical path). Returns how many loads were started."""
+def prefetch(argv: list[str] | None = None, workers: int = 1) -> int:
+    """Queue the executables the last run of this CLI command used for loading in ``workers`` background
+    threads, largest first (the node Hessian is the critical path). A queued one that is needed before its
+    turn is read by the thread that needs it (:func:`load`), beside the prefetch. One worker leaves the second
+    core of a small machine to the import. Returns how many loads were queued."""
     key = command_key(sys.argv if argv is None else argv)
     manifest = None if key is None or os.environ.get("JAXOCP_PREFETCH", "1") == "0" else _manifest(key)
     try:
