@@ -2,7 +2,8 @@
 ``jaxocp solve`` process, split into import, model load, build (transcription and sparsity probe), tracing,
 compiling, solve, verification and open-loop check (from the result's ``timings``), beside the wall time of
 ``python -c "import jaxocp"``. ``warm_no_prefetch`` is a third run with ``JAXOCP_PREFETCH=0`` (the stored
-executables load when first called instead of in the background during the import).
+executables load when first called instead of in the background during the import). Warm wall times are
+medians of ``--warm-runs`` runs.
 
 Usage: python bench/bench_startup.py [--cases r3m2 r3m2-ipm ...] [--out bench/results/startup_cpu.json]
 """
@@ -18,6 +19,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 ARM7 = str(ROOT / "tests" / "models" / "arm7_menagerie_style.xml")
@@ -44,6 +47,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     ap.add_argument("--out", default="bench/results/startup_cpu.json")
+    ap.add_argument("--warm-runs", type=int, default=3, help="warm runs per case (their median is reported)")
     args = ap.parse_args()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -60,10 +64,14 @@ def main() -> None:
             row = {"command": " ".join(["jaxocp", "solve", *CASES[name]]).replace(str(ROOT) + "/", "")}
             records = {}
             for phase in ("cold", "warm", "warm_no_prefetch"):
-                wall, res = _wall(cmd, {**env, "JAXOCP_PREFETCH": "0" if phase == "warm_no_prefetch" else "1"})
-                rec = records[phase] = json.loads(res.stdout) if res.stdout.strip() else {}
+                walls = []
+                for _ in range(1 if phase == "cold" else args.warm_runs):  # the split is the last run's
+                    wall, res = _wall(cmd, {**env, "JAXOCP_PREFETCH": "0" if phase == "warm_no_prefetch" else "1"})
+                    walls.append(wall)
+                    rec = records[phase] = json.loads(res.stdout) if res.stdout.strip() else {}
                 row[phase] = {
-                    "wall_s": wall,
+                    "wall_s": float(np.median(walls)),
+                    "wall_runs_s": walls,
                     "status": rec.get("status"),
                     "tf": rec.get("tf"),
                     **{k: rec.get("timings", {}).get(k) for k in SPLIT},

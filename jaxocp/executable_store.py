@@ -1,11 +1,11 @@
 """Compiled executables kept on disk beside the stored traces, and loaded ahead of need by the CLI.
 
 A warm ``jaxocp`` command spends most of its time after ``import jaxocp`` waiting for XLA to load the node
-executables (R3M2's node Hessian: 11.9 MB, ~1.7 s on this 2-core CPU, almost all of it rebuilding the HLO module
+executables (R3M2's node Hessian: 11.9 MB, ~1.7 s on this 2-core CPU, most of it rebuilding the HLO module
 and the thunk graph). Those loads need only jax, not MuJoCo or the rest of jaxocp. So each :class:`CachedFunction
 <jaxocp.compile_cache.CachedFunction>` also stores its compiled executable (``jax.experimental.
 serialize_executable``) under its content digest, the CLI writes a manifest of the digests a command used, and
-the next run of the same command starts loading them in background threads right after ``import jax``
+the next run of the same command starts loading them in a background thread right after ``import jax``
 (:func:`prefetch`, from :mod:`jaxocp._setup`), while the main thread imports MuJoCo MJX and the rest.
 
 An executable is only ever used under the digest it was stored with (the function's content key, argument
