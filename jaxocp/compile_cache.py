@@ -138,8 +138,5 @@ class CachedFunction:
         STATS["trace_s"] += time.perf_counter() - t0
         STATS["exported"] += 1
         if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".tmp{time.monotonic_ns()}")
-            tmp.write_bytes(exp.serialize())
-            tmp.replace(path)  # atomic: a concurrent reader sees a whole file or none
+            executable_store.write_atomic(path, exp.serialize())
         return exp

@@ -30,6 +30,9 @@ from pathlib import Path
 
 import jaxocp._setup as _setup
 
+import jax  # already imported and configured by _setup, which imports this module
+from jax.experimental.serialize_executable import deserialize_and_load, serialize
+
 STATS = {"stored_loaded": 0, "prefetched": 0, "prefetch_used": 0, "prefetch_wait_s": 0.0}
 """Per process: executables loaded from this store (prefetched ones included), loads a prefetch started, those
 of them a function used, and seconds spent waiting for a prefetch to finish."""
@@ -61,6 +64,14 @@ def folder() -> Path | None:
     return None if _setup.CACHE_DIR is None else Path(_setup.CACHE_DIR + "-export")
 
 
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file: a concurrent reader sees a whole file or none."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{time.monotonic_ns()}")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+
+
 def _path(digest: str) -> Path | None:
     base = folder()
     return None if base is None else base / f"{digest}-{HOST_KEY}.xlaexe"
@@ -76,10 +87,7 @@ def _linalg_kernels_ready() -> None:
             try:  # what jax.export's call does for a CPU module
                 from jax._src.lax.linalg import initialize_lapack
             except ImportError:  # another jax: lower a Cholesky, which registers them too
-                import jax
-                import numpy as np
-
-                jax.jit(jax.numpy.linalg.cholesky).lower(np.eye(2))
+                jax.jit(jax.numpy.linalg.cholesky).lower(jax.numpy.eye(2))
             else:
                 initialize_lapack()
             _linalg_kernels_ready.done = True
@@ -96,8 +104,6 @@ class _Stored:
         self.in_tree, self.out_tree = pickle.loads(trees)
 
     def __call__(self, *args):
-        import jax
-
         leaves, tree = jax.tree.flatten((args, {}))
         if tree != self.in_tree:
             raise TypeError(f"stored executable called with {tree}, compiled for {self.in_tree}")
@@ -106,9 +112,6 @@ class _Stored:
 
 def _read(path: Path):
     """(flat executable, pickled trees) stored at ``path``, or None when absent or unreadable."""
-    import jax
-    from jax.experimental.serialize_executable import deserialize_and_load
-
     try:
         rec = pickle.loads(zlib.decompress(path.read_bytes()))  # bytes, ints and lists only
         by_id = {d.id: d for d in jax.devices()}
@@ -159,8 +162,6 @@ def compile_and_save(digest: str, fn, args):
     The jit is named after the digest, so XLA's persistent cache keeps it under a key of its own. An executable
     XLA served from that cache is not stored: XLA:CPU re-serialises a loaded executable without its object code,
     and such a file would fail when run ("Function ... not found")."""
-    import jax
-
     if not getattr(_on_event, "registered", False):
         jax.monitoring.register_event_listener(_on_event)
         _on_event.registered = True
@@ -178,8 +179,6 @@ def compile_and_save(digest: str, fn, args):
 
 def _save(digest: str, compiled) -> None:
     """Store a ``jax.stages.Compiled`` under ``digest`` (atomically; silently skipped where XLA can't)."""
-    from jax.experimental.serialize_executable import serialize
-
     path = _path(digest)
     if path is None:
         return
@@ -198,10 +197,7 @@ def _save(digest: str, compiled) -> None:
         blob = zlib.compress(pickle.dumps(rec), 1)  # 12.8 -> 2.0 MB for R3M2's node Hessian, 0.04 s to inflate
     except Exception:  # noqa: BLE001  (an executable XLA cannot serialise: it is compiled in each process)
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{time.monotonic_ns()}")
-    tmp.write_bytes(blob)
-    tmp.replace(path)
+    write_atomic(path, blob)
 
 
 def command_key(argv: list[str]) -> str | None:
@@ -260,7 +256,4 @@ def write_manifest(argv: list[str] | None = None) -> None:
             return
     except (OSError, ValueError):
         pass
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{time.monotonic_ns()}")
-    tmp.write_text(json.dumps(used))
-    tmp.replace(path)
+    write_atomic(path, json.dumps(used).encode())
