@@ -2,12 +2,14 @@
 
 Usage: python bench/bench_ipm_batch.py [--robot r3m2|r3m1|rocr6] [--sizes 1 64 1024 8192] [--nodes 20]
                                        [--dynamics mjx|ref] [--devices 1 2 4 8] [--batch-mode auto|vmap|map|continuous]
-                                       [--effort-weight 0] [--slots 64]
+                                       [--effort-weight 0 [1e-4 ...]] [--slots 64]
                                        [--out bench/results/ipm_batch.json]
 For each device count and batch size: compile time, wall time after compile, solves per second, the converged
 and verified fractions (verified: converged, defect <= 1e-8 and bounds to 1e-9 at the nodes), verified solves
 per minute, iterations (with vmap a device's slice runs until its slowest member stops), the t_f of the
-paper's task (member 0), and the scaling efficiency against one device at the same batch size.
+paper's task (member 0), and the scaling efficiency against one device at the same batch size. Several effort
+weights (s) solve the same tasks in turn with one compile (the weight is traced task data); each later weight
+reports how far its t_f lies above the first weight's on the tasks both verified.
 """
 
 from __future__ import annotations
@@ -58,7 +60,7 @@ def run(
     verified = (codes == 0) & (defect <= DEFECT_TOL) & (viol <= BOUND_TOL)
     its = np.asarray(res.iterations)
     tf = np.asarray(res.z[:, 0]) * tr.tf_scale
-    return {
+    return {"tf": tf, "verified": verified}, {
         "robot": robot,
         "batch": size,
         "timed_run": "second" if runs > 1 else "first",
@@ -85,6 +87,18 @@ def run(
     }
 
 
+def _tf_above(first: tuple[float, dict], tasks: dict) -> dict:
+    """t_f (s) of each task minus its t_f under the first effort weight, over the tasks verified under both."""
+    weight, base = first
+    both = base["verified"] & tasks["verified"]
+    d = tasks["tf"][both] - base["tf"][both]
+    if not d.size:
+        return {"against_weight_s": weight, "tasks": 0}
+    stats = {"median_s": float(np.median(d)), "max_s": float(d.max()), "min_s": float(d.min())}
+    stats["max_relative"] = float((d / base["tf"][both]).max())
+    return {"against_weight_s": weight, "tasks": int(both.sum()), **stats}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--robot", default="r3m2")
@@ -95,7 +109,7 @@ def main() -> None:
     ap.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map", "continuous"))
     ap.add_argument("--slots", type=int, default=64, help="members in flight with --batch-mode continuous")
     ap.add_argument("--runs", type=int, default=2, help="1: report the first run after the compile (big batches)")
-    ap.add_argument("--effort-weight", type=float, default=0.0, help="effort weight (s) of every task")
+    ap.add_argument("--effort-weight", type=float, nargs="+", default=[0.0], help="effort weights (s), in turn")
     ap.add_argument("--acceptable-iter", type=int, default=0, help="IPMOptions.acceptable_iter (0: off)")
     ap.add_argument("--batch-factorizations", type=int, default=0, help="IPMOptions.batch_factorizations")
     ap.add_argument("--batch-trials", type=int, default=0, help="IPMOptions.batch_trials")
@@ -121,14 +135,21 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     for size in args.sizes:
         for ndev in args.devices:
-            a = args
-            r = run(a.robot, size, a.nodes, a.dynamics, options, ndev, a.batch_mode, a.effort_weight, a.slots, a.runs)
-            one = [q for q in result["runs"] if q["batch"] == size and q["devices"] == 1]
-            if one:
-                r["scaling_efficiency"] = r["solves_per_s"] / (ndev * one[0]["solves_per_s"])
-            result["runs"].append(r)
-            print(json.dumps(r), flush=True)
-            out.write_text(json.dumps(result, indent=1))
+            first = None
+            for effort in args.effort_weight:
+                a = args
+                tasks, r = run(a.robot, size, a.nodes, a.dynamics, options, ndev, a.batch_mode, effort, a.slots, a.runs)
+                one = [q for q in result["runs"] if q["batch"] == size and q["devices"] == 1]
+                one = [q for q in one if q["effort_weight_s"] == effort]
+                if one:
+                    r["scaling_efficiency"] = r["solves_per_s"] / (ndev * one[0]["solves_per_s"])
+                if first is None:
+                    first = (effort, tasks)
+                else:
+                    r["tf_above_first_weight"] = _tf_above(first, tasks)
+                result["runs"].append(r)
+                print(json.dumps(r), flush=True)
+                out.write_text(json.dumps(result, indent=1))
     print("wrote", out)
 
 
