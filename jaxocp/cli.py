@@ -666,7 +666,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
     c.set_defaults(func=_cmd_crosscheck)
+    k = sub.add_parser("cache", help="show (or clear) the compile caches: folders, files and sizes")
+    k.add_argument("--clear", action="store_true", help="remove every cached file (the next run compiles anew)")
+    k.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
+    k.set_defaults(func=_cmd_cache)
     return parser
+
+
+def _cmd_cache(args: argparse.Namespace) -> int:
+    from jaxocp import _setup
+    from jaxocp.cache_folders import cache_folders, clear_folder, folder_usage
+
+    folders = cache_folders(_setup.CACHE_DIR)
+    report = {"cache_dir_env": os.environ.get("JAXOCP_CACHE_DIR"), "enabled": bool(folders), "folders": []}
+    for label, folder, kinds in folders:
+        entry = {"label": label, **folder_usage(folder, kinds)}
+        if args.clear:
+            entry["cleared"] = clear_folder(folder, kinds)
+        report["folders"].append(entry)
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    if not folders:
+        print("jaxocp: the compile caches are off (JAXOCP_CACHE_DIR=off): every run traces and compiles anew")
+        return 0
+    for f in report["folders"]:
+        kinds = ", ".join(f"{v['files']} {k} ({v['bytes'] / 1e6:.1f} MB)" for k, v in f["kinds"].items() if v["files"])
+        total = f"{f['label']}: {f['path']}: {f['files']} files, {f['bytes'] / 1e6:.1f} MB"
+        print(total + (f": {kinds}" if kinds else ""))
+        if f["other_files"]:
+            print(f"  {f['other_files']} other files there are not jaxocp's or jax's and are left alone")
+        if args.clear:
+            c = f["cleared"]
+            print(f"  cleared: {c['files_removed']} files, {c['bytes_freed'] / 1e6:.1f} MB")
+    if not args.clear:
+        print("entries of older jaxocp, jax or MuJoCo versions are never used again: `jaxocp cache --clear` frees them")
+    return 0
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:

@@ -1,0 +1,74 @@
+"""The on-disk caches, what they hold and how to clear them (``jaxocp cache``).
+
+Two folders (see :mod:`jaxocp._setup`): XLA's persistent compile cache (``$JAXOCP_CACHE_DIR``, default
+``~/.cache/jaxocp/xla``) and, beside it with the suffix ``-export``, jaxocp's own store: traced functions
+(:mod:`jaxocp.compile_cache`), compiled executables and CLI manifests (:mod:`jaxocp.executable_store`) and
+probed sparsity patterns (:mod:`jaxocp.transcription`). Entries of an older jaxocp, jax or MuJoCo, or of a
+model file since edited, are never used again (their keys differ) and are never removed on their own: clearing
+is how to reclaim that space. Only files whose names follow these kinds are counted or removed, so a cache
+folder pointed at a folder shared with other files leaves those files alone.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+XLA_KINDS = {"compiled executables": ("*-cache",), "access times": ("*-atime",)}
+"""File kinds jax writes into its persistent compilation cache (name patterns)."""
+
+STORE_KINDS = {
+    "traced functions": ("*.jaxexport",),
+    "executables": ("*.xlaexe",),
+    "sparsity patterns": ("pattern-*.npz",),
+    "CLI manifests": ("manifest-*.json",),
+    "unfinished writes": ("*.tmp*",),
+}
+"""File kinds of jaxocp's store beside XLA's cache (name patterns)."""
+
+
+def _files(folder: Path, patterns: tuple[str, ...]) -> list[Path]:
+    return sorted({p for pattern in patterns for p in folder.glob(pattern) if p.is_file() and not p.is_symlink()})
+
+
+def folder_usage(folder: Path, kinds: dict[str, tuple[str, ...]]) -> dict:
+    """Files and bytes per kind in ``folder`` (top level only), plus the other files, which are left alone."""
+    report = {"path": str(folder), "exists": folder.is_dir(), "files": 0, "bytes": 0, "kinds": {}, "other_files": 0}
+    if not folder.is_dir():
+        return report
+    known: set[Path] = set()
+    for kind, patterns in kinds.items():
+        files = [p for p in _files(folder, patterns) if p not in known]
+        known.update(files)
+        size = sum(p.stat().st_size for p in files)
+        report["kinds"][kind] = {"files": len(files), "bytes": size}
+        report["files"] += len(files)
+        report["bytes"] += size
+    report["other_files"] = sum(1 for p in folder.iterdir() if p not in known)
+    return report
+
+
+def clear_folder(folder: Path, kinds: dict[str, tuple[str, ...]]) -> dict:
+    """Remove the files of ``kinds`` from ``folder``; returns the files and bytes removed."""
+    removed, freed = 0, 0
+    if folder.is_dir():
+        for patterns in kinds.values():
+            for path in _files(folder, patterns):
+                try:
+                    size = path.stat().st_size
+                    path.unlink()
+                except FileNotFoundError:  # another process removed or replaced it meanwhile
+                    continue
+                removed += 1
+                freed += size
+    return {"path": str(folder), "files_removed": removed, "bytes_freed": freed}
+
+
+def cache_folders(cache_dir: str | None) -> list[tuple[str, Path, dict[str, tuple[str, ...]]]]:
+    """(label, folder, kinds) of the two caches for XLA's cache folder ``cache_dir`` (None: caching is off)."""
+    if cache_dir is None:
+        return []
+    base = Path(cache_dir)
+    return [
+        ("XLA compile cache", base, XLA_KINDS),
+        ("jaxocp traces and executables", base.with_name(base.name + "-export"), STORE_KINDS),
+    ]
