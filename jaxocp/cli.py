@@ -641,7 +641,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--payload-body", default=None, help="body that carries the load")
     i.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
     i.set_defaults(func=_cmd_inspect)
-    f = sub.add_parser("plot", help="figure of saved solutions: controls in % of limit, q, qd, bounds, active arcs")
+    f = sub.add_parser("plot", help="figure of saved solutions: controls in %% of limit, q, qd, bounds, active arcs")
     f.add_argument("solutions", nargs="+", help="solution.json files (overlaid; one robot)")
     f.add_argument("--out", default="plot.png", help="PNG to write (default plot.png)")
     f.add_argument("--labels", default=None, help="legend entries, comma-separated (default: solver, load, t_f)")

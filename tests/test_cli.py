@@ -81,3 +81,21 @@ def test_tasks_file_one_json_per_task(tmp_path):
     jsonl.write_text('{"q0": [0, -1.5, 0], "goal": [1, -1.95, 1]}\n')
     res = run_cli("solve", "r3m2", "--tasks", str(jsonl), timeout=120)
     assert res.returncode == 1 and "unknown fields ['goal']" in res.stderr
+
+
+def test_every_help_text_prints(capsys):
+    """`jaxocp --help` and each command's help print (argparse expands % in help strings: a bare one broke it)."""
+    import argparse
+
+    from jaxocp.cli import build_parser
+
+    parser = build_parser()
+    with pytest.raises(SystemExit) as exit_info:
+        parser.parse_args(["--help"])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: jaxocp") and "controls in % of limit" in out
+    (commands,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    assert set(commands.choices) == {"solve", "sweep", "inspect", "plot", "crosscheck", "cache"}
+    for name, sub in commands.choices.items():
+        assert sub.format_help().startswith(f"usage: jaxocp {name}")
