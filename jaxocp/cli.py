@@ -132,10 +132,6 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if servos:
         listed = ", ".join(f"{a.name} [{a.u_bounds[0]:g}, {a.u_bounds[1]:g}]" for a in servos)
         _log(f"jaxocp: {len(servos)} servo(s) planned as direct force inputs (N m or N): {listed}")
-    _log(
-        f"jaxocp: {label} ({problem.dynamics.kind}), {problem.nodes} LGL nodes, load {problem.load_kg} kg, "
-        f"solver {args.solver}; compiling derivatives (cached after the first run)..."
-    )
     warm = None
     if args.warm_start:
         warm = jaxocp.load_solution(args.warm_start)
@@ -147,6 +143,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         from jaxocp.sensitivity import parameter_names
 
         parameter_names(problem, args.sensitivity)  # a bad name fails before the solve
+    _log(
+        f"jaxocp: {label} ({problem.dynamics.kind}), {problem.nodes} LGL nodes, load {problem.load_kg} kg, "
+        f"solver {args.solver}; compiling derivatives (cached after the first run)..."
+    )
     if args.mesh_tol is not None:
         sol = jaxocp.refine(
             problem,
