@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from jaxocp.executable_store import store_folder
+
 XLA_KINDS = {"compiled executables": ("*-cache",), "access times": ("*-atime",)}
 """File kinds jax writes into its persistent compilation cache (name patterns)."""
 
@@ -67,8 +69,7 @@ def cache_folders(cache_dir: str | None) -> list[tuple[str, Path, dict[str, tupl
     """(label, folder, kinds) of the two caches for XLA's cache folder ``cache_dir`` (None: caching is off)."""
     if cache_dir is None:
         return []
-    base = Path(cache_dir)
     return [
-        ("XLA compile cache", base, XLA_KINDS),
-        ("jaxocp traces and executables", base.with_name(base.name + "-export"), STORE_KINDS),
+        ("XLA compile cache", Path(cache_dir), XLA_KINDS),
+        ("jaxocp traces and executables", store_folder(cache_dir), STORE_KINDS),
     ]

@@ -59,9 +59,14 @@ def _host_key() -> str:
 HOST_KEY = _host_key()
 
 
+def store_folder(cache_dir: str) -> Path:
+    """jaxocp's store (traces, executables, manifests, sparsity patterns) beside XLA's cache folder ``cache_dir``."""
+    return Path(cache_dir.rstrip("/") + "-export")
+
+
 def folder() -> Path | None:
     """Where executables and manifests live (beside XLA's cache), or None when the cache is off."""
-    return None if _setup.CACHE_DIR is None else Path(_setup.CACHE_DIR + "-export")
+    return None if _setup.CACHE_DIR is None else store_folder(_setup.CACHE_DIR)
 
 
 def write_atomic(path: Path, data: bytes) -> None:
