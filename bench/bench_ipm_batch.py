@@ -139,8 +139,8 @@ def main() -> None:
             for effort in args.effort_weight:
                 a = args
                 tasks, r = run(a.robot, size, a.nodes, a.dynamics, options, ndev, a.batch_mode, effort, a.slots, a.runs)
-                one = [q for q in result["runs"] if q["batch"] == size and q["devices"] == 1]
-                one = [q for q in one if q["effort_weight_s"] == effort]
+                same = (size, 1, effort)
+                one = [q for q in result["runs"] if (q["batch"], q["devices"], q["effort_weight_s"]) == same]
                 if one:
                     r["scaling_efficiency"] = r["solves_per_s"] / (ndev * one[0]["solves_per_s"])
                 if first is None:
