@@ -63,7 +63,8 @@ def bench_model(dyn, nodes: int, seed: int = 0) -> dict:
 def bench_pipelines(path, nodes: int = 20) -> dict:
     """mjx.forward (all stages) vs jaxocp's smooth_forward (the stages qacc needs): same qacc, cost of each."""
     from jaxocp._setup import mjx
-    from jaxocp.dynamics.mjx import load_mjmodel, smooth_forward
+    from jaxocp.dynamics.mjcf_model import load_mjmodel
+    from jaxocp.dynamics.mjx import smooth_forward
 
     import mujoco
 

@@ -20,10 +20,12 @@ import time
 from pathlib import Path
 
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
-from jaxocp.solution import BOUND_TOL, DEFECT_TOL, verification_arrays
-from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions, run_ipm_batch
+from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions
+from jaxocp.solvers.ipm_batch import run_ipm_batch
 from jaxocp.sweep import random_tasks
+from jaxocp.tolerances import BOUND_TOL, DEFECT_TOL
 from jaxocp.transcription import build, tasks_of
+from jaxocp.verify import verification_arrays
 
 import jax
 import jax.numpy as jnp

@@ -1,23 +1,25 @@
 """jaxocp: time-optimal trajectories for robot arms by LGL pseudospectral collocation over MuJoCo MJX dynamics."""
 
 import jaxocp._setup  # noqa: F401  (float64, XLA flags, compile cache, quiet imports: before anything else)
+from jaxocp._version import __version__
 from jaxocp.dynamics import Dynamics, Params, from_mjcf, r3m2_reference
 from jaxocp.errors import JaxocpInputError
-from jaxocp.io import load_solution
 from jaxocp.lgl import LGL
 from jaxocp.mesh import Mesh
+from jaxocp.pipeline import solve, solve_batch
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.refine import refine
 from jaxocp.robots import preset
 from jaxocp.sensitivity import Sensitivity, optimal_tf, sensitivities, sensitivity
-from jaxocp.solution import Solution, Verification
-from jaxocp.solvers import solve, solve_batch
+from jaxocp.solution import Solution, load_solution
 from jaxocp.solvers.al import ALOptions
 from jaxocp.solvers.ipm import IPMOptions
 from jaxocp.solvers.ipopt import IpoptOptions
 from jaxocp.sweep import sweep
+from jaxocp.verify import Verification
 
 __all__ = [
+    "__version__",
     "LGL",
     "ALOptions",
     "IPMOptions",
@@ -42,4 +44,3 @@ __all__ = [
     "solve_batch",
     "sweep",
 ]
-__version__ = "0.1.0"

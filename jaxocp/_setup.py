@@ -4,9 +4,9 @@
 * the XLA CPU flag ``--xla_cpu_use_fusion_emitters=false`` on jaxlib 0.10.x only: it removes a ~3x-per-link
   slowdown of MJX kinematics on the CPU, and it is an unknown (fatal) flag on jaxlib >= 0.11;
 * a persistent compilation cache (``$JAXOCP_CACHE_DIR``, default ``~/.cache/jaxocp/xla``; ``off`` disables it
-  and the store of traced functions and executables beside it, see :mod:`jaxocp.compile_cache`);
+  and the store of traced functions and executables beside it, see :mod:`jaxocp._cache`);
 * for a CLI command, the background load of the executables its last run used
-  (:func:`jaxocp.executable_store.prefetch`);
+  (:func:`jaxocp._cache.executables.prefetch`);
 * MJX's optional-Warp import message is kept off stdout (jaxopt, and its unmaintained-package warning, wait
   for the first AL solve: :func:`jaxocp.solvers.al._jaxopt`).
 """
@@ -44,21 +44,19 @@ def _set_xla_flags() -> None:
 
 _set_xla_flags()
 
+from jaxocp._cache.folders import XLA_DIR  # noqa: E402
+
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
-_cache_dir = os.environ.get("JAXOCP_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "jaxocp", "xla"))
-CACHE_DIR: str | None = None
-"""XLA's persistent compile cache folder (None: off); traced functions are kept beside it (``-export``)."""
-if _cache_dir and _cache_dir.lower() != "off":
-    CACHE_DIR = _cache_dir.rstrip("/")
-    jax.config.update("jax_compilation_cache_dir", _cache_dir)
+if XLA_DIR is not None:
+    jax.config.update("jax_compilation_cache_dir", XLA_DIR)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)  # the ~45 small jits too: -0.7 s warm
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
-    from jaxocp import executable_store  # noqa: E402
+    from jaxocp._cache import executables  # noqa: E402
 
-    executable_store.prefetch()  # a CLI command: its executables load in threads while MJX imports below
+    executables.prefetch()  # a CLI command: its executables load in threads while MJX imports below
 
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx  # noqa: E402,F401  (MJX prints a note when the optional Warp backend is absent)

@@ -11,7 +11,7 @@ import time
 import warnings
 from pathlib import Path
 
-from jaxocp import executable_store
+from jaxocp._cache import executables
 from jaxocp.errors import JaxocpInputError
 
 import numpy as np
@@ -583,8 +583,8 @@ def _add_output_args(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from jaxocp.pipeline import SOLVERS
     from jaxocp.robots import PRESETS
-    from jaxocp.solvers import SOLVERS
 
     parser = _Parser(
         prog="jaxocp",
@@ -674,10 +674,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_cache(args: argparse.Namespace) -> int:
-    from jaxocp import _setup
-    from jaxocp.cache_folders import cache_folders, clear_folder, folder_usage
+    from jaxocp._cache.folders import XLA_DIR, cache_folders, clear_folder, folder_usage
 
-    folders = cache_folders(_setup.CACHE_DIR)
+    folders = cache_folders(XLA_DIR)
     report = {"cache_dir_env": os.environ.get("JAXOCP_CACHE_DIR"), "enabled": bool(folders), "folders": []}
     for label, folder, kinds in folders:
         entry = {"label": label, **folder_usage(folder, kinds)}
@@ -803,7 +802,7 @@ def entry() -> None:
     flushed (XLA freeing every loaded executable at exit took ~0.6 s of a ~5 s warm ``jaxocp solve r3m2``).
     An exception (``--debug``) still unwinds and prints its traceback as usual."""
     code = main()
-    executable_store.write_manifest()  # what the next run of this command prefetches
+    executables.write_manifest()  # what the next run of this command prefetches
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

@@ -1,6 +1,7 @@
 """Files a user keeps: ``solution.json`` (the problem in full, how it was solved, what it achieved, versions) and
-``trajectory.csv`` (the exported trajectory at a controller's rate). :func:`load_solution` reads the JSON back
-into a :class:`~jaxocp.solution.Solution` with the same arrays, usable as a warm start."""
+``trajectory.csv`` (the exported trajectory at a controller's rate). :func:`read_solution_record` reads the JSON
+back (:func:`jaxocp.load_solution` turns it into a :class:`~jaxocp.solution.Solution` with the same arrays, usable
+as a warm start). The functions here take a solution and read its attributes; they import no solution type."""
 
 from __future__ import annotations
 
@@ -11,8 +12,12 @@ import platform
 import warnings
 from pathlib import Path
 
+from jaxocp._version import __version__
+from jaxocp.dynamics.mjx import from_mjcf, with_changes
 from jaxocp.errors import JaxocpInputError
-from jaxocp.solution import Solution, Verification
+from jaxocp.problem import TimeOptimalProblem
+from jaxocp.robots import preset
+from jaxocp.trajectory import sample, sample_times
 
 import numpy as np
 
@@ -23,9 +28,7 @@ def versions() -> dict[str, str]:
     """Versions of jaxocp and what it ran on."""
     import importlib.metadata as md
 
-    import jaxocp
-
-    out = {"jaxocp": jaxocp.__version__, "python": platform.python_version()}
+    out = {"jaxocp": __version__, "python": platform.python_version()}
     for dist in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "cyipopt-wheels", "jaxopt"):
         try:
             out[dist] = md.version(dist)
@@ -86,7 +89,7 @@ def problem_record(prob) -> dict:
     }
 
 
-def solution_record(sol: Solution) -> dict:
+def solution_record(sol) -> dict:
     """The JSON object :func:`save_solution` writes."""
     rec = {"format": FORMAT, "problem": problem_record(sol.problem), **sol.to_dict(arrays=True)}
     rec["solver_options"] = sol.options
@@ -103,17 +106,15 @@ def solution_record(sol: Solution) -> dict:
     return rec
 
 
-def save_solution(sol: Solution, path: str | Path) -> Path:
+def save_solution(sol, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(solution_record(sol), indent=1))
     return path
 
 
-def rebuild_problem(rec: dict):
+def rebuild_problem(rec: dict) -> TimeOptimalProblem:
     """The :class:`~jaxocp.problem.TimeOptimalProblem` of a problem record."""
-    import jaxocp
-
     src = rec.get("source") or {}
     fields = {
         "nodes": rec["nodes"],
@@ -134,10 +135,8 @@ def rebuild_problem(rec: dict):
         "name": rec["name"],
     }
     if "preset" in src:
-        base = jaxocp.preset(src["preset"], nodes=rec["nodes"], dynamics=src.get("dynamics", "mjx"))
+        base = preset(src["preset"], nodes=rec["nodes"], dynamics=src.get("dynamics", "mjx"))
         if src.get("changes"):
-            from jaxocp.dynamics.mjx import with_changes
-
             fields["dynamics"] = with_changes(base.dynamics, src["changes"])
         return base.replace(**fields)
     if "mjcf" in src:
@@ -147,13 +146,13 @@ def rebuild_problem(rec: dict):
         if src.get("mjcf_sha256") and file_sha256(path) != src["mjcf_sha256"]:
             warnings.warn(f"{path} changed since the solution was saved (sha256 differs)", stacklevel=3)
         lock = tuple(src.get("lock") or ())
-        dyn = jaxocp.from_mjcf(path, payload_body=src.get("payload_body"), lock=lock, changes=src.get("changes"))
-        return jaxocp.TimeOptimalProblem(dynamics=dyn, **fields)
+        dyn = from_mjcf(path, payload_body=src.get("payload_body"), lock=lock, changes=src.get("changes"))
+        return TimeOptimalProblem(dynamics=dyn, **fields)
     raise JaxocpInputError("the solution file names no model source (a preset or an MJCF file)")
 
 
-def load_solution(path: str | Path) -> Solution:
-    """Read a ``solution.json`` written by :meth:`Solution.save` (same arrays; its problem rebuilt)."""
+def read_solution_record(path: str | Path) -> tuple[dict, TimeOptimalProblem]:
+    """The record of a ``solution.json`` written by :func:`save_solution` and its problem, rebuilt."""
     path = Path(path)
     try:
         rec = json.loads(path.read_text())
@@ -161,32 +160,10 @@ def load_solution(path: str | Path) -> Solution:
         raise JaxocpInputError(f"cannot read solution file {path}: {exc}") from None
     if rec.get("format") != FORMAT:
         raise JaxocpInputError(f"{path} is not a jaxocp solution file (format {rec.get('format')!r}, need {FORMAT!r})")
-    prob = rebuild_problem(rec["problem"])
-    arr = {k: np.asarray(rec[k], dtype=np.float64) for k in ("t", "q", "qd", "u", "tau", "z")}
-    ver = rec["verification"]
-    return Solution(
-        problem=prob,
-        solver=rec["solver"],
-        status=rec["status"],
-        tf=float(rec["tf"]),
-        verification=Verification(ver["max_defect"], ver["max_bound_violation"], ver["boundary_error"]),
-        iterations=int(rec["iterations"]),
-        wall_s=float(rec["wall_s"]),
-        compile_s=float(rec["compile_s"]),
-        multipliers=None if rec.get("multipliers") is None else np.asarray(rec["multipliers"], dtype=np.float64),
-        open_loop=rec.get("open_loop"),
-        timings=rec.get("timings") or {},
-        between_nodes=rec.get("between_nodes"),
-        options=rec.get("solver_options"),
-        effort_phase=rec.get("effort_phase"),
-        hints=tuple(rec.get("hints") or ()),
-        phase1_z=None if rec.get("phase1_z") is None else np.asarray(rec["phase1_z"], dtype=np.float64),
-        refinement=rec.get("refinement"),
-        **arr,
-    )
+    return rec, rebuild_problem(rec["problem"])
 
 
-def csv_columns(sol: Solution) -> list[str]:
+def csv_columns(sol) -> list[str]:
     dyn = sol.problem.dynamics
     cols = ["t"]
     for key in ("q", "qd", "qdd"):
@@ -196,11 +173,9 @@ def csv_columns(sol: Solution) -> list[str]:
     return cols
 
 
-def write_csv(sol: Solution, path: str | Path, rate_hz: float = 1000.0, interp: str = "auto") -> Path:
+def write_csv(sol, path: str | Path, rate_hz: float = 1000.0, interp: str = "auto") -> Path:
     """The trajectory at ``rate_hz`` (samples at k / rate_hz and at t_f) as CSV with a header row; columns:
     t (s), q (rad), qd (rad/s), qdd (rad/s^2) per joint, u per actuator, tau (N m) per joint."""
-    from jaxocp.trajectory import sample, sample_times
-
     s = sample(sol, sample_times(sol.tf, rate_hz), interp)
     table = np.concatenate([s["t"][:, None], s["q"], s["qd"], s["qdd"], s["u"], s["tau"]], axis=1)
     path = Path(path)

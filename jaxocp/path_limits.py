@@ -24,8 +24,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from jaxocp.lgl import LGL, interpolation_matrix
-from jaxocp.transcription import Task, Transcription
+from jaxocp.lgl import LGL, differentiation_matrix, interpolation_matrix
+from jaxocp.trajectory import bound_violations
+from jaxocp.transcription import Task, Transcription, task_of
 
 import jax
 import jax.numpy as jnp
@@ -48,13 +49,9 @@ and u within their bounds. Without them a segment's polynomial bends across a sw
 bounds between its nodes) and the free breakpoints need not move onto the switching times."""
 
 
-def has_path_limits(problem) -> bool:
-    return getattr(problem, "jerk_max", None) is not None or getattr(problem, "udot_max", None) is not None
-
-
 def has_path_rows(problem) -> bool:
     """Whether the NLP has inequality rows: jerk or rate limits, or a multi-segment mesh (polynomial bounds)."""
-    return has_path_limits(problem) or getattr(problem, "mesh", None) is not None
+    return problem.has_path_limits or problem.mesh is not None
 
 
 def _interior_taus(tau: np.ndarray, per_interval: int) -> np.ndarray:
@@ -152,8 +149,6 @@ def build_path_limits(tr: Transcription, per_interval: int | None = None) -> Pat
     # the pattern, from the Jacobian at a random point (rows are affine in the node values: exact zeros stay zero)
     rng = np.random.default_rng(7)
     z = jnp.asarray(rng.uniform(-0.5, 0.5, tr.nz)).at[0].set(1.0 + rng.uniform())
-    from jaxocp.transcription import task_of
-
     J = np.asarray(jax.jacfwd(lim.values)(z, task_of(prob)))
     rows, cols = np.nonzero(J)
     return PathLimits(
@@ -167,11 +162,8 @@ def path_check(sol, per_interval: int = 40) -> dict:
     excursions of the polynomial export, the largest of all these ratios and whether it is within
     :data:`PATH_TOL`. Empty without limits."""
     prob = sol.problem
-    if not has_path_limits(prob):
+    if not prob.has_path_limits:
         return {}
-    from jaxocp.lgl import differentiation_matrix
-    from jaxocp.trajectory import bound_violations
-
     tau_nodes = 2.0 * sol.t / sol.tf - 1.0
     tau = np.unique(np.concatenate([tau_nodes, _interior_taus(tau_nodes, per_interval)]))
     P = interpolation_matrix(tau_nodes, tau)

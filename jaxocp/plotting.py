@@ -6,10 +6,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from jaxocp.solution import Solution
+from jaxocp.errors import JaxocpInputError
 
 import numpy as np
+
+if TYPE_CHECKING:  # plotting reads a solution's attributes; the solution module calls into this one
+    from jaxocp.solution import Solution
 
 ACTIVE_TOL = 1e-3
 """A node value within this fraction of its range's half-width of a bound counts as on the bound."""
@@ -56,8 +60,6 @@ def plot_solutions(
     import matplotlib.pyplot as plt
 
     if not solutions:
-        from jaxocp.errors import JaxocpInputError
-
         raise JaxocpInputError("plot needs at least one solution")
     labels = labels or [f"{s.solver}, {s.problem.load_kg:g} kg: t_f = {s.tf:.5f} s" for s in solutions]
     prob = solutions[0].problem

@@ -265,6 +265,11 @@ class TimeOptimalProblem:
         return key if self.mesh is None else (*key, ("mesh", self.mesh.points))
 
     @property
+    def has_path_limits(self) -> bool:
+        """Whether the plan has jerk or control-rate limits (inequality rows on the LGL polynomial)."""
+        return self.jerk_max is not None or self.udot_max is not None
+
+    @property
     def node_mesh(self) -> Mesh:
         """The LGL mesh: ``mesh``, or one segment of ``nodes`` points."""
         return self.mesh if self.mesh is not None else Mesh.single(self.nodes)

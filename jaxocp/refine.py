@@ -3,7 +3,7 @@
 A multi-segment mesh (:mod:`jaxocp.mesh`) has free segment durations and keeps each segment's polynomial
 inside the bounds between its nodes, so its breakpoints move onto the switching times (bang-bang switches, the
 entries and exits of speed-limited arcs) and every segment holds one smooth arc. The error indicator: every
-node interval integrated under the exported controls (:func:`jaxocp.trajectory.interval_check`), its end state
+node interval integrated under the exported controls (:func:`jaxocp.simulate.interval_check`), its end state
 compared with the next node, relative to the state bounds' half ranges; per segment the largest.
 
 1. Round 0 solves on ``problem``'s own mesh (one segment of ``nodes`` points).
@@ -23,12 +23,16 @@ phase (:func:`jaxocp.solve`) runs once, on the chosen mesh. The result carries t
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from jaxocp.errors import JaxocpInputError
 from jaxocp.mesh import MAX_SEGMENT_POINTS, MAX_SEGMENTS, Mesh, segment_bounds
+from jaxocp.pipeline import solve_outcome
 from jaxocp.problem import TimeOptimalProblem
-from jaxocp.solution import Solution
+from jaxocp.simulate import interval_check
+from jaxocp.solution import Solution, assemble
+from jaxocp.verify import Outcome
 
 import numpy as np
 
@@ -40,7 +44,7 @@ optima that differ by ~1e-5 s (Table 1: 10 x 8 gives t_f 0.4952023 s, 12 x 8 0.4
 DEGREE_STEP = 4
 
 
-def segment_errors(sol: Solution) -> np.ndarray:
+def segment_errors(sol: Solution | Outcome) -> np.ndarray:
     """Largest integrated error of each segment's node intervals, relative to the state half ranges (S,)."""
     mesh = sol.problem.node_mesh
     rel = np.asarray(_integrated(sol)["rel_error"])
@@ -48,14 +52,12 @@ def segment_errors(sol: Solution) -> np.ndarray:
     return np.array([rel[seg == s].max() for s in range(mesh.segments)])
 
 
-def _integrated(sol: Solution) -> dict:
-    from jaxocp.trajectory import interval_check
-
+def _integrated(sol: Solution | Outcome) -> dict:
     bn = sol.between_nodes or {}
     return bn.get("integrated") or interval_check(sol)
 
 
-def next_mesh(sol: Solution, mesh_tol: float, max_points: int) -> tuple[Mesh, list[str]]:
+def next_mesh(sol: Solution | Outcome, mesh_tol: float, max_points: int) -> tuple[Mesh, list[str]]:
     """The mesh of the next round (the segments above ``mesh_tol`` get :data:`DEGREE_STEP` more points, or are
     halved at ``max_points``; segment lengths from the solution's breakpoints) and what changed."""
     mesh = sol.problem.node_mesh
@@ -97,13 +99,9 @@ def refine(
     ``Solution.refinement`` holds the tolerance, whether it was met and a row per round (stage, segments, nodes,
     NLP variables, t_f, error, status, iterations, solve time, changes, which one was returned).
     """
-    from jaxocp.solvers import solve
-
     if solver != "ipopt":
         raise JaxocpInputError(f"mesh refinement needs solver 'ipopt' (free segment durations), got {solver!r}")
-    from jaxocp.path_limits import has_path_limits
-
-    if has_path_limits(problem):
+    if problem.has_path_limits:
         raise JaxocpInputError("mesh refinement works without jerk_max and udot_max (they need one LGL segment)")
     if not (isinstance(mesh_tol, int | float) and 1e-10 <= mesh_tol <= 1.0):
         raise JaxocpInputError(f"mesh_tol must be a relative error in [1e-10, 1], got {mesh_tol!r}")
@@ -115,11 +113,11 @@ def refine(
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
             raise JaxocpInputError(f"{key} must be an integer in [{lo}, {hi}], got {value!r}")
     rows: list[dict] = []
-    results: list[tuple[Solution, float]] = []  # each round's solution and its largest segment error
+    results: list[tuple[Outcome, float]] = []  # each round's result and its largest segment error
 
-    def run(prob: TimeOptimalProblem, start: Solution | None, stage: str, phase: str = "off") -> tuple[Solution, bool]:
+    def run(prob: TimeOptimalProblem, start, stage: str, phase: str = "off") -> tuple[Outcome, bool]:
         t0 = time.perf_counter()
-        sol = solve(prob, solver, warm_start=start, options=options, open_loop=False, effort_phase=phase)
+        sol = solve_outcome(prob, solver, warm_start=start, options=options, effort_phase=phase)
         errors = segment_errors(sol)
         met = sol.converged and errors.max() <= mesh_tol
         mesh = prob.node_mesh
@@ -173,15 +171,9 @@ def refine(
         second, second_met = run(chosen.problem, chosen, "effort phase", effort_phase)
         if second.converged and (second_met or not chosen_met):
             chosen, chosen_met = second, second_met
-    sol = chosen
     for row in rows:
-        row["returned"] = row["tf"] == sol.tf and row["nodes"] == sol.problem.nodes
+        row["returned"] = row["tf"] == chosen.tf and row["nodes"] == chosen.problem.nodes
     report = {"mesh_tol": mesh_tol, "met": bool(chosen_met), "rounds": rows}
-    object.__setattr__(sol, "refinement", report)
-    if not chosen_met and sol.converged:
-        object.__setattr__(sol, "status", "tolerance_not_met")
-    if open_loop:
-        from jaxocp.solution import attach_open_loop
-
-        attach_open_loop(sol)
-    return sol
+    missed = not chosen_met and chosen.converged
+    override = "tolerance_not_met" if missed else chosen.status_override
+    return assemble(dataclasses.replace(chosen, refinement=report, status_override=override), open_loop)

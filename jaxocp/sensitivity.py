@@ -182,7 +182,7 @@ def parameter_names(problem: TimeOptimalProblem, wrt) -> tuple[list[str], tuple[
     for name in wrt:
         if name in BOUND_PARAMETERS or name in SHORTHANDS:
             continue
-        from jaxocp.dynamics.mjx import model_parameter
+        from jaxocp.dynamics.mjcf_model import model_parameter
 
         try:
             model = _mjmodel(problem) if model is None else model
@@ -198,7 +198,7 @@ def _pick(model, grad: dict, name: str):
     if name in SHORTHANDS:
         g = np.asarray(grad[SHORTHANDS[name]])
         return g[:, 1] - g[:, 0]
-    from jaxocp.dynamics.mjx import model_parameter
+    from jaxocp.dynamics.mjcf_model import model_parameter
 
     fld, row = model_parameter(model, name)
     g = np.asarray(grad["model"][fld])
@@ -236,9 +236,7 @@ def sensitivities(solutions: list[Solution], wrt=("load_kg",), active_tol: float
                 f"sensitivities need an optimum: a solution ended {sol.status!r} (need converged or acceptable)"
             )
     first = solutions[0].problem
-    from jaxocp.path_limits import has_path_limits
-
-    if has_path_limits(first):
+    if first.has_path_limits:
         raise JaxocpInputError("sensitivities of jerk- or rate-limited plans are not supported (their inequality rows)")
     if any(s.problem.mesh is not None for s in solutions):
         raise JaxocpInputError("sensitivities work on one LGL segment: this solution is on a multi-segment mesh")
@@ -305,7 +303,7 @@ def optimal_tf(problem: TimeOptimalProblem, theta: dict | None = None, solver: s
     :func:`sensitivity` (no re-solve), ``jax.vmap`` solves each member in turn on the host. A solve that does
     not converge returns NaN (and so do its derivatives). ``solve_kwargs`` go to :func:`jaxocp.solve`
     (``open_loop`` defaults to False here)."""
-    from jaxocp.solvers import solve
+    from jaxocp.pipeline import solve
 
     base = nominal_theta(problem, tuple((theta or {}).get("model", {})))
     theta = {**base, **(theta or {})}

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 
 from jaxocp.errors import JaxocpInputError
+from jaxocp.pipeline import solve_batch
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution
 
@@ -87,11 +87,8 @@ def sweep(
         (see :mod:`jaxocp.solvers.batching`).
       effort_phase: "auto" (on for six or more joints), "on" or "off": see :func:`jaxocp.solve`.
     """
-    from jaxocp.solvers import solve_batch
-
     problems = sweep_problems(problem, loads=loads, q0=q0, qf=qf)
-    t0 = time.perf_counter()
-    sols = solve_batch(
+    return solve_batch(
         problems,
         options=options,
         devices=devices,
@@ -99,6 +96,3 @@ def sweep(
         effort_phase=effort_phase,
         open_loop=open_loop,
     )
-    for s in sols:
-        s.timings["sweep_total_s"] = time.perf_counter() - t0
-    return sols

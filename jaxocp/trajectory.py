@@ -11,15 +11,54 @@ therefore bound-preserving by construction:
 * qdd(t) and the joint torques: the model's forward dynamics and actuation at (q, qd, u) of each sample.
 
 It passes through every node exactly, so it starts at (q0, qd0) and ends at (qf, qdf). How well it obeys the
-dynamics is measured by :func:`jaxocp.solution.open_loop_check` under exactly these controls.
+dynamics is measured by :func:`jaxocp.simulate.open_loop_check` under exactly these controls.
 Units: t in s, q in rad (m), qd in rad/s, qdd in rad/s^2, u in control units, torques in N m (N).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+from jaxocp.errors import JaxocpInputError
+from jaxocp.lgl import interpolate
+from jaxocp.mesh import in_batches
+from jaxocp.mesh import interpolate as interpolate_mesh
+from jaxocp.problem import TimeOptimalProblem
+
+import jax.numpy as jnp
 import numpy as np
 
 INTERPOLATIONS = ("hermite", "lgl", "lgl_clamped")
+
+
+def interpolate_nodes(problem: TimeOptimalProblem, tf: float, t_nodes: np.ndarray, values: dict, t_s) -> dict:
+    """Node values (each (n, m)) at times t_s (s) in [0, t_f] by Lagrange interpolation: the collocation
+    polynomial (one per segment on a mesh). It may leave the bounds between the nodes."""
+    t_s = np.atleast_1d(np.asarray(t_s, dtype=np.float64))
+    mesh = problem.node_mesh
+    if mesh.segments > 1:  # one polynomial per segment
+        return {k: interpolate_mesh(mesh, t_nodes, v, t_s) for k, v in values.items()}
+    tau = 2.0 * t_s / tf - 1.0
+    nodes = 2.0 * t_nodes / tf - 1.0
+    return {k: interpolate(nodes, v, tau) for k, v in values.items()}
+
+
+@dataclass(frozen=True, eq=False)
+class NodeTrajectory:
+    """A plan at its collocation nodes: t_f (s), node times t (n,) s, q (n, nq) rad, qd (n, nq) rad/s and
+    u (n, nu) control units, on ``problem``. What every check between the nodes reads (a
+    :class:`~jaxocp.solution.Solution` offers the same attributes)."""
+
+    problem: TimeOptimalProblem
+    tf: float
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    u: np.ndarray
+
+    def interpolate(self, t_s) -> dict[str, np.ndarray]:
+        """q, qd, u at times t_s (s): the collocation polynomial (see :func:`interpolate_nodes`)."""
+        return interpolate_nodes(self.problem, self.tf, self.t, {"q": self.q, "qd": self.qd, "u": self.u}, t_s)
 
 
 def _intervals(t_nodes: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -53,14 +92,10 @@ def export_interp(sol, interp: str = "auto") -> str:
     clamped to the bounds on a multi-segment mesh ("lgl_clamped": its breakpoints sit at the switches, so the
     polynomials are smooth and accurate between the nodes) and "hermite" otherwise."""
     if interp == "auto":
-        from jaxocp.path_limits import has_path_limits
-
-        if has_path_limits(sol.problem):
+        if sol.problem.has_path_limits:
             return "lgl"
         return "hermite" if sol.problem.mesh is None else "lgl_clamped"
     if interp not in INTERPOLATIONS:
-        from jaxocp.errors import JaxocpInputError
-
         raise JaxocpInputError(f"interp must be one of {['auto', *INTERPOLATIONS]}, got {interp!r}")
     return interp
 
@@ -104,10 +139,6 @@ def dynamics_at(
 def chunked(fn, X: np.ndarray, U: np.ndarray, load_kg: float, chunk: int) -> np.ndarray:
     """``fn(X, U, load)`` of a node function over any number of rows, ``chunk`` rows at a time (the last chunk
     padded), so only the executable for ``chunk`` nodes is ever used."""
-    from jaxocp.mesh import in_batches
-
-    import jax.numpy as jnp
-
     return np.asarray(in_batches(fn, (X, U), jnp.float64(load_kg), chunk))
 
 
@@ -124,8 +155,6 @@ def sample(sol, t, interp: str = "auto", with_dynamics: bool = True) -> dict[str
 def sample_times(tf: float, rate_hz: float) -> np.ndarray:
     """0, 1/rate, 2/rate, ... < t_f, then t_f itself (s): a controller's grid that ends exactly at the goal."""
     if not (np.isfinite(rate_hz) and rate_hz > 0):
-        from jaxocp.errors import JaxocpInputError
-
         raise JaxocpInputError(f"rate_hz must be a finite number > 0 Hz, got {rate_hz!r}")
     count = int(np.floor(tf * rate_hz * (1 - 1e-12))) + 1
     return np.append(np.arange(count) / rate_hz, tf)
@@ -154,50 +183,3 @@ def between_nodes_check(sol, per_interval: int = 20) -> dict:
         v = sample_states(sol, t, interp)
         report[interp] = bound_violations(sol, v["q"], v["qd"], v["u"])
     return report
-
-
-def interval_check(sol, substeps: int = 16) -> dict:
-    """The continuous-time error between the nodes: every node interval [t_k, t_k+1] integrated with RK4
-    (``substeps`` steps) from the node state X_k under the exported controls, compared with X_k+1.
-
-    Returns the largest error in q (rad) and qd (rad/s), the worst interval's error relative to the state
-    bounds' half ranges (the mesh-refinement indicator, ``max_rel_error``, and ``rel_error`` per interval), and
-    the worst bound violation of these integrated arcs (rad, rad/s). The model is evaluated with the solver's own
-    node function (batches of ``nodes`` states), so nothing new is compiled.
-    """
-    prob = sol.problem
-    dyn = prob.dynamics
-    nq = dyn.nq
-    x = np.concatenate([sol.q, sol.qd], axis=1)[:-1]  # start of every interval, (n-1, nx)
-    h = np.diff(sol.t) / substeps  # (n-1,)
-
-    def f(xs: np.ndarray, t: np.ndarray) -> np.ndarray:
-        u = sample_states(sol, t)["u"]  # the exported controls at each interval's stage time
-        return chunked(dyn.node_rhs, xs, u, prob.load_kg, prob.node_batch)
-
-    t0 = sol.t[:-1]
-    worst = np.zeros(2 * nq)
-    lo, hi = prob.x_lower, prob.x_upper
-    for j in range(substeps):
-        t = t0 + j * h
-        k1 = f(x, t)
-        k2 = f(x + 0.5 * h[:, None] * k1, t + 0.5 * h)
-        k3 = f(x + 0.5 * h[:, None] * k2, t + 0.5 * h)
-        # the interval's own end: its left limit (on a mesh the next segment's controls start at a junction)
-        k4 = f(x + h[:, None] * k3, np.minimum(t + h, sol.t[1:] - 1e-12 * sol.tf))
-        x = x + (h[:, None] / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-        worst = np.maximum(worst, np.max(np.maximum(x - hi, lo - x), axis=0))
-    err = np.abs(x - np.concatenate([sol.q, sol.qd], axis=1)[1:])
-    half = 0.5 * (hi - lo)
-    rel = np.max(err / half, axis=1)
-    return {
-        "substeps": substeps,
-        "controls": "exported (" + export_interp(sol) + ")",
-        "max_q_error_rad": float(err[:, :nq].max()),
-        "max_qd_error_rad_s": float(err[:, nq:].max()),
-        "max_rel_error": float(rel.max()),
-        "worst_interval": int(np.argmax(rel)),
-        "rel_error": rel.tolist(),
-        "max_q_violation": float(max(worst[:nq].max(), 0.0)),
-        "max_qd_violation": float(max(worst[nq:].max(), 0.0)),
-    }

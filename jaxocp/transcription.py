@@ -35,8 +35,10 @@ from functools import cached_property
 from pathlib import Path
 from typing import NamedTuple
 
-from jaxocp.compile_cache import CODE_KEY, export_dir, register_types
-from jaxocp.dynamics.base import RHS, Array, Dynamics
+from jaxocp._cache.folders import store_dir
+from jaxocp._cache.keys import CODE_KEY
+from jaxocp._cache.traces import register_types
+from jaxocp.dynamics.base import Array, Dynamics
 from jaxocp.mesh import Mesh, in_batches
 from jaxocp.problem import TimeOptimalProblem
 
@@ -146,7 +148,7 @@ def _probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale)
 
 def pattern_file(dyn: Dynamics, *probe) -> Path | None:
     """Where the probed sparsity of this model at these probe points is kept (None: not kept)."""
-    folder = export_dir()
+    folder = store_dir()
     if folder is None or dyn.cache_key is None or not dyn.exact_hessian:
         return None
     h = hashlib.sha256(f"{CODE_KEY}|{dyn.cache_key}".encode())
@@ -208,10 +210,6 @@ class Transcription:
     @property
     def ncon(self) -> int:
         return self.n * self.nx
-
-    @property
-    def rhs(self) -> RHS:
-        return self.problem.dynamics.rhs
 
     # ---- layout ---------------------------------------------------------------------------------------------
     def x_col(self, i, l):

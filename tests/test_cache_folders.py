@@ -7,7 +7,7 @@ import os
 import subprocess
 import sys
 
-from jaxocp.cache_folders import STORE_KINDS, XLA_KINDS, cache_folders, clear_folder, folder_usage
+from jaxocp._cache.folders import STORE_KINDS, XLA_KINDS, cache_folders, clear_folder, folder_usage
 
 
 def test_usage_and_clear_count_only_known_kinds(tmp_path):

@@ -1,4 +1,4 @@
-"""The store of traced functions (jaxocp.compile_cache): a warm process traces nothing, a changed model never
+"""The store of traced functions and executables (jaxocp._cache): a warm process traces nothing, a changed model never
 reuses a stale executable, cold and warm runs agree bit for bit."""
 
 from __future__ import annotations
@@ -18,12 +18,11 @@ import pytest
 _RUN = """
 import json, sys
 import jaxocp
-from jaxocp.compile_cache import STATS
-from jaxocp.executable_store import STATS as STORED
+from jaxocp._cache.stats import STATS
 from jaxocp.dynamics.base import TRACE_COUNTS
 p = jaxocp.preset("r3m2", dynamics="ref", nodes=9)
 s = jaxocp.solve(p, solver=sys.argv[1], open_loop=False)
-print(json.dumps({"tf": repr(s.tf), "z": s.z.tolist(), "status": s.status, "stats": STATS, "stored": STORED,
+print(json.dumps({"tf": repr(s.tf), "z": s.z.tolist(), "status": s.status, "stats": STATS,
                   "traces": TRACE_COUNTS, "timings": s.timings}))
 """
 
@@ -41,11 +40,11 @@ def test_warm_process_traces_nothing_and_agrees_bit_for_bit(tmp_path, solver):
     cold = _fresh_process(cache, solver)
     warm = _fresh_process(cache, solver)
     assert cold["stats"]["exported"] > 0 and cold["traces"]["second_order"] >= 1
-    assert cold["stored"]["stored_loaded"] == 0
+    assert cold["stats"]["stored_loaded"] == 0
     # warm runs the stored executables: nothing traced, no trace even loaded; ipm's warm start also skips the
     # sparsity probe's executables (pattern on disk)
     assert warm["stats"]["exported"] == 0 and warm["stats"]["loaded"] == 0
-    assert 1 <= warm["stored"]["stored_loaded"] <= cold["stats"]["exported"]
+    assert 1 <= warm["stats"]["stored_loaded"] <= cold["stats"]["exported"]
     assert warm["traces"]["second_order"] == 0  # the node Hessian pass was not traced again
     assert warm["stats"]["trace_s"] == 0.0
     assert warm["tf"] == cold["tf"] and warm["z"] == cold["z"] and warm["status"] == "converged"
@@ -87,7 +86,7 @@ def test_changed_mass_never_reuses_a_stale_executable(tmp_path):
 
 def test_cli_prefetches_what_its_last_run_used_and_agrees_bit_for_bit(tmp_path):
     """The second run of one CLI command loads its executables in the background while MJX imports
-    (jaxocp.executable_store.prefetch) and gives the same trajectory as the first."""
+    (jaxocp._cache.executables.prefetch) and gives the same trajectory as the first."""
     env = {**os.environ, "JAXOCP_CACHE_DIR": str(tmp_path / "xla")}
     cmd = [sys.executable, "-m", "jaxocp.cli", "solve", "r3m2", "--dynamics", "ref", "--nodes", "9", "--json"]
     runs = []
@@ -105,7 +104,7 @@ def test_cli_prefetches_what_its_last_run_used_and_agrees_bit_for_bit(tmp_path):
 def test_store_never_keeps_an_executable_xla_served_from_its_cache(tmp_path):
     """XLA:CPU re-serialises an executable it loaded from its persistent cache without the object code; such a
     file would fail when run, so it is not stored. A damaged file is dropped and compiled again."""
-    from jaxocp import executable_store
+    from jaxocp._cache import executables as executable_store
 
     import jax
     import jax.numpy as jnp
@@ -123,3 +122,14 @@ def test_store_never_keeps_an_executable_xla_served_from_its_cache(tmp_path):
     np.testing.assert_array_equal(first(x), second(x))
     stored.write_bytes(b"not an executable")
     assert executable_store.load(digest) is None and not stored.is_file()
+
+
+def test_code_key_ignores_comments_and_docstrings_but_not_code():
+    from jaxocp._cache.keys import source_hash
+
+    base = 'def f(x):\n    """Double x."""\n    return 2 * x  # twice\n'
+    same = '# a new comment\ndef f(x):\n    """Twice x (s)."""\n\n    return 2 * x\n'
+    other = 'def f(x):\n    """Double x."""\n    return 3 * x  # twice\n'
+    assert source_hash(base) == source_hash(same)
+    assert source_hash(base) != source_hash(other)
+    assert source_hash('X = "a"\n') != source_hash('X = "b"\n')  # a string that is not a docstring counts

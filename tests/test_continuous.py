@@ -58,7 +58,7 @@ def test_more_slots_than_tasks_and_bad_slots(queue):
 
 def test_tail_batch_keeps_each_tasks_own_solve(queue):
     # 4 slots with a tail batch of 2: the last running tasks move to the smaller compiled batch mid-solve
-    from jaxocp.solvers.ipm import run_ipm_batch
+    from jaxocp.solvers.ipm_batch import run_ipm_batch
     from jaxocp.transcription import build, tasks_of
 
     import jax.numpy as jnp

@@ -100,7 +100,7 @@ def test_path_limits_round_trip_and_bad_input(jerk_limited, tmp_path):
 def test_continuous_time_error_between_the_nodes(unlimited, jerk_limited):
     """Each node interval integrated under the exported controls: large where the unlimited plan switches
     bang-bang (piecewise-linear controls cannot follow), tiny for the smooth jerk-limited plan."""
-    from jaxocp.trajectory import interval_check
+    from jaxocp.simulate import interval_check
 
     rough, smooth = unlimited.between_nodes["integrated"], jerk_limited.between_nodes["integrated"]
     assert rough["max_rel_error"] > 1e-2 and rough["max_qd_violation"] > 0

@@ -111,15 +111,16 @@ def test_no_bound_relaxation_keeps_the_defects_clean():
     """ROCR6 random task 0 (0-1 kg set of the robustness suite): with IPOPT's default bound relaxation (1e-8)
     its success left raw defects of 2.1e-8 (the clip back into the bounds, amplified by D); jaxocp's default
     (no relaxation) converges with defects near 1e-11 and needs no restart."""
-    from jaxocp.solvers.ipopt import IpoptOptions, solve_ipopt
+    from jaxocp.solvers.ipopt import IpoptOptions, run_ipopt
+    from jaxocp.solvers.phases import judged
     from jaxocp.transcription import build
 
     base = jaxocp.preset("rocr6", nodes=20)
     p = random_tasks(base, 50, seed=0, spread=0.95, keep_first=False, load_range_kg=(0.0, 1.0))[0]
     tr = build(p)
-    relaxed = solve_ipopt(tr, options=IpoptOptions(bound_relax_factor=1e-8), open_loop=False, restart=False)
+    relaxed = judged(run_ipopt(tr, options=IpoptOptions(bound_relax_factor=1e-8)))
     assert relaxed.timings["ipopt_status"] == 0 and relaxed.max_defect > 1e-8
     assert relaxed.status == "tolerance_not_met"
-    clean = solve_ipopt(tr, open_loop=False, restart=False)
+    clean = judged(run_ipopt(tr))
     assert clean.status == "converged" and clean.max_defect < 1e-10
     assert abs(clean.tf - relaxed.tf) < 1e-8

@@ -7,8 +7,8 @@ import subprocess
 import sys
 
 from jaxocp import preset, solve, sweep
+from jaxocp._cache import solves as _compile
 from jaxocp.errors import JaxocpInputError
-from jaxocp.solvers import _compile
 
 import numpy as np
 import pytest

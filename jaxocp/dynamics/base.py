@@ -7,15 +7,19 @@ jit-, vmap- and grad-able; :meth:`Dynamics.evaluate` is the validated, eager ent
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
+from jaxocp._cache.traces import CachedFunction
+from jaxocp.dynamics.mjcf_model import apply_changes, load_mjmodel, set_payload
 from jaxocp.errors import JaxocpInputError
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
 Array = jax.Array
@@ -28,10 +32,6 @@ class Params(NamedTuple):
 
     load_kg: Array | float = 0.0
     """Payload mass at the model's load point (kg)."""
-
-
-def as_params(load_kg: float | Array = 0.0) -> Params:
-    return Params(load_kg=jnp.asarray(load_kg, dtype=jnp.float64))
 
 
 RHS = Callable[[Array, Array, Params], Array]
@@ -67,7 +67,7 @@ class Dynamics:
       rhs_model: for MJX models, ``rhs`` with offsets added to MJX model fields, (x, u, Params, {field: offset})
         -> xdot: what :mod:`jaxocp.sensitivity` differentiates for MJCF parameters; None otherwise.
       cache_key: a hash of everything ``rhs`` computes from (the compiled model): its traced node functions are
-        kept on disk under it (:mod:`jaxocp.compile_cache`); None keeps them in this process only.
+        kept on disk under it (:mod:`jaxocp._cache`); None keeps them in this process only.
     """
 
     name: str
@@ -105,12 +105,6 @@ class Dynamics:
         with the load (kg) on the payload body; None without an MJCF file."""
         if self.mjcf_path is None:
             return None
-        import warnings
-
-        from jaxocp.dynamics.mjx import apply_changes, load_mjmodel, set_payload
-
-        import mujoco
-
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the notes were issued when the model was first loaded
             model = load_mjmodel(self.mjcf_path, self.lock)
@@ -122,8 +116,6 @@ class Dynamics:
     def _cached_jit(self, key: str | tuple, make: Callable) -> Callable:
         """``jax.jit(make())``, traced once per process and, with a ``cache_key``, kept on disk across processes."""
         if key not in self._jitted:
-            from jaxocp.compile_cache import CachedFunction
-
             self._jitted[key] = CachedFunction(None if self.cache_key is None else f"{self.cache_key}:{key}", make)
         return self._jitted[key]
 
@@ -250,11 +242,18 @@ def over_nodes(one: Callable, work_per_node: int) -> Callable:
         chunks = -(-n * max(1, work_per_node) // CPU_NODE_WORK)
         if jax.default_backend() != "cpu" or chunks <= 1:
             return every(*args)
-        from jaxocp.solvers.batching import pad_to_multiple
-
         size = -(-n // chunks)
         rows, _ = pad_to_multiple(tuple(nodes), size)
         out = jax.lax.map(lambda r: every(*r, load), tuple(r.reshape(-1, size, *r.shape[1:]) for r in rows))
         return jax.tree.map(lambda o: o.reshape(-1, *o.shape[2:])[:n], out)
 
     return batched
+
+
+def pad_to_multiple(args: tuple, multiple: int) -> tuple[tuple, int]:
+    """Pad every array's leading axis to a multiple of ``multiple`` by repeating the last member."""
+    size = jax.tree.leaves(args)[0].shape[0]
+    extra = -size % multiple
+    if extra == 0:
+        return args, size
+    return jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[-1:], extra, axis=0)]), args), size

@@ -112,10 +112,6 @@ def parse(path: str | Path) -> mujoco.MjSpec:
         raise JaxocpInputError(f"malformed MJCF {path}: {str(exc).strip()}") from None
 
 
-def _label(el, kind: str, i: int) -> str:
-    return el.name or f"{kind} #{i}"
-
-
 def lock_joints(spec: mujoco.MjSpec, names: tuple[str, ...], label: str, model: mujoco.MjModel) -> None:
     """Weld the named joints (their bodies stay at the joint's reference position) and drop what drives or
     couples only them: actuators, fixed tendons and equality constraints. ``model`` is the spec compiled before."""
@@ -463,3 +459,100 @@ def custom_numeric(model: mujoco.MjModel, name: str, size: int) -> np.ndarray | 
     if n != size:
         raise JaxocpInputError(f"custom numeric {name} must have {size} entries (one per joint), got {n}")
     return np.array(model.numeric_data[adr : adr + n], dtype=np.float64)
+
+
+def load_mjmodel(path: str | Path, lock: tuple[str, ...] = ()) -> mujoco.MjModel:
+    """The MjModel jaxocp plans on (servos replaced, constraints and clamps off; see :func:`load_arm`)."""
+    return load_arm(path, lock).model
+
+
+def object_names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> tuple[str, ...]:
+    return tuple(object_name(model, obj, i) for i in range(count))
+
+
+def payload_id(model: mujoco.MjModel, payload_body: str | None, label: str) -> int:
+    """Body id that carries the load (-1: none). An explicitly named body must exist."""
+    name = payload_body or "payload"
+    pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+    if pid < 0 and payload_body is not None:
+        bodies = list(object_names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)[1:])
+        raise JaxocpInputError(f"{label}: payload_body {payload_body!r} is not a body of the model; bodies: {bodies}")
+    return pid
+
+
+def set_payload(model: mujoco.MjModel, pid: int, load_kg: float, base_mass_kg: float) -> None:
+    """Put the load (kg) on body ``pid`` of a C MjModel: a point mass at the body's centre of mass."""
+    if pid >= 0:
+        model.body_mass[pid] = base_mass_kg + load_kg
+
+
+_OBJECT_OF_PREFIX = {
+    "body_": mujoco.mjtObj.mjOBJ_BODY,
+    "actuator_": mujoco.mjtObj.mjOBJ_ACTUATOR,
+    "jnt_": mujoco.mjtObj.mjOBJ_JOINT,
+    "dof_": mujoco.mjtObj.mjOBJ_JOINT,
+    "geom_": mujoco.mjtObj.mjOBJ_GEOM,
+    "tendon_": mujoco.mjtObj.mjOBJ_TENDON,
+}
+
+
+def model_parameter(model: mujoco.MjModel, text: str) -> tuple[str, int | None]:
+    """Parse ``"FIELD"`` or ``"FIELD[NAME]"`` (``NAME`` an object name or an integer index) into the MjModel
+    field and row: e.g. ``"body_mass[arm3]"``, ``"actuator_gear[u2]"``, ``"dof_armature[q1]"`` (a joint's dof).
+    Raises :class:`JaxocpInputError` naming the allowed fields or names."""
+    field, _, rest = text.partition("[")
+    value = getattr(model, field, None) if field and not field.startswith("_") else None
+    if not isinstance(value, np.ndarray) or value.dtype != np.float64 or value.size == 0:
+        prefixes = ", ".join(sorted(_OBJECT_OF_PREFIX))
+        raise JaxocpInputError(
+            f"{text!r}: {field!r} is not a float field of the MuJoCo model (examples: body_mass, body_inertia, "
+            f"actuator_gear, dof_armature, dof_damping; fields start with {prefixes})"
+        )
+    if not rest:
+        return field, None
+    if not rest.endswith("]"):
+        raise JaxocpInputError(f"{text!r}: write FIELD[NAME] (e.g. body_mass[link3])")
+    key = rest[:-1].strip()
+    rows = value.shape[0]
+    obj = next((o for pre, o in _OBJECT_OF_PREFIX.items() if field.startswith(pre)), None)
+    if key.lstrip("-").isdigit():
+        row = int(key)
+    elif obj is None:
+        raise JaxocpInputError(f"{text!r}: rows of {field} have no names; give an index 0..{rows - 1}")
+    else:
+        row = mujoco.mj_name2id(model, obj, key)
+        if row >= 0 and field.startswith("dof_"):
+            row = int(model.jnt_dofadr[row])
+        if row < 0:
+            names = [object_name(model, obj, i) for i in range(_object_count(model, obj))]
+            raise JaxocpInputError(f"{text!r}: no {obj.name.removeprefix('mjOBJ_').lower()} named {key!r}; {names}")
+    if not 0 <= row < rows:
+        raise JaxocpInputError(f"{text!r}: index {row} is outside 0..{rows - 1} of {field}")
+    return field, row
+
+
+def _object_count(model: mujoco.MjModel, obj: mujoco.mjtObj) -> int:
+    return {
+        mujoco.mjtObj.mjOBJ_BODY: model.nbody,
+        mujoco.mjtObj.mjOBJ_ACTUATOR: model.nu,
+        mujoco.mjtObj.mjOBJ_JOINT: model.njnt,
+        mujoco.mjtObj.mjOBJ_GEOM: model.ngeom,
+        mujoco.mjtObj.mjOBJ_TENDON: model.ntendon,
+    }[obj]
+
+
+def apply_changes(model: mujoco.MjModel, changes: dict) -> None:
+    """Set MjModel entries in place: ``{"body_mass[arm3]": 5.0, "actuator_gear[u2]": 250.0}`` (a scalar for a
+    multi-column row sets its first column, as MJCF's gear="250" does)."""
+    for text, value in changes.items():
+        field, row = model_parameter(model, str(text))
+        target = getattr(model, field)
+        value = np.asarray(value, dtype=np.float64)
+        if not np.all(np.isfinite(value)):
+            raise JaxocpInputError(f"changes[{text!r}] must be finite, got {value.tolist()}")
+        if row is None:
+            target[...] = value
+        elif value.ndim == 0 and target.ndim == 2:
+            target[row, 0] = value
+        else:
+            target[row] = value

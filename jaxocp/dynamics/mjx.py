@@ -15,7 +15,14 @@ from pathlib import Path
 
 import jaxocp._setup  # noqa: F401  (x64, XLA flags, quiet MJX import)
 from jaxocp.dynamics.base import Array, Dynamics, Params
-from jaxocp.dynamics.mjcf_model import QD_MAX_FIELD, custom_numeric, load_arm, object_name
+from jaxocp.dynamics.mjcf_model import (
+    QD_MAX_FIELD,
+    apply_changes,
+    custom_numeric,
+    load_arm,
+    object_names,
+    payload_id,
+)
 from jaxocp.errors import JaxocpInputError
 
 import jax.numpy as jnp
@@ -23,31 +30,6 @@ import mujoco
 import numpy as np
 
 mjx = jaxocp._setup.mjx
-
-
-def load_mjmodel(path: str | Path, lock: tuple[str, ...] = ()) -> mujoco.MjModel:
-    """The MjModel jaxocp plans on (servos replaced, constraints and clamps off; see :func:`load_arm`)."""
-    return load_arm(path, lock).model
-
-
-def _names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> tuple[str, ...]:
-    return tuple(object_name(model, obj, i) for i in range(count))
-
-
-def payload_id(model: mujoco.MjModel, payload_body: str | None, label: str) -> int:
-    """Body id that carries the load (-1: none). An explicitly named body must exist."""
-    name = payload_body or "payload"
-    pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
-    if pid < 0 and payload_body is not None:
-        bodies = list(_names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)[1:])
-        raise JaxocpInputError(f"{label}: payload_body {payload_body!r} is not a body of the model; bodies: {bodies}")
-    return pid
-
-
-def set_payload(model: mujoco.MjModel, pid: int, load_kg: float, base_mass_kg: float) -> None:
-    """Put the load (kg) on body ``pid`` of a C MjModel: a point mass at the body's centre of mass."""
-    if pid >= 0:
-        model.body_mass[pid] = base_mass_kg + load_kg
 
 
 def smooth_forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
@@ -63,78 +45,6 @@ def smooth_forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     d = mjx.fwd_velocity(m, d)  # actuator/tendon velocities, com_vel, passive forces, rne, tendon bias
     d = mjx.fwd_actuation(m, d)
     return mjx.fwd_acceleration(m, d)
-
-
-_OBJECT_OF_PREFIX = {
-    "body_": mujoco.mjtObj.mjOBJ_BODY,
-    "actuator_": mujoco.mjtObj.mjOBJ_ACTUATOR,
-    "jnt_": mujoco.mjtObj.mjOBJ_JOINT,
-    "dof_": mujoco.mjtObj.mjOBJ_JOINT,
-    "geom_": mujoco.mjtObj.mjOBJ_GEOM,
-    "tendon_": mujoco.mjtObj.mjOBJ_TENDON,
-}
-
-
-def model_parameter(model: mujoco.MjModel, text: str) -> tuple[str, int | None]:
-    """Parse ``"FIELD"`` or ``"FIELD[NAME]"`` (``NAME`` an object name or an integer index) into the MjModel
-    field and row: e.g. ``"body_mass[arm3]"``, ``"actuator_gear[u2]"``, ``"dof_armature[q1]"`` (a joint's dof).
-    Raises :class:`JaxocpInputError` naming the allowed fields or names."""
-    field, _, rest = text.partition("[")
-    value = getattr(model, field, None) if field and not field.startswith("_") else None
-    if not isinstance(value, np.ndarray) or value.dtype != np.float64 or value.size == 0:
-        prefixes = ", ".join(sorted(_OBJECT_OF_PREFIX))
-        raise JaxocpInputError(
-            f"{text!r}: {field!r} is not a float field of the MuJoCo model (examples: body_mass, body_inertia, "
-            f"actuator_gear, dof_armature, dof_damping; fields start with {prefixes})"
-        )
-    if not rest:
-        return field, None
-    if not rest.endswith("]"):
-        raise JaxocpInputError(f"{text!r}: write FIELD[NAME] (e.g. body_mass[link3])")
-    key = rest[:-1].strip()
-    rows = value.shape[0]
-    obj = next((o for pre, o in _OBJECT_OF_PREFIX.items() if field.startswith(pre)), None)
-    if key.lstrip("-").isdigit():
-        row = int(key)
-    elif obj is None:
-        raise JaxocpInputError(f"{text!r}: rows of {field} have no names; give an index 0..{rows - 1}")
-    else:
-        row = mujoco.mj_name2id(model, obj, key)
-        if row >= 0 and field.startswith("dof_"):
-            row = int(model.jnt_dofadr[row])
-        if row < 0:
-            names = [object_name(model, obj, i) for i in range(_object_count(model, obj))]
-            raise JaxocpInputError(f"{text!r}: no {obj.name.removeprefix('mjOBJ_').lower()} named {key!r}; {names}")
-    if not 0 <= row < rows:
-        raise JaxocpInputError(f"{text!r}: index {row} is outside 0..{rows - 1} of {field}")
-    return field, row
-
-
-def _object_count(model: mujoco.MjModel, obj: mujoco.mjtObj) -> int:
-    return {
-        mujoco.mjtObj.mjOBJ_BODY: model.nbody,
-        mujoco.mjtObj.mjOBJ_ACTUATOR: model.nu,
-        mujoco.mjtObj.mjOBJ_JOINT: model.njnt,
-        mujoco.mjtObj.mjOBJ_GEOM: model.ngeom,
-        mujoco.mjtObj.mjOBJ_TENDON: model.ntendon,
-    }[obj]
-
-
-def apply_changes(model: mujoco.MjModel, changes: dict) -> None:
-    """Set MjModel entries in place: ``{"body_mass[arm3]": 5.0, "actuator_gear[u2]": 250.0}`` (a scalar for a
-    multi-column row sets its first column, as MJCF's gear="250" does)."""
-    for text, value in changes.items():
-        field, row = model_parameter(model, str(text))
-        target = getattr(model, field)
-        value = np.asarray(value, dtype=np.float64)
-        if not np.all(np.isfinite(value)):
-            raise JaxocpInputError(f"changes[{text!r}] must be finite, got {value.tolist()}")
-        if row is None:
-            target[...] = value
-        elif value.ndim == 0 and target.ndim == 2:
-            target[row, 0] = value
-        else:
-            target[row] = value
 
 
 def _version_mismatch(exc: Exception) -> str:
@@ -220,8 +130,8 @@ def from_mjcf(
         nu=model.nu,
         rhs=rhs,
         joint_torque=joint_torque,
-        joint_names=_names(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt),
-        actuator_names=_names(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu),
+        joint_names=object_names(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt),
+        actuator_names=object_names(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu),
         q_range=q_range,
         qd_max=custom_numeric(model, QD_MAX_FIELD, nq),
         ctrl_range=arm.ctrl_bounds,

@@ -1,8 +1,8 @@
 """Closed-form dynamics of the Manutec r3 model 2 (R3M2), the paper's "REF" model of Table 1.
 
 M(q) qdd + h(q, qd) + G(q) = F with F = (-126 u1, 252 u2, 72 u3) N m for motor voltages u (V) and a point load
-ml (kg) at 0.98 m along arm 3. Coefficients from Otter's R3M2SI as collected in shared/reference/manutec_r3.md;
-independent of the MJCF, so it checks the MJX model.
+ml (kg) at 0.98 m along arm 3. Coefficients from Otter's R3M2SI (DFVLR model 2 of the Manutec r3, 1988; the
+C++ translation in PSOPT's ``examples/manutec``); independent of the MJCF, so it checks the MJX model.
 """
 
 from __future__ import annotations
@@ -111,5 +111,5 @@ def r3m2_reference(mjcf_path=None) -> Dynamics:
         has_payload=True,
         mjcf_path=mjcf_path,
         kind="reference",
-        cache_key="reference-r3m2",  # the closed form is code: compile_cache.CODE_KEY covers its changes
+        cache_key="reference-r3m2",  # the closed form is code: jaxocp._cache.keys.CODE_KEY covers its changes
     )

@@ -7,7 +7,9 @@ import importlib.resources
 import os
 from pathlib import Path
 
+from jaxocp.dynamics import from_mjcf, r3m2_reference
 from jaxocp.errors import JaxocpInputError
+from jaxocp.problem import TimeOptimalProblem
 
 
 def mjcf_dir() -> Path:
@@ -28,9 +30,6 @@ def mjcf_path(name: str) -> Path:
 
 
 def _r3m2(nodes: int, load_kg: float, dynamics: str, **overrides):
-    from jaxocp.dynamics import from_mjcf, r3m2_reference
-    from jaxocp.problem import TimeOptimalProblem
-
     path = mjcf_path("manutec_r3m2")
     makers = {
         "mjx": lambda: from_mjcf(path),
@@ -45,9 +44,6 @@ def _r3m2(nodes: int, load_kg: float, dynamics: str, **overrides):
 
 def _six_axis(model: str, name: str, q0, qf):
     def make(nodes: int, load_kg: float, dynamics: str, **overrides):
-        from jaxocp.dynamics import from_mjcf
-        from jaxocp.problem import TimeOptimalProblem
-
         dyn = _dynamics_cache((model, dynamics), lambda: _as_preset(name, dynamics, from_mjcf(mjcf_path(model))))
         task = {"q0": q0, "qf": qf}
         task.update({k: v for k, v in overrides.items() if v is not None})

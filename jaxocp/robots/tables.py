@@ -7,8 +7,9 @@ frame. ``armature`` is the reflected rotor inertia J_m i^2 (kg m^2) and ``lc`` t
 (N m/V or N m/A). The MJCF files in ``mjcf/`` are written from these tables (:mod:`jaxocp.robots.mjcf_writer`)
 and the tests check MJX against an independent rigid-body implementation of the same tables.
 
-Sources: shared/reference/manutec_r3.md (MSL RobotR3, Otter's r3 model, R3M2SI) and the paper's Tables 3,
-A2, A3, A4 (Xiong, Ding & Chen 2022).
+Sources: the Modelica Standard Library's ``MultiBody.Examples.Systems.RobotR3``, Otter's r3 model
+(ModelicaAdditions 1.5, ``MultiBody/Examples/Robots/r3.mo``), Otter's R3M2SI (DFVLR model 2 of the Manutec r3,
+1988) and the paper's Tables 3, A2, A3, A4 (Xiong, Ding & Chen 2022).
 """
 
 from __future__ import annotations

@@ -7,7 +7,8 @@ is premultiplied by the invertible Q = [v^T; B pinv(D)] (v: D's left null vector
 B = [-1 | I]), so rows 1..N read X_k - X_0 - (t_f/2) (E f)_k with E = B pinv(D) and row 0 reads
 -(t_f/2) v^T f. The penalty is held fixed (1e2-1e3 worked best) and the multipliers do the work.
 
-Measured on this NLP (shared/reference/solver-notes.md and bench/): it stalls 0.5-2 % above the optimum.
+Measured on this NLP (``python bench/bench_solvers.py``, ``bench/results/solvers_cpu.json``): it stalls
+within 0.2-2 % of the optimum with its defects not closed (R3M2: 20 nodes 0.2 % below, 100 nodes 1.8 % above).
 Its status says "converged" only when the raw defects meet the same tolerances as the other solvers;
 otherwise it returns its best point with "max_iterations" and the defect it could not close.
 Useful as a fast planner and as a warm start for ipm or IPOPT.
@@ -19,9 +20,11 @@ import warnings
 from typing import NamedTuple
 
 import jaxocp._setup  # noqa: F401  (x64 and XLA flags)
-from jaxocp.compile_cache import register_types
-from jaxocp.solution import DEFECT_TOL, Solution, make_solution
-from jaxocp.solvers._compile import compile_and_run, structure_key
+from jaxocp._cache.keys import structure_key
+from jaxocp._cache.solves import compile_and_run
+from jaxocp._cache.traces import register_types
+from jaxocp.solvers.result import RawResult, Status
+from jaxocp.tolerances import DEFECT_TOL
 from jaxocp.transcription import Task, Transcription, task_of
 
 import jax
@@ -57,7 +60,7 @@ register_types(ALResult)
 def integral_form(D: np.ndarray) -> np.ndarray:
     """Q (n x n) with Q @ (D X - (t_f/2) F) the integral-form defects (see module docstring)."""
     n = D.shape[0]
-    U, S, Vt = np.linalg.svd(D)
+    U, S, _ = np.linalg.svd(D)
     v = U[:, -1] / np.sum(np.abs(U[:, -1]))  # left null vector: v^T D = 0
     B = np.concatenate([-np.ones((n - 1, 1)), np.eye(n - 1)], axis=1)
     return np.concatenate([v[None], B @ np.linalg.pinv(D)], axis=0)
@@ -124,10 +127,8 @@ def make_al(tr: Transcription, options: ALOptions | None = None):
     return solve
 
 
-def solve_al(
-    tr: Transcription, z0: np.ndarray | None = None, options: ALOptions | None = None, open_loop: bool = True
-) -> Solution:
-    """Solve one problem with AL + L-BFGS-B; the status is honest about the gap it leaves."""
+def run_al(tr: Transcription, z0: np.ndarray | None = None, options: ALOptions | None = None) -> RawResult:
+    """Solve one problem with AL + L-BFGS-B; "solved" only when the raw defects meet the tolerance."""
     options = options or ALOptions()
     task = task_of(tr.problem)
     z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
@@ -135,21 +136,19 @@ def solve_al(
     res, compile_s, wall_s = compile_and_run(
         ("al", structure_key(tr.problem), options), lambda: make_al(tr, options), task, z0, lam0
     )
-    ok = bool(res.converged)
-    return make_solution(
-        tr,
-        np.asarray(res.z),
-        task,
+    return RawResult(
+        transcription=tr,
+        problem=tr.problem,
         solver="al",
-        solver_ok=ok,
-        solver_status="max_iterations",
+        z=np.asarray(res.z),
+        multipliers=None,
+        status=Status.SOLVED if bool(res.converged) else Status.MAX_ITERATIONS,
         iterations=int(res.outer),
         wall_s=wall_s,
         compile_s=compile_s,
-        timings={
+        counters={
             "inner_iterations": int(res.inner_total),
             "max_raw_defect": float(res.max_raw_defect),
             "rho": options.rho,
         },
-        open_loop=open_loop,
     )

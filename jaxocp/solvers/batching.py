@@ -24,7 +24,6 @@ from collections.abc import Callable, Sequence
 from jaxocp.errors import JaxocpInputError
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
@@ -76,15 +75,6 @@ def sharded(fn_batched: Callable, devices: Sequence) -> Callable:
     mesh = Mesh(np.asarray(devices), (BATCH_AXIS,))
     spec = PartitionSpec(BATCH_AXIS)
     return jax.shard_map(fn_batched, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
-
-
-def pad_to_multiple(args: tuple, multiple: int) -> tuple[tuple, int]:
-    """Pad every array's leading axis to a multiple of ``multiple`` by repeating the last member."""
-    size = jax.tree.leaves(args)[0].shape[0]
-    extra = -size % multiple
-    if extra == 0:
-        return args, size
-    return jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[-1:], extra, axis=0)]), args), size
 
 
 def place(args: tuple, devices: Sequence) -> tuple:

@@ -12,15 +12,16 @@ slots); this mode is for accelerators.
 
 Why rounds on the host rather than one ``lax.while_loop`` over slots: refilling after every iteration ran the
 finish and start-up passes of every slot at almost every iteration, and on an H200 it cost ~350 us per
-member-iteration against 47 us for a lock-step batch of 1024 (session 9, NOTES.md).
+member-iteration against 47 us for a lock-step batch of 1024 (NOTES.md).
 """
 
 from __future__ import annotations
 
 import time
 
-from jaxocp.compile_cache import register_types
-from jaxocp.solvers._compile import executable, structure_key
+from jaxocp._cache.keys import structure_key
+from jaxocp._cache.solves import executable
+from jaxocp._cache.traces import register_types
 from jaxocp.solvers.ipm import IPMOptions, IPMResult, IPMState, make_ipm
 from jaxocp.transcription import Task, Transcription
 

@@ -28,13 +28,11 @@ from __future__ import annotations
 import dataclasses
 from typing import NamedTuple
 
-from jaxocp.compile_cache import register_types
-from jaxocp.errors import JaxocpInputError
-from jaxocp.problem import TimeOptimalProblem
-from jaxocp.solution import Solution, make_solution
-from jaxocp.solvers import batching
-from jaxocp.solvers._compile import compile_and_run, structure_key
-from jaxocp.transcription import Task, Transcription, build, task_of, tasks_of
+from jaxocp._cache.keys import structure_key
+from jaxocp._cache.solves import compile_and_run
+from jaxocp._cache.traces import register_types
+from jaxocp.solvers.result import RawResult, Status
+from jaxocp.transcription import Task, Transcription, task_of
 
 import jax
 import jax.numpy as jnp
@@ -46,14 +44,40 @@ EPS = float(np.finfo(np.float64).eps)
 STATUS_CODES = {
     0: "converged",
     1: "max_iterations",
-    2: "failed: line search",
     3: "failed: non-finite",
     4: "acceptable",
     5: "infeasible",
 }
-"""4: the best iterate met ``acceptable_tol`` (IPOPT's "solved to acceptable level"), either when the iteration cap
-was reached or after ``acceptable_iter`` iterations in a row at the acceptable level without converging: that
-iterate is returned, optimal and feasible to the acceptable tolerance, not to ``tol``."""
+"""The ipm's result codes (-1 while running). 4: the best iterate met ``acceptable_tol`` (IPOPT's "solved to
+acceptable level"), either when the iteration cap was reached or after ``acceptable_iter`` iterations in a row at
+the acceptable level without converging: that iterate is returned, optimal and feasible to the acceptable
+tolerance, not to ``tol``."""
+_STATUS = {0: Status.SOLVED, 1: Status.MAX_ITERATIONS, 3: Status.FAILED, 4: Status.ACCEPTABLE, 5: Status.INFEASIBLE}
+
+
+def raw_result(tr: Transcription, res, i: int | None, wall_s: float, compile_s: float, counters: dict) -> RawResult:
+    """The RawResult of one member (``i``; None for a single solve) of an :class:`IPMResult`."""
+    pick = (lambda a: a) if i is None else (lambda a: a[i])
+    code = int(pick(res.code))
+    return RawResult(
+        transcription=tr,
+        problem=tr.problem,
+        solver="ipm",
+        z=np.asarray(pick(res.z)),
+        multipliers=np.asarray(pick(res.lam)),
+        status=_STATUS[code],
+        message="non-finite",
+        iterations=int(pick(res.iterations)),
+        wall_s=wall_s,
+        compile_s=compile_s,
+        counters={
+            "kkt_error": float(pick(res.kkt_error)),
+            **({"final_mu": float(res.mu)} if i is None else {}),
+            "factorizations": int(pick(res.factorizations)),
+            "line_search_trials": int(pick(res.trials)),
+            **counters,
+        },
+    )
 
 
 class IPMOptions(NamedTuple):
@@ -492,13 +516,12 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None):
     return solve
 
 
-def solve_ipm(
+def run_ipm(
     tr: Transcription,
     z0: np.ndarray | None = None,
     lam0: np.ndarray | None = None,
     options: IPMOptions | None = None,
-    open_loop: bool = True,
-) -> Solution:
+) -> RawResult:
     """Solve one problem with the JAX interior point (compiled once per structure, then reused).
 
     With multipliers ``lam0`` (a warm start from a solution of the same node count) the barrier starts at
@@ -512,136 +535,4 @@ def solve_ipm(
     res, compile_s, wall_s = compile_and_run(
         ("ipm", structure_key(tr.problem), options), lambda: make_ipm(tr, options), task, z0, lam0, mu0
     )
-    code = int(res.code)
-    return make_solution(
-        tr,
-        np.asarray(res.z),
-        task,
-        solver="ipm",
-        solver_ok=code == 0,
-        solver_status=STATUS_CODES[code],
-        iterations=int(res.iterations),
-        wall_s=wall_s,
-        compile_s=compile_s,
-        multipliers=np.asarray(res.lam),
-        timings={
-            "kkt_error": float(res.kkt_error),
-            "final_mu": float(res.mu),
-            "factorizations": int(res.factorizations),
-            "line_search_trials": int(res.trials),
-        },
-        open_loop=open_loop,
-    )
-
-
-def same_structure(a: TimeOptimalProblem, b: TimeOptimalProblem) -> bool:
-    """Whether two problems share one compiled solve (same model, nodes and bounds; tasks may differ)."""
-    return a.dynamics is b.dynamics and a.nodes == b.nodes and a.bounds_key == b.bounds_key
-
-
-def run_ipm_batch(
-    tr: Transcription,
-    tasks: Task,
-    z0: Array,
-    options: IPMOptions | None = None,
-    devices=None,
-    batch_mode: str = "auto",
-    lam0: Array | None = None,
-    slots: int = 64,
-    tail_slots: int | None = None,
-) -> tuple[IPMResult, float, float, dict]:
-    """Run the compiled batched ipm on stacked ``tasks`` (leading axis B) from ``z0`` (B, nz): cold starts, or
-    warm starts with multipliers ``lam0`` (B, ncon) (barrier from ``options.warm_mu``).
-
-    ``devices`` (None, "all", a count or a list) shards the batch with ``jax.shard_map``; ``batch_mode``
-    ("auto", "vmap", "map", "continuous" with ``slots`` members in flight, the last ``tail_slots`` running ones
-    moved to a smaller batch; see :mod:`jaxocp.solvers.continuous`) is how each device runs its slice
-    (see :mod:`jaxocp.solvers.batching`).
-    Returns (result with the padding dropped, compile s, wall s, {"devices", "batch_mode"}).
-    """
-    options = options or IPMOptions()
-    devs = batching.resolve_devices(devices)
-    mode = batching.resolve_mode(batch_mode, devs)
-    size = z0.shape[0]
-    if lam0 is None:
-        args = (tasks, z0, jnp.zeros((size, tr.ncon)), jnp.full(size, options.mu_init))
-    else:
-        args = (tasks, z0, jnp.asarray(lam0), jnp.full(size, options.warm_mu))
-    if mode == "continuous":
-        if len(devs) > 1:
-            raise JaxocpInputError("batch_mode 'continuous' runs on one device; shard with 'vmap' or 'map'")
-        if not isinstance(slots, int) or slots < 1:
-            raise JaxocpInputError(f"slots must be a positive integer, got {slots!r}")
-        if tail_slots is not None and (not isinstance(tail_slots, int) or not 0 <= tail_slots < slots):
-            raise JaxocpInputError(f"tail_slots must be an integer in [0, slots), got {tail_slots!r}")
-        from jaxocp.solvers.continuous import run_continuous  # it builds on this module
-
-        res, compile_s, wall_s, info = run_continuous(tr, *args, options, slots, tail_slots, device=devs[0])
-        return res, compile_s, wall_s, {"devices": 1, "batch_mode": mode, **info}
-    args, size = batching.pad_to_multiple(args, len(devs))
-    args = batching.place(args, devs)
-    key = ("ipm-batch", structure_key(tr.problem), options, mode, tuple(d.id for d in devs))
-    res, compile_s, wall_s = compile_and_run(
-        key, lambda: batching.sharded(batching.batched(make_ipm(tr, options), mode), devs), *args
-    )
-    res = jax.tree.map(lambda a: a[:size], res)
-    return res, compile_s, wall_s, {"devices": len(devs), "batch_mode": mode}
-
-
-def solve_ipm_batch(
-    problems: list[TimeOptimalProblem],
-    options: IPMOptions | None = None,
-    z0: np.ndarray | None = None,
-    open_loop: bool = False,
-    devices=None,
-    batch_mode: str = "auto",
-    lam0: np.ndarray | None = None,
-    slots: int = 64,
-) -> list[Solution]:
-    """Solve tasks of one structure (start, goal, load, t_f bounds and effort weight may differ) in one
-    compiled, batched call.
-
-    ``devices``/``batch_mode``/``lam0``/``slots`` as in :func:`run_ipm_batch`. ``wall_s`` of each solution is the wall
-    time of the whole batch; ``compile_s`` likewise.
-    """
-    if not problems:
-        raise JaxocpInputError("problems must be a non-empty list")
-    first = problems[0]
-    for i, p in enumerate(problems):
-        if not same_structure(first, p):
-            raise JaxocpInputError(
-                f"problems[{i}] differs from problems[0] in model, nodes or bounds; a batch "
-                "shares them (only q0, qf, qd0, qdf, load_kg, tf_guess, tf_bounds and effort_weight may vary)"
-            )
-    tr = build(first)
-    tasks = tasks_of(problems)
-    z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
-    res, compile_s, wall_s, how = run_ipm_batch(tr, tasks, z0, options, devices, batch_mode, lam0, slots)
-    res = jax.device_get(res)
-    out = []
-    for i, p in enumerate(problems):
-        tr_i = tr if i == 0 else dataclasses.replace(tr, problem=p)
-        code = int(res.code[i])
-        out.append(
-            make_solution(
-                tr_i,
-                np.asarray(res.z[i]),
-                task_of(p),
-                solver="ipm",
-                solver_ok=code == 0,
-                solver_status=STATUS_CODES[code],
-                iterations=int(res.iterations[i]),
-                wall_s=wall_s,
-                compile_s=compile_s,
-                multipliers=np.asarray(res.lam[i]),
-                timings={
-                    "kkt_error": float(res.kkt_error[i]),
-                    "factorizations": int(res.factorizations[i]),
-                    "line_search_trials": int(res.trials[i]),
-                    "batch_size": len(problems),
-                    **how,
-                },
-                open_loop=open_loop,
-            )
-        )
-    return out
+    return raw_result(tr, res, None, wall_s, compile_s, {})

@@ -12,21 +12,23 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from jaxocp.errors import JaxocpInputError
-from jaxocp.solution import Solution, attach_open_loop, make_solution
+from jaxocp.path_limits import build_path_limits
+from jaxocp.solvers.result import RawResult, Status
 from jaxocp.transcription import Task, Transcription, task_of
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-_SUCCESS = {0: "converged", 1: "acceptable"}
 _STATUS = {
-    -1: "max_iterations",
-    -2: "infeasible",  # restoration failed
-    2: "infeasible",
-    -4: "max_cpu_time",
-    -3: "failed: error in step computation",
+    0: Status.SOLVED,
+    1: Status.ACCEPTABLE,
+    -1: Status.MAX_ITERATIONS,
+    -2: Status.INFEASIBLE,  # restoration failed
+    2: Status.INFEASIBLE,
+    -4: Status.MAX_CPU_TIME,
 }
+"""IPOPT's ApplicationReturnStatus codes that jaxocp names; any other code is a failure with IPOPT's message."""
 
 
 @dataclass(frozen=True)
@@ -48,7 +50,7 @@ class IpoptOptions:
 
 class _Callbacks:
     """The cyipopt problem object: numpy in, numpy out, jitted JAX inside, with time accounting. The model is
-    only ever called through its node functions (kept on disk by :mod:`jaxocp.compile_cache`), so a warm start
+    only ever called through its node functions (kept on disk by :mod:`jaxocp._cache`), so a warm start
     traces nothing of MJX; the transcription's own small jits trace in milliseconds."""
 
     def __init__(self, tr: Transcription, task: Task):
@@ -70,8 +72,6 @@ class _Callbacks:
         self.sum_row = tr.segments > 1
         self.eval_s = 0.0
         self.iterations = 0
-        from jaxocp.path_limits import build_path_limits
-
         self.path = build_path_limits(tr)  # jerk and rate rows after the defects (None without limits)
         if self.path is not None:
             self._path_values = jax.jit(self.path.values)
@@ -152,19 +152,17 @@ class _Callbacks:
         return True
 
 
-def solve_ipopt(
+def run_ipopt(
     tr: Transcription,
     z0: np.ndarray | None = None,
     options: IpoptOptions | None = None,
     lam0: np.ndarray | None = None,
-    open_loop: bool = True,
-    restart: bool = True,
-) -> Solution:
+) -> RawResult:
     """Solve the transcribed NLP with IPOPT from z0 (default: the paper's initial guess).
 
     ``lam0`` warm-starts the constraint multipliers (IPOPT's warm_start_init_point): the defect rows' (the
-    other rows start at 0), or all of them. ``restart``: one warm restart of a result in
-    :data:`RESTART_STATUSES`, kept when it converges (``timings["restarted"]`` says what it started from).
+    other rows start at 0), or all of them. The multipliers returned are the defect rows'; ``counters`` hold
+    IPOPT's status code and message and the time spent in the derivatives and in IPOPT itself (s).
     """
     try:
         import cyipopt
@@ -218,91 +216,23 @@ def solve_ipopt(
     z, info = nlp.solve(z0, **kwargs)
     wall_s = time.perf_counter() - t0
     code = int(info["status"])
-    ok = code in _SUCCESS
-    status = _SUCCESS.get(code) or _STATUS.get(code, f"failed: ipopt status {code} ({info['status_msg']!r})")
-    timings = {
-        "derivative_eval_s": cb.eval_s,
-        "ipopt_internal_s": wall_s - cb.eval_s,
-        "ipopt_status": code,
-        "ipopt_message": info["status_msg"].decode()
-        if isinstance(info["status_msg"], bytes)
-        else str(info["status_msg"]),
-    }
-    sol = make_solution(
-        tr,
-        z,
-        task,
+    message = info["status_msg"].decode() if isinstance(info["status_msg"], bytes) else str(info["status_msg"])
+    return RawResult(
+        transcription=tr,
+        problem=tr.problem,
         solver="ipopt",
-        solver_ok=ok and code == 0,
-        solver_status=status,
+        z=z,
+        multipliers=np.asarray(info["mult_g"])[: tr.ncon],
+        row_multipliers=np.asarray(info["mult_g"]),
+        status=_STATUS.get(code, Status.FAILED),
+        message="error in step computation" if code == -3 else f"ipopt status {code} ({info['status_msg']!r})",
         iterations=cb.iterations,
         wall_s=wall_s,
         compile_s=compile_s,
-        multipliers=np.asarray(info["mult_g"])[: tr.ncon],
-        timings=timings,
-        open_loop=False,
+        counters={
+            "derivative_eval_s": cb.eval_s,
+            "ipopt_internal_s": wall_s - cb.eval_s,
+            "ipopt_status": code,
+            "ipopt_message": message,
+        },
     )
-    if restart and _restartable(sol):
-        # one warm restart from the returned point and its multipliers (mu from 1e-6, a fresh filter). Measured
-        # on R3M1 random tasks: the 12 that ended "acceptable" after 84-738 iterations (dual infeasibility stuck
-        # near 1e-7 while the Hessian regularization grows: the non-critical joints' controls make the reduced
-        # Hessian nearly singular) all converge in 11-29 more iterations, each at a t_f no higher than before
-        again = solve_ipopt(tr, z0=z, options=options, lam0=np.asarray(info["mult_g"]), open_loop=False, restart=False)
-        sol = _restarted(sol, again) if again.converged else sol
-    if open_loop:
-        attach_open_loop(sol)
-    return sol
-
-
-RESTART_STATUSES = ("acceptable", "tolerance_not_met")
-"""Results that get one warm restart: IPOPT's "acceptable" level, and its success whose raw defect is above
-jaxocp's 1e-8 check (the check runs on jaxocp's scaling, IPOPT's test on its own)."""
-RESTART_DEFECT = 1e-4
-"""Largest raw defect of such a result that a warm restart may repair."""
-
-
-def _restartable(sol: Solution) -> bool:
-    return sol.status in RESTART_STATUSES and sol.multipliers is not None and sol.max_defect <= RESTART_DEFECT
-
-
-def _restarted(before: Solution, again: Solution) -> Solution:
-    """The converged restart ``again`` with the counts of both runs and ``timings["restarted"]`` saying what it
-    started from; solver "ipopt", or "ipm+ipopt" after another solver."""
-    restarted = {
-        "by": "ipopt",
-        "status_before": before.status,
-        "defect_before": before.max_defect,
-        "tf_before": before.tf,
-        "iterations_before": before.iterations,
-        "restart_s": again.wall_s,
-        "restart_compile_s": again.compile_s,
-        "restart_iterations": again.iterations,
-    }
-    for key, value in (
-        ("solver", before.solver if before.solver == "ipopt" else f"{before.solver}+ipopt"),
-        ("iterations", before.iterations + again.iterations),
-        ("wall_s", before.wall_s + again.wall_s),
-        ("compile_s", before.compile_s + again.compile_s),
-        ("timings", {**before.timings, **again.timings, "restarted": restarted}),
-        ("options", before.options),
-    ):
-        object.__setattr__(again, key, value)
-    return again
-
-
-def restart_from(sol: Solution) -> Solution:
-    """One warm IPOPT restart of another solver's result (its z and defect multipliers, on its own problem),
-    for a result in :data:`RESTART_STATUSES` with a raw defect <= :data:`RESTART_DEFECT` (not for one at the
-    iteration cap: that one never met the acceptable tolerance). No open-loop check (the caller's).
-
-    Returns the restart when it converges (see :func:`_restarted`), else ``sol`` unchanged. Measured on R3M1
-    random tasks: the ipm's own warm restart of its "acceptable" members runs to its 300-iteration cap again
-    (its barrier and Cholesky-based inertia correction do not settle where the free joints' controls flatten the
-    reduced Hessian); IPOPT's converges.
-    """
-    from jaxocp.transcription import build
-
-    if not _restartable(sol):
-        return sol
-    again = solve_ipopt(build(sol.problem), z0=sol.z, lam0=sol.multipliers, open_loop=False, restart=False)
-    return _restarted(sol, again) if again.converged else sol

@@ -1,4 +1,4 @@
-"""Compiled solver executables, cached per process and (through :mod:`jaxocp.compile_cache`) on disk, keyed by
+"""Compiled solver executables, cached per process and (through :mod:`jaxocp._cache.traces`) on disk, keyed by
 the problem's content: model hash, node count, bounds, options and batch shape (tasks are traced)."""
 
 from __future__ import annotations
@@ -6,25 +6,12 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from jaxocp.compile_cache import CachedFunction
+from jaxocp._cache.keys import is_content
+from jaxocp._cache.traces import CachedFunction
 
 import jax
 
 _EXECUTABLES: dict = {}
-
-
-def structure_key(problem) -> tuple:
-    """What a compiled solve depends on besides the task: the model's content key (the model object itself
-    where it has none, which keeps it alive so its id is never reused), node count, bounds and effort weight."""
-    dyn = problem.dynamics
-    return (dyn.cache_key or dyn, problem.nodes, problem.bounds_key)
-
-
-def _content(key) -> bool:
-    """Whether a key names contents only (no live objects), so it can key files on disk."""
-    if isinstance(key, tuple | list):
-        return all(_content(k) for k in key)
-    return isinstance(key, str | int | float | bool | type(None)) or hasattr(key, "_asdict")
 
 
 def executable(key: tuple, make: Callable[[], Callable], *args) -> tuple[Callable, float]:
@@ -34,7 +21,7 @@ def executable(key: tuple, make: Callable[[], Callable], *args) -> tuple[Callabl
     if full in _EXECUTABLES:
         return _EXECUTABLES[full], 0.0
     t0 = time.perf_counter()
-    fn = CachedFunction(repr(key) if _content(key) else None, make)
+    fn = CachedFunction(repr(key) if is_content(key) else None, make)
     exe = fn.compile(*args)
     _EXECUTABLES[full] = exe
     return exe, time.perf_counter() - t0

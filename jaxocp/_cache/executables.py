@@ -1,26 +1,25 @@
 """Compiled executables kept on disk beside the stored traces, and loaded ahead of need by the CLI.
 
 A warm ``jaxocp`` command spends most of its time after ``import jaxocp`` waiting for XLA to load the node
-executables (R3M2's node Hessian: 11.9 MB, ~1.7 s on this 2-core CPU, most of it rebuilding the HLO module
-and the thunk graph). Those loads need only jax, not MuJoCo or the rest of jaxocp. So each :class:`CachedFunction
-<jaxocp.compile_cache.CachedFunction>` also stores its compiled executable (``jax.experimental.
-serialize_executable``) under its content digest, the CLI writes a manifest of the digests a command used, and
-the next run of the same command starts loading them in a background thread right after ``import jax``
-(:func:`prefetch`, from :mod:`jaxocp._setup`), while the main thread imports MuJoCo MJX and the rest.
+executables (R3M2's node Hessian: 11.9 MB, ~1.7 s on a 2-core CPU, most of it rebuilding the HLO module and the
+thunk graph). Those loads need only jax, not MuJoCo or the rest of jaxocp. So each :class:`CachedFunction
+<jaxocp._cache.traces.CachedFunction>` also stores its compiled executable (``jax.experimental.
+serialize_executable``) under its content digest, the CLI writes a manifest of the digests a command used, and the
+next run of the same command starts loading them in a background thread right after ``import jax``
+(:func:`prefetch`, started by :mod:`jaxocp._setup`), while the main thread imports MuJoCo MJX and the rest.
 
-An executable is only ever used under the digest it was stored with (the function's content key, argument
-shapes, jaxocp's code and the jax/jaxlib/MuJoCo versions, see :mod:`jaxocp.compile_cache`) and this machine's
-CPU (:data:`HOST_KEY`: XLA:CPU compiles for the host's instruction set). A manifest is only a hint of what to
-load early: a stale one costs load time, never a wrong result. ``JAXOCP_PREFETCH=0`` turns the prefetch off.
+An executable is only ever used under the digest it was stored with (the function's content key, argument shapes,
+jaxocp's code and the jax/jaxlib/MuJoCo versions, see :mod:`jaxocp._cache.keys`) and this machine's CPU
+(:data:`~jaxocp._cache.keys.HOST_KEY`: XLA:CPU compiles for the host's instruction set). A manifest is only a hint
+of what to load early: a stale one costs load time, never a wrong result. ``JAXOCP_PREFETCH=0`` turns the prefetch
+off.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import pickle
-import platform
 import sys
 import threading
 import time
@@ -28,57 +27,20 @@ import zlib
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
-import jaxocp._setup as _setup
+from jaxocp._cache.folders import store_dir, write_atomic
+from jaxocp._cache.keys import HOST_KEY, command_key
+from jaxocp._cache.stats import STATS
 
-import jax  # already imported and configured by _setup, which imports this module
+import jax  # imported and configured by jaxocp._setup before this module
 from jax.experimental.serialize_executable import deserialize_and_load, serialize
-
-STATS = {"stored_loaded": 0, "prefetched": 0, "prefetch_used": 0, "prefetch_wait_s": 0.0}
-"""Per process: executables loaded from this store (prefetched ones included), loads a prefetch started, those
-of them a function used, and seconds spent waiting for a prefetch to finish."""
 
 _PREFETCH: dict[str, Future] = {}
 _USED: list[str] = []
 _LOCK = threading.Lock()
 
 
-def _host_key() -> str:
-    """The CPU's model and instruction-set flags (Linux), else the machine type: executables are not portable."""
-    text = platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith(("model name", "flags")):
-                text += line
-            if line.startswith("flags"):
-                break
-    except OSError:
-        pass
-    return hashlib.sha256(text.encode()).hexdigest()[:8]
-
-
-HOST_KEY = _host_key()
-
-
-def store_folder(cache_dir: str) -> Path:
-    """jaxocp's store (traces, executables, manifests, sparsity patterns) beside XLA's cache folder ``cache_dir``."""
-    return Path(cache_dir.rstrip("/") + "-export")
-
-
-def folder() -> Path | None:
-    """Where executables and manifests live (beside XLA's cache), or None when the cache is off."""
-    return None if _setup.CACHE_DIR is None else store_folder(_setup.CACHE_DIR)
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file: a concurrent reader sees a whole file or none."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{time.monotonic_ns()}")
-    tmp.write_bytes(data)
-    tmp.replace(path)
-
-
 def _path(digest: str) -> Path | None:
-    base = folder()
+    base = store_dir()
     return None if base is None else base / f"{digest}-{HOST_KEY}.xlaexe"
 
 
@@ -205,23 +167,8 @@ def _save(digest: str, compiled) -> None:
     write_atomic(path, blob)
 
 
-def command_key(argv: list[str]) -> str | None:
-    """A key for a CLI invocation (its arguments), or None when ``argv`` is not the jaxocp CLI: the console
-    script, ``.../jaxocp/cli.py``, or (``argv[0]`` is ``"-m"`` while ``python -m jaxocp.cli`` imports jaxocp)
-    that module in ``sys.orig_argv``."""
-    if not argv:
-        return None
-    prog = Path(argv[0]).parts[-2:]
-    if argv[0] == "-m":
-        orig = getattr(sys, "orig_argv", [])
-        cli = any(a == "-m" and b == "jaxocp.cli" for a, b in zip(orig, orig[1:], strict=False))
-    else:
-        cli = prog[-1:] == ("jaxocp",) or prog == ("jaxocp", "cli.py")
-    return hashlib.sha256("\0".join(argv[1:]).encode()).hexdigest()[:20] if cli else None
-
-
 def _manifest(key: str) -> Path | None:
-    base = folder()
+    base = store_dir()
     return None if base is None else base / f"manifest-{key}-{HOST_KEY}.json"
 
 

@@ -1,19 +1,47 @@
-"""The on-disk caches, what they hold and how to clear them (``jaxocp cache``).
+"""The on-disk caches: where they are, what they hold and how to clear them (``jaxocp cache``).
 
-Two folders (see :mod:`jaxocp._setup`): XLA's persistent compile cache (``$JAXOCP_CACHE_DIR``, default
-``~/.cache/jaxocp/xla``) and, beside it with the suffix ``-export``, jaxocp's own store: traced functions
-(:mod:`jaxocp.compile_cache`), compiled executables and CLI manifests (:mod:`jaxocp.executable_store`) and
-probed sparsity patterns (:mod:`jaxocp.transcription`). Entries of an older jaxocp, jax or MuJoCo, or of a
-model file since edited, are never used again (their keys differ) and are never removed on their own: clearing
-is how to reclaim that space. Only files whose names follow these kinds are counted or removed, so a cache
-folder pointed at a folder shared with other files leaves those files alone.
+Two folders: XLA's persistent compile cache (``$JAXOCP_CACHE_DIR``, default ``~/.cache/jaxocp/xla``; ``off`` turns
+both off) and, beside it with the suffix ``-export``, jaxocp's own store: traced functions
+(:mod:`jaxocp._cache.traces`), compiled executables and CLI manifests (:mod:`jaxocp._cache.executables`), probed
+sparsity patterns (:mod:`jaxocp.transcription`) and the code hashes of :mod:`jaxocp._cache.keys`. Entries of an
+older jaxocp, jax or MuJoCo, or of a model file since edited, are never used again (their keys differ) and are never
+removed on their own: clearing is how to reclaim that space. Only files whose names follow these kinds are counted
+or removed, so a cache folder pointed at a folder shared with other files leaves those files alone.
 """
 
 from __future__ import annotations
 
+import os
+import time
 from pathlib import Path
 
-from jaxocp.executable_store import store_folder
+
+def _xla_dir() -> str | None:
+    value = os.environ.get("JAXOCP_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "jaxocp", "xla"))
+    return None if not value or value.lower() == "off" else value.rstrip("/")
+
+
+XLA_DIR: str | None = _xla_dir()
+"""XLA's persistent compile cache folder of this process (None: caching is off)."""
+
+
+def store_folder(cache_dir: str) -> Path:
+    """jaxocp's store (traces, executables, manifests, sparsity patterns) beside XLA's cache folder ``cache_dir``."""
+    return Path(cache_dir.rstrip("/") + "-export")
+
+
+def store_dir() -> Path | None:
+    """This process's store folder, or None when caching is off."""
+    return None if XLA_DIR is None else store_folder(XLA_DIR)
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file: a concurrent reader sees a whole file or none."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{time.monotonic_ns()}")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+
 
 XLA_KINDS = {"compiled executables": ("*-cache",), "access times": ("*-atime",)}
 """File kinds jax writes into its persistent compilation cache (name patterns)."""
@@ -23,6 +51,7 @@ STORE_KINDS = {
     "executables": ("*.xlaexe",),
     "sparsity patterns": ("pattern-*.npz",),
     "CLI manifests": ("manifest-*.json",),
+    "code hashes": ("code-hashes.json",),
     "unfinished writes": ("*.tmp*",),
 }
 """File kinds of jaxocp's store beside XLA's cache (name patterns)."""

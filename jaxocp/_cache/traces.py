@@ -1,60 +1,29 @@
 """Keep what was traced: jit-compiled functions whose traced and lowered form (StableHLO, through ``jax.export``)
-is stored on disk under a content key, so a new process neither re-traces MJX nor recompiles (XLA's persistent
-cache holds the compiled code of the deserialised function).
+is stored on disk under a content key, so a new process neither re-traces MJX nor recompiles (the compiled
+executable is stored too, :mod:`jaxocp._cache.executables`).
 
 A key names everything the function depends on: the caller's content key (for a model, a hash of the compiled
 MjModel; for a solve, the model's key, node count, bounds and options), the argument shapes and dtypes, and
-:data:`CODE_KEY` (jaxocp's own source files and the jax, jaxlib and MuJoCo versions), so a changed model, option
-or jaxocp never reuses a stale executable. The first call always runs the deserialised (or freshly exported)
-function, so cold and warm runs give bit-identical results.
+:data:`~jaxocp._cache.keys.CODE_KEY` (jaxocp's code and the jax, jaxlib and MuJoCo versions), so a changed model,
+option or jaxocp never reuses a stale executable. The first call always runs the deserialised (or freshly
+exported) function, so cold and warm runs give bit-identical results.
 
 Under a JAX transformation (an argument is a tracer, e.g. inside a vmapped batch solve) the function is traced
-as usual: ``jax.export`` has no batching rule.
-
-:data:`STATS` accumulates the seconds spent tracing/exporting, loading and compiling, per process.
+as usual: ``jax.export`` has no batching rule. Times and counts go to :data:`jaxocp._cache.stats.STATS`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import time
 from collections.abc import Callable
-from importlib import metadata
-from pathlib import Path
 
-import jaxocp._setup  # noqa: F401  (x64 and the cache folder before jax is used)
-from jaxocp import executable_store
+from jaxocp._cache import executables
+from jaxocp._cache.folders import store_dir, write_atomic
+from jaxocp._cache.keys import digest
+from jaxocp._cache.stats import STATS
 
 import jax
 import numpy as np
-
-STATS = {"trace_s": 0.0, "load_s": 0.0, "compile_s": 0.0, "exported": 0, "loaded": 0, "traced_under_transform": 0}
-"""Per-process seconds spent exporting (trace + lower), loading exports, and compiling (first call of each
-executable, including XLA's persistent-cache lookup; summed over executables, so loads that run side by side
-count each); counts of exports written and loaded."""
-
-
-def _code_key() -> str:
-    h = hashlib.sha256()
-    root = Path(__file__).resolve().parent
-    for path in sorted(root.rglob("*.py")):
-        h.update(path.relative_to(root).as_posix().encode())
-        h.update(path.read_bytes())
-    for dist in ("jax", "jaxlib", "mujoco", "mujoco-mjx"):
-        try:
-            h.update(f"{dist}={metadata.version(dist)}".encode())
-        except metadata.PackageNotFoundError:
-            h.update(f"{dist}=none".encode())
-    h.update(str(jax.config.jax_enable_x64).encode())
-    return h.hexdigest()[:16]
-
-
-CODE_KEY = _code_key()
-
-
-def export_dir() -> Path | None:
-    """Folder of the stored exports and executables (beside XLA's cache), or None when the cache is off."""
-    return executable_store.folder()
 
 
 def register_types(*types) -> None:
@@ -114,15 +83,15 @@ class CachedFunction:
     def _compiled(self, args, sig: tuple):
         """The executable: from the store (prefetched by the CLI, or read now), else compiled from the stored
         (or a new) trace and stored."""
-        digest = hashlib.sha256(f"{CODE_KEY}|{jax.default_backend()}|{self.key}|{sig}".encode()).hexdigest()[:32]
-        exe = executable_store.load(digest)
+        key = digest(jax.default_backend(), self.key, sig)
+        exe = executables.load(key)
         if exe is None:
-            exe = executable_store.compile_and_save(digest, self._exported(args, digest).call, args)
+            exe = executables.compile_and_save(key, self._exported(args, key).call, args)
         return exe
 
-    def _exported(self, args, digest: str):
-        folder = export_dir()
-        path = None if folder is None else folder / f"{digest}.jaxexport"
+    def _exported(self, args, key: str):
+        folder = store_dir()
+        path = None if folder is None else folder / f"{key}.jaxexport"
         if path is not None and path.is_file():
             t0 = time.perf_counter()
             try:
@@ -138,5 +107,5 @@ class CachedFunction:
         STATS["trace_s"] += time.perf_counter() - t0
         STATS["exported"] += 1
         if path is not None:
-            executable_store.write_atomic(path, exp.serialize())
+            write_atomic(path, exp.serialize())
         return exp

@@ -1,0 +1,223 @@
+"""The one path of a solve, behind the entry points :func:`solve` and :func:`solve_batch`.
+
+A solve runs one way: the problem is transcribed (:mod:`jaxocp.transcription`), a backend returns a raw result
+(:mod:`jaxocp.solvers.ipopt`, :mod:`~jaxocp.solvers.ipm`, :mod:`~jaxocp.solvers.al`), :func:`jaxocp.verify.judge`
+verifies it, the phases (:mod:`jaxocp.solvers.phases`: the warm IPOPT restart, the effort phase) combine judged
+results, and :func:`jaxocp.solution.assemble` builds the one :class:`~jaxocp.solution.Solution`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+from jaxocp._cache import stats
+from jaxocp.errors import JaxocpInputError
+from jaxocp.lgl import interpolate
+from jaxocp.problem import TimeOptimalProblem
+from jaxocp.solution import Solution, assemble
+from jaxocp.solvers import phases
+from jaxocp.solvers.al import ALOptions, run_al
+from jaxocp.solvers.ipm import IPMOptions, run_ipm
+from jaxocp.solvers.ipm_batch import run_ipm_members
+from jaxocp.solvers.ipopt import IpoptOptions, run_ipopt
+from jaxocp.solvers.phases import EFFORT_PHASES, judged
+from jaxocp.transcription import Transcription, build
+from jaxocp.verify import Outcome
+
+import numpy as np
+
+SOLVERS = ("ipopt", "ipm", "al")
+_OPTIONS = {"ipopt": IpoptOptions, "ipm": IPMOptions, "al": ALOptions}
+
+
+def warm_start_point(tr: Transcription, previous) -> np.ndarray:
+    """z for ``tr`` from an earlier solution (or judged result): its t_f, and its q, qd, u interpolated to the
+    new LGL nodes.
+
+    The boundary states always come from ``tr``'s problem, so a solution of a nearby task also serves.
+    """
+    if previous.problem.node_mesh.segments == 1:
+        tau_old = 2.0 * previous.t / previous.tf - 1.0
+        x_old = np.concatenate([previous.q, previous.qd], axis=1)
+        X = interpolate(tau_old, x_old, tr.mesh.tau)
+        U = interpolate(tau_old, previous.u, tr.mesh.tau)
+    else:  # the earlier mesh's polynomials at the new nodes, placed by the new mesh's fractions
+        v = previous.interpolate(0.5 * (tr.mesh.tau + 1.0) * previous.tf)
+        X, U = np.concatenate([v["q"], v["qd"]], axis=1), v["u"]
+    prob = tr.problem
+    X = np.clip(X, prob.x_lower, prob.x_upper)
+    U = np.clip(U, prob.u_lower, prob.u_upper)
+    X[0], X[-1] = prob.x0, prob.xf
+    return tr.pack(float(np.clip(previous.tf, *prob.tf_bounds)), X, U)
+
+
+def solve(
+    problem: TimeOptimalProblem,
+    solver: str = "ipopt",
+    warm_start: Solution | None = None,
+    options=None,
+    open_loop: bool = True,
+    effort_phase: str = "auto",
+    effort_tol: float | None = None,
+) -> Solution:
+    """Solve a minimum-time problem.
+
+    Args:
+      problem: the task and model.
+      solver: "ipopt" (reference: IPOPT with exact sparse JAX derivatives) or "ipm" (the JAX primal-dual
+        interior point: one jit-compiled function, vmappable; see :func:`solve_batch`) or "al" (augmented
+        Lagrangian + jaxopt L-BFGS-B: fast and approximate, stalls within 0.2-2 % of the optimum; honest status).
+      warm_start: an earlier :class:`Solution` (any node count, any solver) to start from; with the same node
+        count its multipliers are reused as well.
+      options: solver options (``IpoptOptions`` for IPOPT, ``IPMOptions`` for ipm, ``ALOptions`` for al).
+      open_loop: also integrate the controls open loop in MuJoCo and report the terminal error.
+      effort_phase: "on", "off" or "auto" (on for arms with six or more joints, ipopt and ipm). Phase 2 holds
+        t_f in [t_f*, t_f* (1 + effort_tol)] (t_f* from phase 1) and minimises the mean squared scaled control
+        under the same constraints: the controls a time-optimal solution leaves free (non-critical joints)
+        become unique and smooth. Phase 2 also starts from a phase 1 that stopped at the acceptable level
+        (IPOPT's, or ipm's best iterate with KKT error <= 1e-6: t_f optimal to that level, the controls
+        wandering along the directions t_f leaves free); t_f may then also fall by ``effort_tol``, and the
+        result keeps the status "acceptable". The result is phase 2's when it converges and verifies, else
+        phase 1's with its own status;
+        ``Solution.effort_phase`` reports t_f, status and effort of both phases and the largest control rates.
+      effort_tol: relative t_f tolerance of phase 2 (default 1e-6 with IPOPT, 1e-4 with ipm: see
+        :data:`jaxocp.solvers.phases.EFFORT_PHASE_TOL_IPM`).
+    """
+    return assemble(solve_outcome(problem, solver, warm_start, options, effort_phase, effort_tol), open_loop)
+
+
+def solve_outcome(
+    problem: TimeOptimalProblem,
+    solver: str = "ipopt",
+    warm_start=None,
+    options=None,
+    effort_phase: str = "auto",
+    effort_tol: float | None = None,
+) -> Outcome:
+    """:func:`solve` up to the judged result, before the solution is assembled (what :func:`jaxocp.refine`
+    compares between rounds)."""
+    if solver not in SOLVERS:
+        raise JaxocpInputError(f"unknown solver {solver!r}; available: {list(SOLVERS)}")
+    if not isinstance(problem, TimeOptimalProblem):
+        raise JaxocpInputError(f"problem must be a TimeOptimalProblem, got {type(problem).__name__}")
+    effort_tol = phases.effort_tol_for(effort_tol, solver)
+    _check_effort_args(effort_phase, effort_tol)
+    _check_path_solver(problem, solver)
+    _check_mesh_solver(problem, solver)
+    if options is not None and not isinstance(options, _OPTIONS[solver]):
+        kind = _OPTIONS[solver].__name__
+        raise JaxocpInputError(f"options for solver {solver!r} must be {kind}, got {type(options).__name__}")
+    first = _attempt(problem, solver, warm_start, options)
+    if not phases.two_phases(effort_phase, solver, problem):
+        return first
+    report = phases.phase1_report(first, effort_tol)
+    if not phases.qualifies(first):
+        return phases.combined(first, first, report)
+    second = _attempt(phases.pinned(first, effort_tol), solver, first, options)
+    report = phases.phase2_report(report, second)
+    return phases.combined(first, second if second.converged else first, report)
+
+
+def _attempt(problem, solver, warm_start, options) -> Outcome:
+    """One backend run on ``problem`` (with IPOPT's warm restart where it applies), judged, with the start-up
+    figures of the run in its counters."""
+    before = stats.snapshot()
+    t0 = time.perf_counter()
+    tr = build(problem)
+    build_s = time.perf_counter() - t0
+    z0, lam0 = None, None
+    if warm_start is not None:
+        z0 = warm_start_point(tr, warm_start)
+        same = warm_start.problem.node_mesh.points == problem.node_mesh.points and warm_start.multipliers is not None
+        lam0 = warm_start.multipliers if same and warm_start.multipliers.shape == (tr.ncon,) else None
+    if solver == "al":
+        result = judged(run_al(tr, z0=z0, options=options))
+    elif solver == "ipm":
+        result = phases.ipopt_restart(judged(run_ipm(tr, z0=z0, lam0=lam0, options=options)))
+    else:
+        result = phases.ipopt_restart(judged(run_ipopt(tr, z0=z0, options=options, lam0=lam0)), options, True)
+    raw = result.raw
+    counters = {
+        **raw.counters,
+        "build_s": build_s,
+        "solve_s": raw.wall_s,
+        "solver_compile_s": raw.compile_s,
+        **stats.startup_since(before),
+    }
+    options_dict = _options_dict(options or _OPTIONS[solver]())
+    return dataclasses.replace(result, raw=dataclasses.replace(raw, counters=counters), options=options_dict)
+
+
+def _options_dict(options) -> dict:
+    d = options._asdict() if hasattr(options, "_asdict") else dataclasses.asdict(options)
+    return {"type": type(options).__name__, **d}
+
+
+def solve_batch(
+    problems: list[TimeOptimalProblem],
+    options=None,
+    devices=None,
+    batch_mode: str = "auto",
+    effort_phase: str = "auto",
+    effort_tol: float | None = None,
+    open_loop: bool = False,
+    slots: int = 64,
+    ipopt_restart: bool = True,
+) -> list[Solution]:
+    """Solve many tasks of one robot structure (same model, nodes, bounds) in one compiled ipm call.
+
+    ``devices`` and ``batch_mode`` as in :func:`jaxocp.sweep` (sharding over devices; vmap, lax.map, or
+    "continuous": ``slots`` tasks in flight, a stopped one's slot taking the next task from the queue);
+    ``effort_phase``/``effort_tol`` as in :func:`solve`: phase 2 runs as a second batch through the same
+    executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
+    ``ipopt_restart``: members that stop at the acceptable level get one warm IPOPT restart on the host
+    (:func:`jaxocp.solvers.phases.ipopt_restart`; solver "ipm+ipopt" when it converges).
+    """
+
+    def rescued(raws) -> list[Outcome]:
+        results = [judged(r) for r in raws]
+        return [phases.ipopt_restart(r) for r in results] if ipopt_restart else results
+
+    problems = list(problems)
+    effort_tol = phases.effort_tol_for(effort_tol, "ipm")
+    _check_effort_args(effort_phase, effort_tol)
+    for p in problems:
+        _check_path_solver(p, "ipm")
+        _check_mesh_solver(p, "ipm")
+    members = dict(options=options, devices=devices, batch_mode=batch_mode, slots=slots)
+    firsts = rescued(run_ipm_members(problems, **members))
+    out = list(firsts)
+    if phases.two_phases(effort_phase, "ipm", problems[0]):
+        reports = [phases.phase1_report(s, effort_tol) for s in firsts]
+        go = [i for i, s in enumerate(firsts) if phases.qualifies(s)]
+        if go:
+            pinned = [phases.pinned(firsts[i], effort_tol) for i in go]
+            z0 = np.stack([firsts[i].z for i in go])
+            lam0 = np.stack([firsts[i].multipliers for i in go])
+            seconds = rescued(run_ipm_members(pinned, z0=z0, lam0=lam0, **members))
+            for i, second in zip(go, seconds, strict=True):
+                reports[i] = phases.phase2_report(reports[i], second)
+                out[i] = second if second.converged else firsts[i]
+        out = [phases.combined(f, o, r) for f, o, r in zip(firsts, out, reports, strict=True)]
+    return [assemble(o, open_loop) for o in out]
+
+
+def _check_path_solver(problem: TimeOptimalProblem, solver: str) -> None:
+    if problem.has_path_limits and solver != "ipopt":
+        raise JaxocpInputError(f"jerk_max and udot_max need solver 'ipopt' (inequality rows), got {solver!r}")
+
+
+def _check_mesh_solver(problem: TimeOptimalProblem, solver: str) -> None:
+    if problem.mesh is not None and solver != "ipopt":
+        raise JaxocpInputError(f"a multi-segment mesh needs solver 'ipopt' (free segment durations), got {solver!r}")
+    if problem.mesh is not None:
+        if problem.has_path_limits:
+            raise JaxocpInputError("jerk_max and udot_max work on one LGL segment: leave out the mesh")
+
+
+def _check_effort_args(effort_phase, effort_tol) -> None:
+    if effort_phase not in EFFORT_PHASES:
+        raise JaxocpInputError(f"effort_phase must be one of {list(EFFORT_PHASES)}, got {effort_phase!r}")
+    if not (isinstance(effort_tol, int | float) and 0.0 < effort_tol <= 1e-2):
+        raise JaxocpInputError(f"effort_tol must be a relative tolerance in (0, 1e-2], got {effort_tol!r}")

@@ -1,0 +1,239 @@
+"""Verification of a backend's result on the unscaled NLP, and the honest status that follows from it.
+
+A result is "converged" only when its backend says so **and** the raw defects, the bounds and (for jerk- or
+rate-limited plans) the dense path check hold. :func:`judge` is the one place that decides this; the effort
+phase and the restarts read its :class:`Verdict`, and :func:`jaxocp.solution.assemble` turns it into a
+:class:`~jaxocp.solution.Solution`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from jaxocp.hints import infeasibility_hints
+from jaxocp.path_limits import path_check
+from jaxocp.solvers.result import RawResult
+from jaxocp.tolerances import BOUND_TOL, DEFECT_TOL
+from jaxocp.trajectory import NodeTrajectory, between_nodes_check
+from jaxocp.transcription import Task, Transcription, task_of
+
+import jax.numpy as jnp
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Verification:
+    """What a solution achieved, measured on the unscaled NLP.
+
+    Attributes:
+      max_defect: max |D X - (t_f/2) f(X, U)| over nodes and states (rad or rad/s per unit of tau).
+      max_bound_violation: max violation of the position (rad), velocity (rad/s) and control bounds and
+        the t_f bounds (s), 0 when all hold.
+      boundary_error: max |X_0 - x0|, |X_N - xf| (0 by construction: the boundary states are fixed).
+    """
+
+    max_defect: float
+    max_bound_violation: float
+    boundary_error: float = 0.0
+
+    def meets(self, defect_tol: float = DEFECT_TOL, bound_tol: float = BOUND_TOL) -> bool:
+        return bool(self.max_defect <= defect_tol and self.max_bound_violation <= bound_tol)
+
+
+def verification_arrays(tr: Transcription, z, task: Task) -> tuple:
+    """(max raw defect, max bound violation (>= 0), max boundary error) of z as JAX scalars.
+
+    A pure function of (z, task), so it vmaps over a batch; :func:`verify` is its eager form for one point.
+    """
+    prob = tr.problem
+    tf, X, U = tr.unpack(jnp.asarray(z), task)
+    defect = jnp.max(jnp.abs(tr.raw_defects(jnp.asarray(z), task)))
+    viol = jnp.max(
+        jnp.stack(
+            [
+                jnp.max(jnp.maximum(prob.x_lower - X, X - prob.x_upper)),
+                jnp.max(jnp.maximum(prob.u_lower - U, U - prob.u_upper)),
+                prob.tf_bounds[0] - tf,
+                tf - prob.tf_bounds[1],
+                jnp.zeros(()),
+            ]
+        )
+    )
+    bnd = jnp.maximum(jnp.max(jnp.abs(X[0] - task.x0)), jnp.max(jnp.abs(X[-1] - task.xf)))
+    return defect, viol, bnd
+
+
+def verify(tr: Transcription, z: np.ndarray, task: Task) -> Verification:
+    """Evaluate the raw defects and bound violations of z: :func:`verification_arrays` in NumPy around the
+    model's compiled node function (eager JAX would compile each of its ~50 small operations in a fresh
+    process: ~0.8 s on 2 cores)."""
+    prob = tr.problem
+    z = np.asarray(z, dtype=np.float64)
+    tf, X, U = tr.unpack(z, task)
+    F = np.asarray(tr.node_rhs(jnp.asarray(X), jnp.asarray(U), task.load_kg))
+    T = tr.stage_durations(z)
+    defect = float(np.max(np.abs(tr.mesh.D @ X - 0.5 * (T if np.ndim(T) == 0 else T[:, None]) * F)))
+    viol = max(
+        float(np.max(np.maximum(prob.x_lower - X, X - prob.x_upper))),
+        float(np.max(np.maximum(prob.u_lower - U, U - prob.u_upper))),
+        prob.tf_bounds[0] - tf,
+        tf - prob.tf_bounds[1],
+        0.0,
+    )
+    x0, xf = np.asarray(task.x0), np.asarray(task.xf)
+    bnd = float(max(np.max(np.abs(X[0] - x0)), np.max(np.abs(X[-1] - xf))))
+    return Verification(max_defect=defect, max_bound_violation=float(viol), boundary_error=bnd)
+
+
+@dataclass(frozen=True, eq=False)
+class Verdict:
+    """A raw result judged: its node trajectory, verification, status, checks between the nodes and hints.
+
+    Attributes:
+      trajectory: the nodes (t_f, t, q, qd, u) of the result's point.
+      verification: defects and bound violations at the nodes.
+      status: "converged" only when the backend succeeded and every check holds; "tolerance_not_met" when it
+        succeeded and a check does not; else the backend's own status.
+      between_nodes: the exported and LGL trajectories sampled between the nodes (and "path", the dense jerk
+        and rate check, for limited plans).
+      hints: simple causes in words when the result did not converge.
+      verification_s: seconds spent judging.
+    """
+
+    trajectory: NodeTrajectory
+    verification: Verification
+    status: str
+    between_nodes: dict = field(default_factory=dict)
+    hints: tuple[str, ...] = ()
+    verification_s: float = 0.0
+
+
+def judge(raw: RawResult) -> Verdict:
+    """Verify ``raw`` on its own transcription and decide its status."""
+    t0 = time.perf_counter()
+    tr = raw.transcription
+    prob = tr.problem
+    task = task_of(prob)
+    tf, X, U = (np.asarray(a) for a in tr.unpack(jnp.asarray(raw.z), task))
+    check = verify(tr, raw.z, task)
+    if raw.solved and check.meets():
+        status = "converged"
+    elif raw.solved:
+        status = "tolerance_not_met"
+    else:
+        status = raw.status_word
+    nq = prob.dynamics.nq
+    traj = NodeTrajectory(problem=prob, tf=float(tf), t=tr.node_times(raw.z), q=X[:, :nq], qd=X[:, nq:], u=U)
+    between = between_nodes_check(traj)
+    if prob.has_path_limits:
+        between["path"] = path = path_check(traj)
+        if status == "converged" and not path["within_limits"]:  # judged densely, not at the constraint points
+            status = "tolerance_not_met"
+    hints = () if status == "converged" else tuple(infeasibility_hints(prob))
+    return Verdict(traj, check, status, between, hints, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True, eq=False)
+class Outcome:
+    """A judged result with what the phases around it report: what :func:`jaxocp.solution.assemble` builds a
+    solution from. Phases and refinement read it as they would a solution (t_f, nodes, status, counts).
+
+    Attributes:
+      raw: the returned backend result (counts of combined runs summed, the user's problem).
+      verdict: its judgement; ``status`` may be overruled by a phase (see :attr:`status`).
+      status_override: the status to show instead of the verdict's (an effort phase that started from an
+        "acceptable" phase 1 keeps that status; a refinement that missed its tolerance says so).
+      effort_phase, phase1_z, refinement, options: the reports of :func:`jaxocp.solve`'s phases.
+    """
+
+    raw: RawResult
+    verdict: Verdict
+    status_override: str | None = None
+    effort_phase: dict | None = None
+    phase1_z: np.ndarray | None = None
+    refinement: dict | None = None
+    options: dict | None = None
+
+    @property
+    def status(self) -> str:
+        return self.status_override or self.verdict.status
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    @property
+    def problem(self):
+        return self.raw.problem
+
+    @property
+    def trajectory(self) -> NodeTrajectory:
+        return self.verdict.trajectory
+
+    @property
+    def tf(self) -> float:
+        return self.verdict.trajectory.tf
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.verdict.trajectory.t
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.verdict.trajectory.q
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self.verdict.trajectory.qd
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.verdict.trajectory.u
+
+    @property
+    def z(self) -> np.ndarray:
+        return self.raw.z
+
+    @property
+    def multipliers(self) -> np.ndarray | None:
+        return self.raw.multipliers
+
+    @property
+    def verification(self) -> Verification:
+        return self.verdict.verification
+
+    @property
+    def max_defect(self) -> float:
+        return self.verdict.verification.max_defect
+
+    @property
+    def max_bound_violation(self) -> float:
+        return self.verdict.verification.max_bound_violation
+
+    @property
+    def between_nodes(self) -> dict:
+        return self.verdict.between_nodes
+
+    @property
+    def solver(self) -> str:
+        return self.raw.solver
+
+    @property
+    def iterations(self) -> int:
+        return self.raw.iterations
+
+    @property
+    def wall_s(self) -> float:
+        return self.raw.wall_s
+
+    @property
+    def compile_s(self) -> float:
+        return self.raw.compile_s
+
+    @property
+    def timings(self) -> dict:
+        return self.raw.counters
+
+    def interpolate(self, t_s) -> dict[str, np.ndarray]:
+        return self.verdict.trajectory.interpolate(t_s)
