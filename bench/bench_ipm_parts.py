@@ -18,9 +18,10 @@ import time
 from pathlib import Path
 
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
-from jaxocp.solvers.ipm import IPMOptions, _dense_hessian, make_ipm
+from jaxocp.solvers.ipm import IPMOptions, dense_hessian, make_ipm
 from jaxocp.sweep import random_tasks
 from jaxocp.transcription import build, tasks_of
+from jaxocp.transcription.dense import dense_jacobian, jacobian_gram
 
 import jax
 import jax.numpy as jnp
@@ -79,8 +80,8 @@ def measure(base, size: int, warm_steps: int, repeats: int, row: dict, save) -> 
     def kkt_matrix(d, z, task):
         lo, hi = tr.z_bounds(task)
         sigma = 1.0 / (z - lo) + 1.0 / (hi - z)
-        W = _dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
-        return W + jnp.diag(sigma) + tr.jacobian_gram(d.jac) / o.delta_c + 1e-2 * jnp.eye(tr.nz)
+        W = dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
+        return W + jnp.diag(sigma) + jacobian_gram(tr, d.jac) / o.delta_c + 1e-2 * jnp.eye(tr.nz)
 
     put("step", jax.vmap(solve.step), state, tasks)  # the warm steps' executable (persistent cache)
     d = put("derivatives", jax.vmap(tr.derivatives), z, lam, tasks)
@@ -90,7 +91,7 @@ def measure(base, size: int, warm_steps: int, repeats: int, row: dict, save) -> 
     put("cho_solve", jax.vmap(lambda L, r: jax.scipy.linalg.cho_solve((L, True), r)), L, rhs)
     put("matvec", jax.vmap(lambda A, r: A @ r), M, rhs)
     put("matmul_nn", jax.vmap(lambda A: A @ A), M)
-    put("dense_jacobian", jax.vmap(lambda d: tr.dense_jacobian(d.jac)), d)
+    put("dense_jacobian", jax.vmap(lambda d: dense_jacobian(tr, d.jac)), d)
     put("constraints", jax.vmap(tr.constraints), z, tasks)
     put("first_derivatives", jax.vmap(tr.first_derivatives), z, tasks)
 

@@ -13,6 +13,7 @@ from jaxocp.robots import preset
 from jaxocp.sensitivity import Sensitivity, optimal_tf, sensitivities, sensitivity
 from jaxocp.solution import Solution, load_solution
 from jaxocp.solvers.al import ALOptions
+from jaxocp.solvers.choices import AL, IPM, IPOPT, Solver
 from jaxocp.solvers.ipm import IPMOptions
 from jaxocp.solvers.ipopt import IpoptOptions
 from jaxocp.sweep import sweep
@@ -20,6 +21,10 @@ from jaxocp.verify import Verification
 
 __all__ = [
     "__version__",
+    "AL",
+    "IPM",
+    "IPOPT",
+    "Solver",
     "LGL",
     "ALOptions",
     "IPMOptions",

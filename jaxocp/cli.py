@@ -594,7 +594,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a robot's minimum-time point-to-point problem")
     _add_model_args(s, PRESETS)
-    s.add_argument("--solver", default="ipopt", choices=SOLVERS, help="NLP solver (default ipopt)")
+    s.add_argument("--solver", default="ipopt", choices=list(SOLVERS), help="NLP solver (default ipopt)")
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
     _add_output_args(s)
     _add_effort_phase_arg(s)

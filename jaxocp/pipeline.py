@@ -17,18 +17,15 @@ from jaxocp.lgl import interpolate
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution, assemble
 from jaxocp.solvers import phases
-from jaxocp.solvers.al import ALOptions, run_al
-from jaxocp.solvers.ipm import IPMOptions, run_ipm
+from jaxocp.solvers.choices import IPM, SOLVERS, Solver, as_solver
 from jaxocp.solvers.ipm_batch import run_ipm_members
-from jaxocp.solvers.ipopt import IpoptOptions, run_ipopt
 from jaxocp.solvers.phases import EFFORT_PHASES, judged
 from jaxocp.transcription import Transcription, build
 from jaxocp.verify import Outcome
 
 import numpy as np
 
-SOLVERS = ("ipopt", "ipm", "al")
-_OPTIONS = {"ipopt": IpoptOptions, "ipm": IPMOptions, "al": ALOptions}
+__all__ = ["SOLVERS", "solve", "solve_batch", "solve_outcome", "warm_start_point"]
 
 
 def warm_start_point(tr: Transcription, previous) -> np.ndarray:
@@ -54,7 +51,7 @@ def warm_start_point(tr: Transcription, previous) -> np.ndarray:
 
 def solve(
     problem: TimeOptimalProblem,
-    solver: str = "ipopt",
+    solver: str | Solver = "ipopt",
     warm_start: Solution | None = None,
     options=None,
     open_loop: bool = True,
@@ -65,12 +62,15 @@ def solve(
 
     Args:
       problem: the task and model.
-      solver: "ipopt" (reference: IPOPT with exact sparse JAX derivatives) or "ipm" (the JAX primal-dual
-        interior point: one jit-compiled function, vmappable; see :func:`solve_batch`) or "al" (augmented
-        Lagrangian + jaxopt L-BFGS-B: fast and approximate, stalls within 0.2-2 % of the optimum; honest status).
+      solver: a solver object (:class:`jaxocp.IPOPT`, :class:`jaxocp.IPM`, :class:`jaxocp.AL`, carrying its
+        options) or its alias: "ipopt" (reference: IPOPT with exact sparse JAX derivatives) or "ipm" (the JAX
+        primal-dual interior point: one jit-compiled function, vmappable; see :func:`solve_batch`) or "al"
+        (augmented Lagrangian + jaxopt L-BFGS-B: fast and approximate, stalls within 0.2-2 % of the optimum;
+        honest status).
       warm_start: an earlier :class:`Solution` (any node count, any solver) to start from; with the same node
         count its multipliers are reused as well.
-      options: solver options (``IpoptOptions`` for IPOPT, ``IPMOptions`` for ipm, ``ALOptions`` for al).
+      options: with an alias, the solver's options (``IpoptOptions`` for IPOPT, ``IPMOptions`` for ipm,
+        ``ALOptions`` for al).
       open_loop: also integrate the controls open loop in MuJoCo and report the terminal error.
       effort_phase: "on", "off" or "auto" (on for arms with six or more joints, ipopt and ipm). Phase 2 holds
         t_f in [t_f*, t_f* (1 + effort_tol)] (t_f* from phase 1) and minimises the mean squared scaled control
@@ -89,7 +89,7 @@ def solve(
 
 def solve_outcome(
     problem: TimeOptimalProblem,
-    solver: str = "ipopt",
+    solver: str | Solver = "ipopt",
     warm_start=None,
     options=None,
     effort_phase: str = "auto",
@@ -97,30 +97,32 @@ def solve_outcome(
 ) -> Outcome:
     """:func:`solve` up to the judged result, before the solution is assembled (what :func:`jaxocp.refine`
     compares between rounds)."""
-    if solver not in SOLVERS:
+    if isinstance(solver, str) and solver not in SOLVERS:
         raise JaxocpInputError(f"unknown solver {solver!r}; available: {list(SOLVERS)}")
     if not isinstance(problem, TimeOptimalProblem):
         raise JaxocpInputError(f"problem must be a TimeOptimalProblem, got {type(problem).__name__}")
-    effort_tol = phases.effort_tol_for(effort_tol, solver)
+    chosen = as_solver(solver, options)
+    effort_tol = chosen.effort_tol if effort_tol is None else effort_tol
     _check_effort_args(effort_phase, effort_tol)
-    _check_path_solver(problem, solver)
-    _check_mesh_solver(problem, solver)
-    if options is not None and not isinstance(options, _OPTIONS[solver]):
-        kind = _OPTIONS[solver].__name__
-        raise JaxocpInputError(f"options for solver {solver!r} must be {kind}, got {type(options).__name__}")
-    first = _attempt(problem, solver, warm_start, options)
-    if not phases.two_phases(effort_phase, solver, problem):
+    chosen.check(problem)
+    first = _attempt(problem, chosen, warm_start)
+    if not _two_phases(effort_phase, chosen, problem):
         return first
     report = phases.phase1_report(first, effort_tol)
     if not phases.qualifies(first):
         return phases.combined(first, first, report)
-    second = _attempt(phases.pinned(first, effort_tol), solver, first, options)
+    second = _attempt(phases.pinned(first, effort_tol), chosen, first)
     report = phases.phase2_report(report, second)
     return phases.combined(first, second if second.converged else first, report)
 
 
-def _attempt(problem, solver, warm_start, options) -> Outcome:
-    """One backend run on ``problem`` (with IPOPT's warm restart where it applies), judged, with the start-up
+def _two_phases(effort_phase: str, solver: Solver, problem: TimeOptimalProblem) -> bool:
+    """Whether the effort phase runs: "on", or "auto" for arms of six or more joints (where the solver has one)."""
+    return effort_phase == "on" or (effort_phase == "auto" and solver.effort_phase_auto and problem.dynamics.nq >= 6)
+
+
+def _attempt(problem: TimeOptimalProblem, solver: Solver, warm_start) -> Outcome:
+    """One backend run on ``problem`` (with the warm IPOPT restart where it applies), judged, with the start-up
     figures of the run in its counters."""
     before = stats.snapshot()
     t0 = time.perf_counter()
@@ -131,12 +133,7 @@ def _attempt(problem, solver, warm_start, options) -> Outcome:
         z0 = warm_start_point(tr, warm_start)
         same = warm_start.problem.node_mesh.points == problem.node_mesh.points and warm_start.multipliers is not None
         lam0 = warm_start.multipliers if same and warm_start.multipliers.shape == (tr.ncon,) else None
-    if solver == "al":
-        result = judged(run_al(tr, z0=z0, options=options))
-    elif solver == "ipm":
-        result = phases.ipopt_restart(judged(run_ipm(tr, z0=z0, lam0=lam0, options=options)))
-    else:
-        result = phases.ipopt_restart(judged(run_ipopt(tr, z0=z0, options=options, lam0=lam0)), options, True)
+    result = solver.rescue(judged(solver.run(tr, z0, lam0)))
     raw = result.raw
     counters = {
         **raw.counters,
@@ -145,8 +142,9 @@ def _attempt(problem, solver, warm_start, options) -> Outcome:
         "solver_compile_s": raw.compile_s,
         **stats.startup_since(before),
     }
-    options_dict = _options_dict(options or _OPTIONS[solver]())
-    return dataclasses.replace(result, raw=dataclasses.replace(raw, counters=counters), options=options_dict)
+    return dataclasses.replace(
+        result, raw=dataclasses.replace(raw, counters=counters), options=_options_dict(solver.options)
+    )
 
 
 def _options_dict(options) -> dict:
@@ -180,15 +178,15 @@ def solve_batch(
         return [phases.ipopt_restart(r) for r in results] if ipopt_restart else results
 
     problems = list(problems)
-    effort_tol = phases.effort_tol_for(effort_tol, "ipm")
+    ipm = IPM() if options is None else IPM(options)
+    effort_tol = ipm.effort_tol if effort_tol is None else effort_tol
     _check_effort_args(effort_phase, effort_tol)
     for p in problems:
-        _check_path_solver(p, "ipm")
-        _check_mesh_solver(p, "ipm")
+        ipm.check(p)
     members = dict(options=options, devices=devices, batch_mode=batch_mode, slots=slots)
     firsts = rescued(run_ipm_members(problems, **members))
     out = list(firsts)
-    if phases.two_phases(effort_phase, "ipm", problems[0]):
+    if _two_phases(effort_phase, ipm, problems[0]):
         reports = [phases.phase1_report(s, effort_tol) for s in firsts]
         go = [i for i, s in enumerate(firsts) if phases.qualifies(s)]
         if go:
@@ -201,19 +199,6 @@ def solve_batch(
                 out[i] = second if second.converged else firsts[i]
         out = [phases.combined(f, o, r) for f, o, r in zip(firsts, out, reports, strict=True)]
     return [assemble(o, open_loop) for o in out]
-
-
-def _check_path_solver(problem: TimeOptimalProblem, solver: str) -> None:
-    if problem.has_path_limits and solver != "ipopt":
-        raise JaxocpInputError(f"jerk_max and udot_max need solver 'ipopt' (inequality rows), got {solver!r}")
-
-
-def _check_mesh_solver(problem: TimeOptimalProblem, solver: str) -> None:
-    if problem.mesh is not None and solver != "ipopt":
-        raise JaxocpInputError(f"a multi-segment mesh needs solver 'ipopt' (free segment durations), got {solver!r}")
-    if problem.mesh is not None:
-        if problem.has_path_limits:
-            raise JaxocpInputError("jerk_max and udot_max work on one LGL segment: leave out the mesh")
 
 
 def _check_effort_args(effort_phase, effort_tol) -> None:

@@ -109,7 +109,7 @@ class TimeOptimalProblem:
       tf_guess: initial guess of t_f in s (default: 1.5 x the speed-limit lower bound).
       name: label used in results.
       jerk_max: optional jerk limit (nq,) in rad/s^3 (m/s^3), a scalar for all joints: |d^2 qd/dt^2| of the
-        planned motion, enforced between the nodes too (see :mod:`jaxocp.path_limits`; solver "ipopt").
+        planned motion, enforced between the nodes too (see :mod:`jaxocp.transcription.paths`; solver "ipopt").
       udot_max: optional control-rate limit (nu,) in control units/s (V/s, A/s, N m/s), likewise.
       mesh: optional multi-segment LGL mesh (:class:`jaxocp.mesh.Mesh`: points per segment and the initial
         split of t_f; the breakpoints are free, solver "ipopt"); ``nodes`` is then its node total. A

@@ -32,6 +32,7 @@ from jaxocp.pipeline import solve_outcome
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.simulate import interval_check
 from jaxocp.solution import Solution, assemble
+from jaxocp.solvers.choices import Solver, as_solver
 from jaxocp.verify import Outcome
 
 import numpy as np
@@ -83,7 +84,7 @@ def next_mesh(sol: Solution | Outcome, mesh_tol: float, max_points: int) -> tupl
 def refine(
     problem: TimeOptimalProblem,
     mesh_tol: float = 1e-4,
-    solver: str = "ipopt",
+    solver: str | Solver = "ipopt",
     max_rounds: int = 8,
     max_nodes: int = 200,
     max_points: int = 16,
@@ -99,7 +100,7 @@ def refine(
     ``Solution.refinement`` holds the tolerance, whether it was met and a row per round (stage, segments, nodes,
     NLP variables, t_f, error, status, iterations, solve time, changes, which one was returned).
     """
-    if solver != "ipopt":
+    if not as_solver(solver, options).inequality_rows:
         raise JaxocpInputError(f"mesh refinement needs solver 'ipopt' (free segment durations), got {solver!r}")
     if problem.has_path_limits:
         raise JaxocpInputError("mesh refinement works without jerk_max and udot_max (they need one LGL segment)")

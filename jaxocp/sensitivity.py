@@ -26,6 +26,7 @@ from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution
 from jaxocp.transcription import Task, Transcription, build, task_of
+from jaxocp.transcription.dense import dense_jacobian
 
 import jax
 import jax.numpy as jnp
@@ -123,7 +124,7 @@ def _jacobian(tr: Transcription, z, task: Task, theta: dict):
     f = _rhs(tr.problem, theta)
     F = jax.vmap(f)(X, U)
     JX, JU = jax.vmap(jax.jacfwd(f, argnums=(0, 1)))(X, U)
-    return tr.dense_jacobian(tr.jacobian_blocks(tf, F, JX, JU))
+    return dense_jacobian(tr, tr.jacobian_blocks(tf, F, JX, JU))
 
 
 def _z_bounds(tr: Transcription, theta: dict, task: Task):

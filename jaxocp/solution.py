@@ -39,7 +39,7 @@ class Solution:
       between_nodes: bound violations between the nodes of the exported trajectory ("hermite") and of the LGL
         polynomial ("lgl"), see :func:`jaxocp.trajectory.between_nodes_check`; "integrated" (with the open-loop
         check): every node interval integrated under the exported controls (:func:`~jaxocp.simulate.interval_check`);
-        "path": the jerk and rate limits checked densely (:func:`jaxocp.path_limits.path_check`).
+        "path": the jerk and rate limits checked densely (:func:`jaxocp.transcription.paths.path_check`).
       hints: when the solve did not converge, simple causes stated in words (see :mod:`jaxocp.hints`).
       effort_phase: with a second (effort) phase, t_f, status, iterations, control effort and the largest
         control rate of both phases and which one was returned (see :func:`jaxocp.solve`); None without.

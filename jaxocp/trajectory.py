@@ -88,7 +88,7 @@ def hermite(t_nodes: np.ndarray, q: np.ndarray, qd: np.ndarray, t: np.ndarray) -
 
 def export_interp(sol, interp: str = "auto") -> str:
     """The interpolation an export uses: "auto" is the smooth LGL polynomial for a jerk- or rate-limited plan
-    (the limits hold on it between the nodes, see :mod:`jaxocp.path_limits`), the segments' polynomials
+    (the limits hold on it between the nodes, see :mod:`jaxocp.transcription.paths`), the segments' polynomials
     clamped to the bounds on a multi-segment mesh ("lgl_clamped": its breakpoints sit at the switches, so the
     polynomials are smooth and accurate between the nodes) and "hermite" otherwise."""
     if interp == "auto":
@@ -109,7 +109,7 @@ def sample_states(sol, t: np.ndarray, interp: str = "auto") -> dict[str, np.ndar
     prob = sol.problem
     if interp == "lgl":
         # not clamped: a jerk- or rate-limited plan's polynomial is held inside its bounds between the nodes to
-        # ~1e-4 of a range (jaxocp.path_limits), and clamping that would put kinks (jerk spikes) into it
+        # ~1e-4 of a range (jaxocp.transcription.paths), and clamping that would put kinks (jerk spikes) into it
         return sol.interpolate(t)
     if interp == "lgl_clamped":
         v = sol.interpolate(t)

@@ -12,11 +12,11 @@ import time
 from dataclasses import dataclass, field
 
 from jaxocp.hints import infeasibility_hints
-from jaxocp.path_limits import path_check
 from jaxocp.solvers.result import RawResult
 from jaxocp.tolerances import BOUND_TOL, DEFECT_TOL
 from jaxocp.trajectory import NodeTrajectory, between_nodes_check
 from jaxocp.transcription import Task, Transcription, task_of
+from jaxocp.transcription.paths import path_check
 
 import jax.numpy as jnp
 import numpy as np
@@ -155,85 +155,27 @@ class Outcome:
     refinement: dict | None = None
     options: dict | None = None
 
-    @property
-    def status(self) -> str:
-        return self.status_override or self.verdict.status
-
-    @property
-    def converged(self) -> bool:
-        return self.status == "converged"
-
-    @property
-    def problem(self):
-        return self.raw.problem
-
-    @property
-    def trajectory(self) -> NodeTrajectory:
-        return self.verdict.trajectory
-
-    @property
-    def tf(self) -> float:
-        return self.verdict.trajectory.tf
-
-    @property
-    def t(self) -> np.ndarray:
-        return self.verdict.trajectory.t
-
-    @property
-    def q(self) -> np.ndarray:
-        return self.verdict.trajectory.q
-
-    @property
-    def qd(self) -> np.ndarray:
-        return self.verdict.trajectory.qd
-
-    @property
-    def u(self) -> np.ndarray:
-        return self.verdict.trajectory.u
-
-    @property
-    def z(self) -> np.ndarray:
-        return self.raw.z
-
-    @property
-    def multipliers(self) -> np.ndarray | None:
-        return self.raw.multipliers
-
-    @property
-    def verification(self) -> Verification:
-        return self.verdict.verification
-
-    @property
-    def max_defect(self) -> float:
-        return self.verdict.verification.max_defect
-
-    @property
-    def max_bound_violation(self) -> float:
-        return self.verdict.verification.max_bound_violation
-
-    @property
-    def between_nodes(self) -> dict:
-        return self.verdict.between_nodes
-
-    @property
-    def solver(self) -> str:
-        return self.raw.solver
-
-    @property
-    def iterations(self) -> int:
-        return self.raw.iterations
-
-    @property
-    def wall_s(self) -> float:
-        return self.raw.wall_s
-
-    @property
-    def compile_s(self) -> float:
-        return self.raw.compile_s
-
-    @property
-    def timings(self) -> dict:
-        return self.raw.counters
+    def __getattr__(self, name: str):
+        """Read as a :class:`~jaxocp.solution.Solution` is: ``status`` (the override, else the verdict's) and
+        ``converged``; the raw result's z, multipliers, solver and counts (``timings``: its counters); the
+        trajectory's t_f and nodes; the verdict's checks."""
+        if name in ("status", "converged"):
+            status = self.status_override or self.verdict.status
+            return status if name == "status" else status == "converged"
+        if name == "timings":
+            return self.raw.counters
+        for part, names in _DELEGATED:
+            if name in names:
+                return getattr(getattr(self, part), name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def interpolate(self, t_s) -> dict[str, np.ndarray]:
         return self.verdict.trajectory.interpolate(t_s)
+
+
+_DELEGATED = (
+    ("raw", ("problem", "z", "multipliers", "solver", "iterations", "wall_s", "compile_s")),
+    ("verdict", ("trajectory", "verification", "between_nodes", "hints")),
+    ("trajectory", ("tf", "t", "q", "qd", "u")),
+    ("verification", ("max_defect", "max_bound_violation")),
+)

@@ -97,19 +97,22 @@ def test_cycle_detection_sees_a_cycle():
 
 BACKENDS = ["jaxocp.solvers.ipopt", "jaxocp.solvers.ipm", "jaxocp.solvers.ipm_batch", "jaxocp.solvers.al",
             "jaxocp.solvers.continuous", "jaxocp.solvers.batching", "jaxocp.solvers.result"]  # fmt: skip
+TRANSCRIPTION_LOW = ["jaxocp.transcription.layout", "jaxocp.transcription.sparsity", "jaxocp.transcription.paths"]
 RULES = [
     # (modules, what they must not import): the layers below never reach up
     (["jaxocp._cache." + m for m in ("folders", "keys", "stats", "traces", "executables", "solves")],
      [m for m in MODULES if not m.startswith("jaxocp._cache") and m != "jaxocp.errors"]),
     (BACKENDS, ["jaxocp.verify", "jaxocp.solution", "jaxocp.simulate", "jaxocp.pipeline", "jaxocp.solvers.phases"]),
-    (["jaxocp.verify", "jaxocp.simulate", "jaxocp.trajectory", "jaxocp.transcription", "jaxocp.problem"],
-     ["jaxocp.solution", "jaxocp.pipeline", "jaxocp.io", "jaxocp.plotting"]),
+    (["jaxocp.verify", "jaxocp.simulate", "jaxocp.trajectory", "jaxocp.problem"]
+     + [m for m in MODULES if m.startswith("jaxocp.transcription")],
+     ["jaxocp.solution", "jaxocp.pipeline", "jaxocp.io", "jaxocp.plotting"] + BACKENDS[:-1]),
     (["jaxocp.io", "jaxocp.plotting"], ["jaxocp.solution", "jaxocp.pipeline"]),
     ([m for m in MODULES if m not in ("jaxocp", "jaxocp.cli")], ["jaxocp", "jaxocp.cli"]),
+    (TRANSCRIPTION_LOW, ["jaxocp.transcription.nlp", "jaxocp.transcription.dense", "jaxocp.transcription"]),
 ]  # fmt: skip
 
 
-@pytest.mark.parametrize("lower, upper", RULES, ids=["cache", "backends", "checks", "export", "top"])
+@pytest.mark.parametrize("lower, upper", RULES, ids=["cache", "backends", "checks", "export", "top", "layout"])
 def test_no_arrow_runs_back_up(lower, upper):
     ups = {(m, u) for m in lower for u in GRAPH[m] & set(upper)}
     assert not ups, f"{len(ups)} imports run back up, e.g. {sorted(ups)[:4]}"

@@ -57,7 +57,7 @@ def test_vmapped_batch_equals_one_by_one(tasks, batch_solutions):
 @pytest.mark.parametrize(
     "task",
     [
-        # random_tasks(r3m2, 64, seed=0) members 17 and 38: 300-iteration failures of session 1 (the refined KKT
+        # random_tasks(r3m2, 64, seed=0) members 17 and 38: once 300-iteration failures (the refined KKT
         # solve stalled at a 1e-6 residual); load 9 kg: stalled at the bounds while mu fell to 1e-12
         {"index": 17},
         {"index": 38},

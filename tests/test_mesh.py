@@ -85,13 +85,15 @@ def test_mesh_derivatives_equal_dense_autodiff(dynamics):
     assert tr.nz == 3 + (8 - 2) * 6 + 10 * 3
     rng = np.random.default_rng(1)
     z = jnp.asarray(tr.initial_guess() + 0.2 * rng.normal(size=tr.nz))
-    assert len(set(zip(tr.jac_rows, tr.jac_cols, strict=True))) == tr.jac_rows.size
-    J = _dense(tr.jac_rows, tr.jac_cols, tr.jacobian_values(z, task), (tr.ncon, tr.nz))
+    assert len(set(zip(tr.sparsity.jac_rows, tr.sparsity.jac_cols, strict=True))) == tr.sparsity.jac_rows.size
+    J = _dense(tr.sparsity.jac_rows, tr.sparsity.jac_cols, tr.jacobian_values(z, task), (tr.ncon, tr.nz))
     np.testing.assert_allclose(J, np.asarray(jax.jacfwd(tr.constraints)(z, task)), rtol=1e-12, atol=1e-12)
     lam = jnp.asarray(rng.normal(size=tr.ncon))
-    assert len(set(zip(tr.hess_rows, tr.hess_cols, strict=True))) == tr.hess_rows.size  # merged
-    assert np.all(tr.hess_rows >= tr.hess_cols)
-    H = _dense(tr.hess_rows, tr.hess_cols, tr.hessian_values(z, lam, task), (tr.nz, tr.nz))
+    assert (
+        len(set(zip(tr.sparsity.hess_rows, tr.sparsity.hess_cols, strict=True))) == tr.sparsity.hess_rows.size
+    )  # merged
+    assert np.all(tr.sparsity.hess_rows >= tr.sparsity.hess_cols)
+    H = _dense(tr.sparsity.hess_rows, tr.sparsity.hess_cols, tr.hessian_values(z, lam, task), (tr.nz, tr.nz))
     H_ref = np.asarray(jax.hessian(lambda v: jnp.dot(lam, tr.constraints(v, task)))(z))
     np.testing.assert_allclose(H, np.tril(H_ref), rtol=1e-11, atol=1e-11)
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import jaxocp
-import jaxocp.path_limits as path_limits
+import jaxocp.transcription.paths as path_limits
 from jaxocp.errors import JaxocpInputError
 from jaxocp.trajectory import sample_states
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from jaxocp import lgl, preset
 from jaxocp.transcription import build, task_of
+from jaxocp.transcription.dense import dense_jacobian, jacobian_gram
 
 import jax
 import jax.numpy as jnp
@@ -35,11 +36,13 @@ def dense_reference(request):
 
 def test_sparse_jacobian_and_hessian_equal_dense_autodiff(dense_reference):
     tr, task, z, lam, J_ref, H_ref = dense_reference
-    assert len(set(zip(tr.jac_rows, tr.jac_cols, strict=True))) == tr.jac_rows.size  # no duplicates
-    J = _dense(tr.jac_rows, tr.jac_cols, tr.jacobian_values(z, task), (tr.ncon, tr.nz))
+    assert (
+        len(set(zip(tr.sparsity.jac_rows, tr.sparsity.jac_cols, strict=True))) == tr.sparsity.jac_rows.size
+    )  # no duplicates
+    J = _dense(tr.sparsity.jac_rows, tr.sparsity.jac_cols, tr.jacobian_values(z, task), (tr.ncon, tr.nz))
     np.testing.assert_allclose(J, J_ref, rtol=1e-12, atol=1e-12)
-    assert np.all(tr.hess_rows >= tr.hess_cols)  # lower triangle, as IPOPT expects
-    H = _dense(tr.hess_rows, tr.hess_cols, tr.hessian_values(z, lam, task), (tr.nz, tr.nz))
+    assert np.all(tr.sparsity.hess_rows >= tr.sparsity.hess_cols)  # lower triangle, as IPOPT expects
+    H = _dense(tr.sparsity.hess_rows, tr.sparsity.hess_cols, tr.hessian_values(z, lam, task), (tr.nz, tr.nz))
     np.testing.assert_allclose(H, np.tril(H_ref), rtol=1e-11, atol=1e-11)
 
 
@@ -64,13 +67,13 @@ def test_fused_derivatives_and_dense_forms_equal_dense_autodiff(dense_reference)
     structured J^T J against jacfwd/hessian of the whole constraint vector."""
     tr, task, z, lam, J_ref, H_ref = dense_reference
     # f is affine in the controls (and independent of the base angle q1): state directions suffice
-    assert set(tr.hess_cover) <= set(range(tr.nx))
+    assert set(tr.sparsity.hess_cover) <= set(range(tr.nx))
     d = tr.derivatives(z, lam, task)
     np.testing.assert_allclose(d.c, tr.constraints(z, task), rtol=1e-13, atol=1e-13)
-    J = np.asarray(tr.dense_jacobian(d.jac))
+    J = np.asarray(dense_jacobian(tr, d.jac))
     np.testing.assert_allclose(J, J_ref, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(tr.jacobian_gram(d.jac), J_ref.T @ J_ref, rtol=1e-11, atol=1e-10)
-    H = _dense(tr.hess_rows, tr.hess_cols, d.hess_vals, (tr.nz, tr.nz))
+    np.testing.assert_allclose(jacobian_gram(tr, d.jac), J_ref.T @ J_ref, rtol=1e-11, atol=1e-10)
+    H = _dense(tr.sparsity.hess_rows, tr.sparsity.hess_cols, d.hess_vals, (tr.nz, tr.nz))
     np.testing.assert_allclose(H, np.tril(H_ref), rtol=1e-11, atol=1e-11)
 
 
@@ -107,12 +110,12 @@ def test_hessian_cover_skips_what_f_ignores_and_controls_it_is_affine_in():
     traced = TRACE_COUNTS["second_order"]
     tr = build(p)
     assert TRACE_COUNTS["second_order"] == traced  # the probe traced no second-order pass (the ipm needs none)
-    assert tr.hess_cover == (0, 2, 3, 4)  # q_a, qd_a, qd_b, u_a
+    assert tr.sparsity.hess_cover == (0, 2, 3, 4)  # q_a, qd_a, qd_b, u_a
     task = task_of(p)
     rng = np.random.default_rng(3)
     z = jnp.asarray(tr.initial_guess() + 0.3 * rng.normal(size=tr.nz))
     lam = jnp.asarray(rng.normal(size=tr.ncon))
-    H = _dense(tr.hess_rows, tr.hess_cols, tr.hessian_values(z, lam, task), (tr.nz, tr.nz))
+    H = _dense(tr.sparsity.hess_rows, tr.sparsity.hess_cols, tr.hessian_values(z, lam, task), (tr.nz, tr.nz))
     H_ref = np.asarray(jax.hessian(lambda v: jnp.dot(lam, tr.constraints(v, task)))(z))
     np.testing.assert_allclose(H, np.tril(H_ref), rtol=1e-12, atol=1e-12)
     assert np.count_nonzero(np.tril(H_ref)) > 0

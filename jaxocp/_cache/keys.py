@@ -1,10 +1,10 @@
 """The keys every cached item is stored under: what the code, the host and a function depend on.
 
-* :data:`CODE_KEY`: jaxocp's code and the jax, jaxlib and MuJoCo versions. The code part hashes each source
+* :func:`code_key`: jaxocp's code and the jax, jaxlib and MuJoCo versions. The code part hashes each source
   file's syntax tree with its docstrings removed (comments never reach the tree), so editing a comment or a
   docstring keeps every stored trace and executable, while any change to what runs gives new keys. Parsing
   the ~40 files costs ~0.25 s, so each file's hash is remembered beside the store under its size and
-  modification time; a warm process only reads that small file.
+  modification time; a warm process only reads that small file, and only once it stores or looks up something.
 * :data:`HOST_KEY`: the CPU's model and instruction-set flags (XLA:CPU compiles for the host's instruction set).
 * :func:`digest`: a function's key from its content key and argument signature; :func:`structure_key` what a
   compiled solve depends on besides the task.
@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import json
 import platform
@@ -68,7 +69,9 @@ def _file_hashes(files: list[Path]) -> dict[str, str]:
     return out
 
 
-def _code_key() -> str:
+@functools.cache
+def code_key() -> str:
+    """The key of jaxocp's code and of the versions it runs on (computed on first use, then kept)."""
     h = hashlib.sha256()
     for rel, digest_ in sorted(_file_hashes(sorted(PACKAGE.rglob("*.py"))).items()):
         h.update(f"{rel}={digest_}".encode())
@@ -95,13 +98,12 @@ def _host_key() -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:8]
 
 
-CODE_KEY = _code_key()
 HOST_KEY = _host_key()
 
 
 def digest(*parts) -> str:
     """A 32-hex-digit key of the code and ``parts`` (joined by ``|``)."""
-    return hashlib.sha256("|".join(str(p) for p in (CODE_KEY, *parts)).encode()).hexdigest()[:32]
+    return hashlib.sha256("|".join(str(p) for p in (code_key(), *parts)).encode()).hexdigest()[:32]
 
 
 def structure_key(problem) -> tuple:

@@ -4,7 +4,7 @@ executable is stored too, :mod:`jaxocp._cache.executables`).
 
 A key names everything the function depends on: the caller's content key (for a model, a hash of the compiled
 MjModel; for a solve, the model's key, node count, bounds and options), the argument shapes and dtypes, and
-:data:`~jaxocp._cache.keys.CODE_KEY` (jaxocp's code and the jax, jaxlib and MuJoCo versions), so a changed model,
+:func:`~jaxocp._cache.keys.code_key` (jaxocp's code and the jax, jaxlib and MuJoCo versions), so a changed model,
 option or jaxocp never reuses a stale executable. The first call always runs the deserialised (or freshly
 exported) function, so cold and warm runs give bit-identical results.
 

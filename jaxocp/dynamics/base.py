@@ -149,7 +149,7 @@ class Dynamics:
 
         ``cover``: the directions (indices into w) along which Hessian-vector products are taken; the other
         columns follow by symmetry, so every structural nonzero H[a, b] needs a or b in it (the transcription
-        probes one, :attr:`Transcription.hess_cover`). Default: all directions.
+        probes one: ``Sparsity.hess_cover`` of :mod:`jaxocp.transcription.sparsity`). Default: all directions.
         """
         return self._second_order_jit(cover, False)(X, U, mu, load_kg)
 

@@ -58,19 +58,13 @@ def fmu_dynamics(path: str | Path, template: Dynamics, variables=None, fd_step: 
     def rhs(x: Array, u: Array, params: Params) -> Array:
         return rhs_fd(x, u, jnp.asarray(params.load_kg, jnp.float64))
 
+    # the template's sizes, names, limits and model file; not its node functions' cache key (they are MJX's)
+    shared = ("nq", "nu", "joint_torque", "joint_names", "actuator_names", "q_range", "qd_max", "ctrl_range",
+              "has_payload", "mjcf_path")  # fmt: skip
     return Dynamics(
         name=f"fmu:{Path(path).name}",
-        nq=template.nq,
-        nu=template.nu,
         rhs=rhs,
-        joint_torque=template.joint_torque,
-        joint_names=template.joint_names,
-        actuator_names=template.actuator_names,
-        q_range=template.q_range,
-        qd_max=template.qd_max,
-        ctrl_range=template.ctrl_range,
-        has_payload=template.has_payload,
-        mjcf_path=template.mjcf_path,
         kind="fmu",
         exact_hessian=False,
+        **{k: getattr(template, k) for k in shared},
     )

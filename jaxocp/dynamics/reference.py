@@ -111,5 +111,5 @@ def r3m2_reference(mjcf_path=None) -> Dynamics:
         has_payload=True,
         mjcf_path=mjcf_path,
         kind="reference",
-        cache_key="reference-r3m2",  # the closed form is code: jaxocp._cache.keys.CODE_KEY covers its changes
+        cache_key="reference-r3m2",  # the closed form is code: jaxocp._cache.keys.code_key covers its changes
     )

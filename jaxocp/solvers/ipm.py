@@ -26,6 +26,8 @@ changing (``vmap`` of ``lax.while_loop`` selects their old state).
 from __future__ import annotations
 
 import dataclasses
+import functools
+from collections.abc import Callable
 from typing import NamedTuple
 
 from jaxocp._cache.keys import structure_key
@@ -33,6 +35,7 @@ from jaxocp._cache.solves import compile_and_run
 from jaxocp._cache.traces import register_types
 from jaxocp.solvers.result import RawResult, Status
 from jaxocp.transcription import Task, Transcription, task_of
+from jaxocp.transcription.dense import dense_jacobian, jacobian_gram
 
 import jax
 import jax.numpy as jnp
@@ -112,6 +115,50 @@ class IPMOptions(NamedTuple):
     batch_trials: int = 0
 
 
+# ---- constants of IPOPT's algorithm, named after the IPOPT options (or the paper's symbols) they mirror ---------
+S_MAX = 100.0
+"""IPOPT ``s_max``: multipliers above this (on average) scale the dual and complementarity parts of the KKT error."""
+FIRST_HESSIAN_PERTURBATION = 1e-4
+"""IPOPT ``first_hessian_perturbation``: delta_w of the first inertia correction (no earlier one)."""
+MIN_HESSIAN_PERTURBATION = 1e-20
+"""IPOPT ``min_hessian_perturbation``: the smallest delta_w a correction starts from."""
+PERTURB_DEC = 3.0
+"""1 / IPOPT ``perturb_dec_fact``: a correction starts from the last successful delta_w divided by this."""
+PERTURB_INC_FACT = 8.0
+"""IPOPT ``perturb_inc_fact``: delta_w grows by this after a failed attempt (with an earlier delta_w)."""
+PERTURB_INC_FACT_FIRST = 100.0
+"""IPOPT ``perturb_inc_fact_first``: ... and by this on the first correction."""
+MAX_INERTIA_ATTEMPTS = 40
+"""Cholesky attempts of one inertia correction before the step is taken as it is (IPOPT's bound is
+``max_hessian_perturbation``; 40 attempts reach delta_w ~ 1e30 from 1e-4)."""
+MAX_BARRIER_UPDATES = 5
+"""Barrier decreases at the start of one iteration (IPOPT may make several once the barrier problem is solved)."""
+THETA_MAX_FACT = 1e4
+"""IPOPT ``theta_max_fact``: the filter's upper bound on the constraint violation, relative to the initial one."""
+THETA_MIN_FACT = 1e-4
+"""IPOPT ``theta_min_fact``: below this violation (relative to the initial one) the switching condition applies."""
+S_PHI = 2.3
+"""IPOPT ``s_phi``: exponent of the objective decrease in the switching condition."""
+S_THETA = 1.1
+"""IPOPT ``s_theta``: exponent of the violation in the switching condition."""
+GAMMA_THETA = 1e-5
+"""IPOPT ``gamma_theta``: sufficient decrease of the violation (and the filter's margin)."""
+GAMMA_PHI = 1e-8
+"""IPOPT ``gamma_phi``: sufficient decrease of the barrier objective (and the filter's margin)."""
+ALPHA_RED_FACTOR = 0.5
+"""IPOPT ``alpha_red_factor``: the step is halved after a rejected trial."""
+COMPARE_EPS = 10.0 * EPS
+"""IPOPT's ``Compare_le`` tolerance: a <= b up to this times |base| (round-off of the barrier objective)."""
+TINY_STEP_TOL = 10.0 * EPS
+"""IPOPT ``tiny_step_tol``: a step this small relative to z is taken in full, without a search."""
+KAPPA_SIGMA = 1e10
+"""IPOPT ``kappa_sigma``: bound multipliers stay within [mu / (kappa_sigma s), kappa_sigma mu / s]."""
+STALL_IMPROVEMENT = 0.9
+"""A constraint violation below this fraction of the last recorded one counts as progress for ``stall_iter``."""
+BOUND_FRAC = 0.5
+"""The initial point is pushed at most this fraction of a variable's range away from its bounds."""
+
+
 class IPMState(NamedTuple):
     z: Array
     lam: Array
@@ -120,7 +167,6 @@ class IPMState(NamedTuple):
     mu: Array
     delta_w: Array
     it: Array
-    err: Array
     code: Array  # -1 running, else STATUS_CODES
     filt: Array  # (F, 2) filter entries (theta, phi); +inf = empty
     theta_init: Array
@@ -155,365 +201,499 @@ class IPMResult(NamedTuple):
 register_types(IPMResult)
 
 
-def _dense_hessian(tr: Transcription, vals: Array) -> Array:
-    low = jnp.zeros((tr.nz, tr.nz)).at[tr.hess_rows, tr.hess_cols].add(vals)
+class IPMFunctions(NamedTuple):
+    """The interior point for one transcription as pure functions (jit and vmap them), in the manner of optax:
+
+    ``state = init(task, z0, lam0, mu0)``; ``while running(state): state = step(state, task)``;
+    ``finish(state, task) -> IPMResult``. ``solve(task, z0, lam0, mu0)`` is that loop in one
+    ``lax.while_loop``; ``converged(state, task)`` the final test. mu0 is the initial barrier parameter
+    (``options.mu_init`` cold, smaller for a warm start)."""
+
+    init: Callable
+    step: Callable
+    running: Callable
+    finish: Callable
+    converged: Callable
+    solve: Callable
+
+
+# ---- the stages of one iteration (pure functions of the transcription, the options and arrays) ----------------
+def dense_hessian(tr: Transcription, vals: Array) -> Array:
+    """The symmetric Lagrangian Hessian (nz, nz) from its lower-triangle values."""
+    low = jnp.zeros((tr.nz, tr.nz)).at[tr.sparsity.hess_rows, tr.sparsity.hess_cols].add(vals)
     return low + low.T - jnp.diag(jnp.diag(low))
 
 
-def make_ipm(tr: Transcription, options: IPMOptions | None = None):
-    """Return ``solve(task, z0, lam0, mu0) -> IPMResult``, a pure function to jit and vmap.
+def barrier(tr: Transcription, z: Array, mu: Array, task: Task) -> Array:
+    """The barrier objective: t_f (+ effort) - mu sum(log(z - lo) + log(hi - z))."""
+    lo, hi = tr.z_bounds(task)
+    return tr.objective(z, task) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
 
-    mu0 is the initial barrier parameter (``options.mu_init`` cold, smaller for a warm start).
-    """
-    o = options or IPMOptions()
-    # the effort weight and the t_f bounds come from the (traced) task; the Hessian values from the nodes
-    # carry the dynamics only, the objective's diagonal is added from the task
-    tr = dataclasses.replace(tr, effort_weight=0.0)
+
+def kkt_error(tr: Transcription, z, lam, zl, zu, c, J, mu, task: Task) -> Array:
+    """IPOPT's scaled optimality error of the barrier problem with parameter mu (mu = 0: of the NLP)."""
     nz, m = tr.nz, tr.ncon
-    mu_floor = max(o.mu_min, o.tol / (o.kappa_eps + 1.0))
+    lo, hi = tr.z_bounds(task)
+    rd = tr.objective_grad(z, task) + J.T @ lam - zl + zu
+    sd = jnp.maximum(S_MAX, (jnp.sum(jnp.abs(lam)) + jnp.sum(zl) + jnp.sum(zu)) / (m + 2 * nz)) / S_MAX
+    sc = jnp.maximum(S_MAX, (jnp.sum(zl) + jnp.sum(zu)) / (2 * nz)) / S_MAX
+    comp = jnp.maximum(jnp.max(jnp.abs((z - lo) * zl - mu)), jnp.max(jnp.abs((hi - z) * zu - mu)))
+    return jnp.maximum(jnp.maximum(jnp.max(jnp.abs(rd)) / sd, jnp.max(jnp.abs(c))), comp / sc)
 
-    def barrier(z, mu, task):
-        lo, hi = tr.z_bounds(task)
-        return tr.objective(z, task) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
 
-    def kkt_error(z, lam, zl, zu, c, J, mu, task):
-        lo, hi = tr.z_bounds(task)
-        rd = tr.objective_grad(z, task) + J.T @ lam - zl + zu
-        s_max = 100.0
-        sd = jnp.maximum(s_max, (jnp.sum(jnp.abs(lam)) + jnp.sum(zl) + jnp.sum(zu)) / (m + 2 * nz)) / s_max
-        sc = jnp.maximum(s_max, (jnp.sum(zl) + jnp.sum(zu)) / (2 * nz)) / s_max
-        comp = jnp.maximum(jnp.max(jnp.abs((z - lo) * zl - mu)), jnp.max(jnp.abs((hi - z) * zu - mu)))
-        return jnp.maximum(jnp.maximum(jnp.max(jnp.abs(rd)) / sd, jnp.max(jnp.abs(c))), comp / sc)
+def mu_floor(o: IPMOptions) -> float:
+    """IPOPT's floor of the barrier parameter: a smaller mu only pins variables to their bounds."""
+    return max(o.mu_min, o.tol / (o.kappa_eps + 1.0))
 
-    def inertia(W, sigma, JtJ, delta_prev, d_start, k_start, active):
-        """IPOPT's inertia-correction schedule by Cholesky factorisations only, resumable across calls.
 
-        With a dual regularisation delta_c > 0 the KKT matrix K = [[H, J^T], [J, -delta_c I]],
-        H = W + Sigma + delta_w I, has the inertia (nz, m, 0) exactly when M = H + J^T J / delta_c is positive
-        definite (Haynsworth), so one Cholesky of M both tests the inertia and solves K; delta_w follows
-        IPOPT's schedule (0 first, then delta_prev / 3 or 1e-4, growing 8x or 100x) until it succeeds. The
-        test is conservative for any delta_c: M positive definite implies v^T H v > 0 on null(J), i.e. the
-        unregularised K has the inertia of a local minimiser.
-        delta_c trades the conditioning of M against the contraction of the refinement: with 1e-7 the
-        refined solve stalled at a relative residual of 1e-6 near the solution (cond(K) ~ 1e14; poor steps,
-        2 of 64 random R3M2 tasks at the iteration cap); 1e-5 refines to 1e-15 there but stalls on other
-        tasks (one load-sweep task needed 192 iterations); 1e-6 served all (256 random tasks, <= 74
-        iterations).
-        The schedule starts at attempt ``k_start`` (-1: the attempt at 0) with ``d_start`` and makes at most
-        ``o.batch_factorizations`` attempts (0: no limit) while ``active``. Returns (L, ok, d, k, attempts):
-        the last factor, whether it succeeded, the successful (or next) delta, the attempt index reached and
-        the attempts made.
-        """
-        base = W + jnp.diag(sigma) + JtJ / o.delta_c
-        d_first = jnp.where(delta_prev > 0, jnp.maximum(1e-20, delta_prev / 3.0), 1e-4)
-        cap = o.batch_factorizations if o.batch_factorizations > 0 else 1 << 30
+def barrier_update(o: IPMOptions, mu: Array, error_at: Callable[[Array], Array], fresh: Array) -> Array:
+    """Fiacco-McCormick: mu <- max(floor, min(kappa_mu mu, mu^theta_mu)) while the barrier problem is solved to
+    kappa_eps mu (``error_at(mu)``), at most :data:`MAX_BARRIER_UPDATES` times, at the start of an iteration."""
+    floor = mu_floor(o)
 
-        def cond(s):
-            return active & (~s[1]) & (s[3] < 40) & (s[4] < cap)
+    def cond(s):
+        mu_, k = s
+        return fresh & (error_at(mu_) <= o.kappa_eps * mu_) & (mu_ > floor) & (k < MAX_BARRIER_UPDATES)
 
-        def body(s):
-            _, _, d, k, j = s
-            L = jnp.linalg.cholesky(base + d * jnp.eye(nz))
-            ok = jnp.all(jnp.isfinite(L))
-            grown = jnp.where(k < 0, d_first, jnp.where(delta_prev > 0, 8.0 * d, 100.0 * d))
-            return L, ok, jnp.where(ok, d, grown), k + 1, j + 1
+    def body(s):
+        return jnp.maximum(floor, jnp.minimum(o.kappa_mu * s[0], s[0] ** o.theta_mu)), s[1] + 1
 
-        start = (jnp.zeros_like(base), jnp.asarray(False), d_start, k_start, 0)
-        return jax.lax.while_loop(cond, body, start)
+    return jax.lax.while_loop(cond, body, (mu, 0))[0]
 
-    def newton(L, W, sigma, J, delta_w, rz, c):
-        """Primal-dual Newton step from the factor L of M = W + Sigma + delta_w I + J^T J / delta_c:
-        ``refine_steps`` of iterative refinement against the unregularised K recover it.
-        Returns (dz, dlam, solve_K(rhs))."""
-        H = W + jnp.diag(sigma) + delta_w * jnp.eye(nz)
 
-        def solve_reg(rhs):
-            r1, r2 = rhs[:nz], rhs[nz:]
-            dz = jax.scipy.linalg.cho_solve((L, True), r1 + J.T @ r2 / o.delta_c)
-            return jnp.concatenate([dz, (J @ dz - r2) / o.delta_c])
+def inertia_correction(o: IPMOptions, W, sigma, JtJ, delta_prev, d_start, k_start, active):
+    """IPOPT's inertia-correction schedule by Cholesky factorisations only, resumable across calls.
 
-        def residual(sol, rhs):
-            return rhs - jnp.concatenate([H @ sol[:nz] + J.T @ sol[nz:], J @ sol[:nz]])
+    With a dual regularisation delta_c > 0 the KKT matrix K = [[H, J^T], [J, -delta_c I]],
+    H = W + Sigma + delta_w I, has the inertia (nz, m, 0) exactly when M = H + J^T J / delta_c is positive
+    definite (Haynsworth), so one Cholesky of M both tests the inertia and solves K; delta_w follows
+    IPOPT's schedule (0 first, then delta_prev / 3 or 1e-4, growing 8x or 100x) until it succeeds. The
+    test is conservative for any delta_c: M positive definite implies v^T H v > 0 on null(J), i.e. the
+    unregularised K has the inertia of a local minimiser.
+    delta_c trades the conditioning of M against the contraction of the refinement: with 1e-7 the
+    refined solve stalled at a relative residual of 1e-6 near the solution (cond(K) ~ 1e14; poor steps,
+    2 of 64 random R3M2 tasks at the iteration cap); 1e-5 refines to 1e-15 there but stalls on other
+    tasks (one load-sweep task needed 192 iterations); 1e-6 served all (256 random tasks, <= 74
+    iterations).
+    The schedule starts at attempt ``k_start`` (-1: the attempt at 0) with ``d_start`` and makes at most
+    ``o.batch_factorizations`` attempts (0: no limit) while ``active``. Returns (L, ok, d, k, attempts):
+    the last factor, whether it succeeded, the successful (or next) delta, the attempt index reached and
+    the attempts made.
+    """
+    nz = W.shape[0]
+    base = W + jnp.diag(sigma) + JtJ / o.delta_c
+    d_first = jnp.where(
+        delta_prev > 0, jnp.maximum(MIN_HESSIAN_PERTURBATION, delta_prev / PERTURB_DEC), FIRST_HESSIAN_PERTURBATION
+    )
+    cap = o.batch_factorizations if o.batch_factorizations > 0 else 1 << 30
 
-        def ksolve(rhs):
-            """Refine towards [[H, J^T], [J, 0]]; keep the iterate of least residual. Where K is nearly
-            singular (rank-deficient active Jacobian) refinement stalls and this stays near the regularised
-            step, which is IPOPT's step for a singular K."""
-            sol = solve_reg(rhs)
+    def cond(s):
+        return active & (~s[1]) & (s[3] < MAX_INERTIA_ATTEMPTS) & (s[4] < cap)
+
+    def body(s):
+        _, _, d, k, j = s
+        L = jnp.linalg.cholesky(base + d * jnp.eye(nz))
+        ok = jnp.all(jnp.isfinite(L))
+        grown = jnp.where(k < 0, d_first, jnp.where(delta_prev > 0, PERTURB_INC_FACT * d, PERTURB_INC_FACT_FIRST * d))
+        return L, ok, jnp.where(ok, d, grown), k + 1, j + 1
+
+    start = (jnp.zeros_like(base), jnp.asarray(False), d_start, k_start, 0)
+    return jax.lax.while_loop(cond, body, start)
+
+
+def newton_step(o: IPMOptions, L, W, sigma, J, delta_w, rz, c):
+    """Primal-dual Newton step from the factor L of M = W + Sigma + delta_w I + J^T J / delta_c:
+    ``refine_steps`` of iterative refinement against the unregularised K recover it.
+    Returns (dz, dlam, solve_K(rhs))."""
+    nz = W.shape[0]
+    H = W + jnp.diag(sigma) + delta_w * jnp.eye(nz)
+
+    def solve_reg(rhs):
+        r1, r2 = rhs[:nz], rhs[nz:]
+        dz = jax.scipy.linalg.cho_solve((L, True), r1 + J.T @ r2 / o.delta_c)
+        return jnp.concatenate([dz, (J @ dz - r2) / o.delta_c])
+
+    def residual(sol, rhs):
+        return rhs - jnp.concatenate([H @ sol[:nz] + J.T @ sol[nz:], J @ sol[:nz]])
+
+    def ksolve(rhs):
+        """Refine towards [[H, J^T], [J, 0]]; keep the iterate of least residual. Where K is nearly
+        singular (rank-deficient active Jacobian) refinement stalls and this stays near the regularised
+        step, which is IPOPT's step for a singular K."""
+        sol = solve_reg(rhs)
+        res = residual(sol, rhs)
+        best, best_norm = sol, jnp.linalg.norm(res)
+        for _ in range(o.refine_steps):
+            sol = sol + solve_reg(res)
             res = residual(sol, rhs)
-            best, best_norm = sol, jnp.linalg.norm(res)
-            for _ in range(o.refine_steps):
-                sol = sol + solve_reg(res)
-                res = residual(sol, rhs)
-                norm = jnp.linalg.norm(res)
-                better = norm < best_norm
-                best, best_norm = jnp.where(better, sol, best), jnp.minimum(norm, best_norm)
-            return best
+            norm = jnp.linalg.norm(res)
+            better = norm < best_norm
+            best, best_norm = jnp.where(better, sol, best), jnp.minimum(norm, best_norm)
+        return best
 
-        sol = ksolve(-jnp.concatenate([rz, c]))
-        return sol[:nz], sol[nz:], ksolve
+    sol = ksolve(-jnp.concatenate([rz, c]))
+    return sol[:nz], sol[nz:], ksolve
 
-    def step(state: IPMState, task: Task) -> IPMState:
-        """One call: a whole iteration, or (with ``batch_factorizations`` / ``batch_trials`` set) the part of
-        one that fits the per-call budget; a member whose inertia correction or line search is not done
-        yet keeps it in ``phase`` and resumes at the next call from the same point (same z, so the same
-        derivatives), so its iterates, iteration count and result do not depend on the budget."""
-        z, lam, zl, zu = state.z, state.lam, state.zl, state.zu
-        fresh, resumed_inertia, searching = state.phase == 0, state.phase == 1, state.phase == 2
-        lo, hi = tr.z_bounds(task)
-        d = tr.derivatives(z, lam, task)
-        c, J = d.c, tr.dense_jacobian(d.jac)
-        err0 = kkt_error(z, lam, zl, zu, c, J, 0.0, task)
-        done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)
-        cmax0 = jnp.max(jnp.abs(c))
-        better = err0 < state.best_err
-        improved = cmax0 < 0.9 * state.theta_best
 
-        # barrier update (possibly several at once, as IPOPT does), at the start of an iteration only
-        def mu_next(mu_):
-            return jnp.maximum(mu_floor, jnp.minimum(o.kappa_mu * mu_, mu_**o.theta_mu))
+def fraction_to_boundary(tau: Array, x: Array, dx: Array) -> Array:
+    """The largest step in (0, 1] that keeps x + a dx >= (1 - tau) x (x > 0)."""
+    ratio = jnp.where(dx < 0, -tau * x / jnp.where(dx < 0, dx, -1.0), jnp.inf)
+    return jnp.minimum(1.0, jnp.min(ratio))
 
-        def dec_cond(s):
-            mu_, k = s
-            return (
-                fresh & (kkt_error(z, lam, zl, zu, c, J, mu_, task) <= o.kappa_eps * mu_) & (mu_ > mu_floor) & (k < 5)
-            )
 
-        mu, _ = jax.lax.while_loop(dec_cond, lambda s: (mu_next(s[0]), s[1] + 1), (state.mu, 0))
-        mu_changed = mu != state.mu
-        filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
+def _le(lhs, rhs, base):
+    """lhs <= rhs up to round-off in base (IPOPT's Compare_le)."""
+    return lhs - rhs <= COMPARE_EPS * jnp.abs(base)
 
-        dl, du = z - lo, hi - z
-        sigma = zl / dl + zu / du
-        W = _dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
-        g = tr.objective_grad(z, task)
-        rz = g + J.T @ lam - mu / dl + mu / du
-        L, ok, d_next, k_att, factorizations = inertia(
-            W,
-            sigma,
-            tr.jacobian_gram(d.jac),
-            state.delta_w,
-            jnp.where(resumed_inertia, state.delta_try, 0.0),
-            jnp.where(resumed_inertia, state.inertia_k, -1),
-            ~searching,
+
+class _Search(NamedTuple):
+    """What the filter line search of one iteration reads: the point, its step and its barrier figures."""
+
+    z: Array
+    dz: Array
+    dl: Array
+    du: Array
+    tau: Array
+    mu: Array
+    filt: Array
+    theta0: Array
+    phi0: Array
+    dphi: Array
+    theta_max: Array
+    theta_min: Array
+
+
+def filter_judge(tr: Transcription, o: IPMOptions, s: _Search, task: Task, zt: Array, a: Array):
+    """Whether the trial point zt (step size a) is acceptable to the filter (Waechter & Biegler 2006):
+    (accepted, f-type step, its defects, its violation)."""
+    ct = tr.constraints(zt, task)
+    theta_t, phi_t = jnp.sum(jnp.abs(ct)), barrier(tr, zt, s.mu, task)
+    finite = jnp.isfinite(theta_t) & jnp.isfinite(phi_t)
+    in_filter = jnp.any((theta_t >= s.filt[:, 0]) & ~_le(phi_t, s.filt[:, 1], s.filt[:, 1]))
+    switching = (s.dphi < 0) & (a * (-s.dphi) ** S_PHI > s.theta0**S_THETA) & (s.theta0 <= s.theta_min)
+    armijo = _le(phi_t, s.phi0 + o.armijo * a * s.dphi, s.phi0)
+    suff = (theta_t <= (1 - GAMMA_THETA) * s.theta0) | _le(phi_t, s.phi0 - GAMMA_PHI * s.theta0, s.phi0)
+    ok = finite & (theta_t <= s.theta_max) & (~in_filter) & jnp.where(switching, armijo, suff)
+    return ok, switching & armijo, ct, theta_t
+
+
+def filter_line_search(tr, o: IPMOptions, s: _Search, task: Task, ksolve, can_search, a0, k0, tiny):
+    """Backtracking from a0 along dz until the filter accepts a trial (or ``max_backtracks``, or the per-call
+    ``batch_trials`` budget), with a second-order correction of a rejected first trial (Maratos effect).
+    Returns (a, trials made in the search, accepted, the accepted point, f-type, trial points evaluated)."""
+    nz = tr.nz
+    lo, hi = tr.z_bounds(task)
+    trial_cap = o.batch_trials if o.batch_trials > 0 else 1 << 30
+
+    def cond(c):
+        return can_search & (~c[2]) & (c[1] < o.max_backtracks) & (c[5] < trial_cap)
+
+    def body(c):
+        a, k, _, _, _, n_trials = c
+        zt = s.z + a * s.dz
+        ok, f_type, ct, theta_t = filter_judge(tr, o, s, task, zt, a)
+
+        # second-order correction on a rejected first trial (Maratos effect); computed only when it can be
+        # used (under vmap the cond becomes a select, with lax.map it skips the extra KKT solve)
+        def soc(_):
+            zs = zt + ksolve(-jnp.concatenate([jnp.zeros(nz), ct]))[:nz]
+            inside = jnp.all(zs - lo >= (1 - s.tau) * s.dl) & jnp.all(hi - zs >= (1 - s.tau) * s.du)
+            ok_s, f_type_s, _, _ = filter_judge(tr, o, s, task, zs, a)
+            return zs, inside & ok_s, f_type_s
+
+        try_soc = (k == 0) & (~ok) & (theta_t >= s.theta0)
+        zs, soc_ok, f_type_s = jax.lax.cond(try_soc, soc, lambda _: (zt, False, False), None)
+        use_soc = try_soc & soc_ok
+        accepted = ok | use_soc
+        return (
+            jnp.where(accepted, a, ALPHA_RED_FACTOR * a),
+            k + 1,
+            accepted,
+            jnp.where(use_soc, zs, zt),
+            jnp.where(use_soc, f_type_s, f_type),
+            n_trials + 1 + try_soc,
         )
-        # the step exists once the schedule succeeded or ran out (a failed factor gives a non-finite step)
-        direction_now = (~searching) & (ok | (k_att >= 40))
-        delta_w = jnp.where(searching, state.delta_w, jnp.where(k_att == 0, 0.0, d_next))
-        dz_n, dlam_n, ksolve = newton(L, W, sigma, J, delta_w, rz, c)
-        dz = jnp.where(searching, state.dz, dz_n)
-        dlam = jnp.where(searching, state.dlam, dlam_n)
-        dzl = mu / dl - zl - (zl / dl) * dz
-        dzu = mu / du - zu + (zu / du) * dz
 
-        tau = jnp.maximum(o.tau_min, 1.0 - mu)
+    return jax.lax.while_loop(cond, body, (a0, k0, tiny, s.z + a0 * s.dz, tiny, 0))
 
-        def max_step(x, dx):
-            ratio = jnp.where(dx < 0, -tau * x / jnp.where(dx < 0, dx, -1.0), jnp.inf)
-            return jnp.minimum(1.0, jnp.min(ratio))
 
-        a_max = jnp.minimum(max_step(dl, dz), max_step(du, -dz))
-        a_dual = jnp.minimum(max_step(zl, dzl), max_step(zu, dzu))
+def step(tr: Transcription, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
+    """One call: a whole iteration, or (with ``batch_factorizations`` / ``batch_trials`` set) the part of
+    one that fits the per-call budget; a member whose inertia correction or line search is not done
+    yet keeps it in ``phase`` and resumes at the next call from the same point (same z, so the same
+    derivatives), so its iterates, iteration count and result do not depend on the budget."""
+    z, lam, zl, zu = state.z, state.lam, state.zl, state.zu
+    fresh, resumed_inertia, searching = state.phase == 0, state.phase == 1, state.phase == 2
+    lo, hi = tr.z_bounds(task)
+    d = tr.derivatives(z, lam, task)
+    c, J = d.c, dense_jacobian(tr, d.jac)
+    err0 = kkt_error(tr, z, lam, zl, zu, c, J, 0.0, task)
+    done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)
+    cmax0 = jnp.max(jnp.abs(c))
+    better = err0 < state.best_err
+    improved = cmax0 < STALL_IMPROVEMENT * state.theta_best
 
-        # ---- filter line search (Waechter & Biegler 2006) on (theta = |c|_1, phi = barrier objective) ----
-        theta0 = jnp.sum(jnp.abs(c))
-        phi0 = barrier(z, mu, task)
-        dphi = jnp.dot(g - mu / dl + mu / du, dz)
-        theta_max = 1e4 * jnp.maximum(1.0, state.theta_init)
-        theta_min = 1e-4 * jnp.maximum(1.0, state.theta_init)
+    # barrier update (possibly several at once, as IPOPT does), at the start of an iteration only
+    mu = barrier_update(o, state.mu, lambda mu_: kkt_error(tr, z, lam, zl, zu, c, J, mu_, task), fresh)
+    mu_changed = mu != state.mu
+    filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
 
-        def le(lhs, rhs, base):  # lhs <= rhs up to round-off in base (IPOPT's Compare_le)
-            return lhs - rhs <= 10.0 * EPS * jnp.abs(base)
+    dl, du = z - lo, hi - z
+    sigma = zl / dl + zu / du
+    W = dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
+    g = tr.objective_grad(z, task)
+    rz = g + J.T @ lam - mu / dl + mu / du
+    L, ok, d_next, k_att, factorizations = inertia_correction(
+        o,
+        W,
+        sigma,
+        jacobian_gram(tr, d.jac),
+        state.delta_w,
+        jnp.where(resumed_inertia, state.delta_try, 0.0),
+        jnp.where(resumed_inertia, state.inertia_k, -1),
+        ~searching,
+    )
+    # the step exists once the schedule succeeded or ran out (a failed factor gives a non-finite step)
+    direction_now = (~searching) & (ok | (k_att >= MAX_INERTIA_ATTEMPTS))
+    delta_w = jnp.where(searching, state.delta_w, jnp.where(k_att == 0, 0.0, d_next))
+    dz_n, dlam_n, ksolve = newton_step(o, L, W, sigma, J, delta_w, rz, c)
+    dz = jnp.where(searching, state.dz, dz_n)
+    dlam = jnp.where(searching, state.dlam, dlam_n)
+    dzl = mu / dl - zl - (zl / dl) * dz
+    dzu = mu / du - zu + (zu / du) * dz
 
-        def judge(zt, a):
-            ct = tr.constraints(zt, task)
-            theta_t, phi_t = jnp.sum(jnp.abs(ct)), barrier(zt, mu, task)
-            finite = jnp.isfinite(theta_t) & jnp.isfinite(phi_t)
-            in_filter = jnp.any((theta_t >= filt[:, 0]) & ~le(phi_t, filt[:, 1], filt[:, 1]))
-            switching = (dphi < 0) & (a * (-dphi) ** 2.3 > theta0**1.1) & (theta0 <= theta_min)
-            armijo = le(phi_t, phi0 + o.armijo * a * dphi, phi0)
-            suff = (theta_t <= (1 - 1e-5) * theta0) | le(phi_t, phi0 - 1e-8 * theta0, phi0)
-            ok = finite & (theta_t <= theta_max) & (~in_filter) & jnp.where(switching, armijo, suff)
-            return ok, switching & armijo, ct, theta_t
+    tau = jnp.maximum(o.tau_min, 1.0 - mu)
+    a_max = jnp.minimum(fraction_to_boundary(tau, dl, dz), fraction_to_boundary(tau, du, -dz))
+    a_dual = jnp.minimum(fraction_to_boundary(tau, zl, dzl), fraction_to_boundary(tau, zu, dzu))
 
-        can_search = searching | direction_now
-        trial_cap = o.batch_trials if o.batch_trials > 0 else 1 << 30
+    # ---- filter line search (Waechter & Biegler 2006) on (theta = |c|_1, phi = barrier objective) ----
+    theta0 = jnp.sum(jnp.abs(c))
+    phi0 = barrier(tr, z, mu, task)
+    dphi = jnp.dot(g - mu / dl + mu / du, dz)
+    theta_max = THETA_MAX_FACT * jnp.maximum(1.0, state.theta_init)
+    theta_min = THETA_MIN_FACT * jnp.maximum(1.0, state.theta_init)
+    search = _Search(z, dz, dl, du, tau, mu, filt, theta0, phi0, dphi, theta_max, theta_min)  # in field order
+    can_search = searching | direction_now
+    # a step that changes z only at round-off level is taken in full, without a search (IPOPT's tiny step)
+    tiny = (~searching) & (jnp.max(jnp.abs(dz) / (1.0 + jnp.abs(z))) < TINY_STEP_TOL)
+    a0 = jnp.where(searching, state.ls_a, a_max)
+    k0 = jnp.where(searching, state.ls_k, jnp.where(tiny, o.max_backtracks, 0))
+    a, k_ls, accepted, z_new, f_type, trials = filter_line_search(tr, o, search, task, ksolve, can_search, a0, k0, tiny)
+    complete = can_search & (accepted | (k_ls >= o.max_backtracks))
+    outcome = _Iteration(
+        err0=err0,
+        done=done,
+        cmax0=cmax0,
+        better=better,
+        improved=improved,
+        filt=filt,
+        delta_w=delta_w,
+        d_next=d_next,
+        k_att=k_att,
+        factorizations=factorizations,
+        direction_now=direction_now,
+        dz=dz,
+        dlam=dlam,
+        dzl=dzl,
+        dzu=dzu,
+        a_dual=a_dual,
+        can_search=can_search,
+        a=a,
+        k_ls=k_ls,
+        accepted=accepted,
+        z_new=z_new,
+        f_type=f_type,
+        trials=trials,
+        complete=complete,
+    )
+    return accept(tr, o, state, task, search, outcome)
 
-        def ls_cond(s):
-            return can_search & (~s[2]) & (s[1] < o.max_backtracks) & (s[5] < trial_cap)
 
-        def ls_body(s):
-            a, k, _, _, _, n_trials = s
-            zt = z + a * dz
-            ok, f_type, ct, theta_t = judge(zt, a)
+class _Iteration(NamedTuple):
+    """What one call of :func:`step` computed, for :func:`accept`."""
 
-            # second-order correction on a rejected first trial (Maratos effect); computed only when it can be
-            # used (under vmap the cond becomes a select, with lax.map it skips the extra KKT solve)
-            def soc(_):
-                zs = zt + ksolve(-jnp.concatenate([jnp.zeros(nz), ct]))[:nz]
-                inside = jnp.all(zs - lo >= (1 - tau) * dl) & jnp.all(hi - zs >= (1 - tau) * du)
-                ok_s, f_type_s, _, _ = judge(zs, a)
-                return zs, inside & ok_s, f_type_s
+    err0: Array  # KKT error at the start (mu = 0)
+    done: Array  # converged at the start: the state stays
+    cmax0: Array
+    better: Array  # a new best KKT error
+    improved: Array  # a 10 % lower constraint violation
+    filt: Array  # the filter after the barrier update
+    delta_w: Array
+    d_next: Array  # the inertia schedule's next (or successful) delta_w and attempt index
+    k_att: Array
+    factorizations: Array
+    direction_now: Array  # the Newton step was computed in this call
+    dz: Array
+    dlam: Array
+    dzl: Array
+    dzu: Array
+    a_dual: Array
+    can_search: Array
+    a: Array  # the line search: step size, trials, acceptance, point, f-type, trial points evaluated
+    k_ls: Array
+    accepted: Array
+    z_new: Array
+    f_type: Array
+    trials: Array
+    complete: Array  # the iteration ended in this call
 
-            try_soc = (k == 0) & (~ok) & (theta_t >= theta0)
-            zs, soc_ok, f_type_s = jax.lax.cond(try_soc, soc, lambda _: (zt, False, False), None)
-            use_soc = try_soc & soc_ok
-            accepted = ok | use_soc
-            return (
-                jnp.where(accepted, a, 0.5 * a),
-                k + 1,
-                accepted,
-                jnp.where(use_soc, zs, zt),
-                jnp.where(use_soc, f_type_s, f_type),
-                n_trials + 1 + try_soc,
-            )
 
-        # a step that changes z only at round-off level is taken in full, without a search (IPOPT's tiny step)
-        tiny = (~searching) & (jnp.max(jnp.abs(dz) / (1.0 + jnp.abs(z))) < 10.0 * EPS)
-        a0 = jnp.where(searching, state.ls_a, a_max)
-        k0 = jnp.where(searching, state.ls_k, jnp.where(tiny, o.max_backtracks, 0))
-        a, k_ls, accepted, z_new, f_type, trials = jax.lax.while_loop(
-            ls_cond, ls_body, (a0, k0, tiny, z + a0 * dz, tiny, 0)
-        )
-        complete = can_search & (accepted | (k_ls >= o.max_backtracks))
-        # no acceptable step (IPOPT would enter restoration): take the smallest trial step and go on
-        z_new = jnp.where(accepted, z_new, z + a * dz)
-        # augment the filter after steps that were not f-type
-        entry = jnp.array([(1 - 1e-5) * theta0, phi0 - 1e-8 * theta0])
-        slot = state.it % filt.shape[0]
-        filt_new = jnp.where(f_type & accepted, filt, filt.at[slot].set(entry))
-        lam_new = lam + a * dlam
-        zl_new = zl + a_dual * dzl
-        zu_new = zu + a_dual * dzu
-        # keep bound multipliers within a factor of mu / slack (IPOPT's kappa_sigma safeguard)
-        dl_n, du_n = z_new - lo, hi - z_new
-        k_s = 1e10
-        zl_new = jnp.clip(zl_new, mu / (k_s * dl_n), k_s * mu / dl_n)
-        zu_new = jnp.clip(zu_new, mu / (k_s * du_n), k_s * mu / du_n)
+def accept(tr: Transcription, o: IPMOptions, state: IPMState, task: Task, s: _Search, it: _Iteration) -> IPMState:
+    """The state after one call of :func:`step`: the new iterate (a complete iteration), the pending one (an
+    inertia correction or line search to resume) or the old one (converged, only its status changes)."""
+    z, lam, zl, zu, mu = state.z, state.lam, state.zl, state.zu, s.mu
+    lo, hi = tr.z_bounds(task)
+    # no acceptable step (IPOPT would enter restoration): take the smallest trial step and go on
+    z_new = jnp.where(it.accepted, it.z_new, z + it.a * it.dz)
+    # augment the filter after steps that were not f-type
+    entry = jnp.array([(1 - GAMMA_THETA) * s.theta0, s.phi0 - GAMMA_PHI * s.theta0])
+    slot = state.it % it.filt.shape[0]
+    filt_new = jnp.where(it.f_type & it.accepted, it.filt, it.filt.at[slot].set(entry))
+    lam_new = lam + it.a * it.dlam
+    zl_new = zl + it.a_dual * it.dzl
+    zu_new = zu + it.a_dual * it.dzu
+    # keep bound multipliers within a factor of mu / slack (IPOPT's kappa_sigma safeguard)
+    dl_n, du_n = z_new - lo, hi - z_new
+    zl_new = jnp.clip(zl_new, mu / (KAPPA_SIGMA * dl_n), KAPPA_SIGMA * mu / dl_n)
+    zu_new = jnp.clip(zu_new, mu / (KAPPA_SIGMA * du_n), KAPPA_SIGMA * mu / du_n)
 
-        finite = jnp.all(jnp.isfinite(z_new)) & jnp.all(jnp.isfinite(lam_new))
-        # the constraint violation has stalled far from feasibility: a locally infeasible task (IPOPT would
-        # end in restoration); ends the run with "infeasible"
-        stalled = (state.it - state.it_best > o.stall_iter) & (state.theta_best > o.stall_theta)
-        acc_count = jnp.where(err0 <= o.acceptable_tol, state.acc_count + 1, 0)
-        settled = (o.acceptable_iter > 0) & (acc_count >= o.acceptable_iter)  # stuck at the acceptable level
-        code = jnp.where(finite, jnp.where(stalled, 5, jnp.where(settled, 4, -1)), 3)
-        work = {"factorizations": state.factorizations + factorizations, "trials": state.trials + trials}
-        new = state._replace(
-            z=jnp.where(finite, z_new, z),
-            lam=jnp.where(finite, lam_new, lam),
-            zl=jnp.where(finite, zl_new, zl),
-            zu=jnp.where(finite, zu_new, zu),
-            mu=mu,
-            delta_w=delta_w,
-            it=state.it + 1,
-            err=err0,
-            code=code,
-            filt=filt_new,
-            best_err=jnp.where(better, err0, state.best_err),
-            best_z=jnp.where(better, z, state.best_z),
-            best_lam=jnp.where(better, lam, state.best_lam),
-            theta_best=jnp.where(improved, cmax0, state.theta_best),
-            it_best=jnp.where(improved, state.it, state.it_best),
-            acc_count=acc_count,
-            phase=jnp.asarray(0),
-            **work,
-        )
-        # an unfinished iteration: the barrier and filter of its start, and where to resume
-        pending = state._replace(
-            mu=mu,
-            filt=filt,
-            delta_w=jnp.where(direction_now, delta_w, state.delta_w),
-            phase=jnp.where(can_search, 2, 1),
-            delta_try=d_next,
-            inertia_k=k_att,
-            dz=dz,
-            dlam=dlam,
-            ls_a=a,
-            ls_k=k_ls,
-            **work,
-        )
-        # a converged point stays as it is (only its status changes)
-        kept = state._replace(err=err0, code=jnp.asarray(0))
-        return jax.tree.map(lambda x, y, w: jnp.where(done, x, jnp.where(complete, y, w)), kept, new, pending)
+    finite = jnp.all(jnp.isfinite(z_new)) & jnp.all(jnp.isfinite(lam_new))
+    # the constraint violation has stalled far from feasibility: a locally infeasible task (IPOPT would
+    # end in restoration); ends the run with "infeasible"
+    stalled = (state.it - state.it_best > o.stall_iter) & (state.theta_best > o.stall_theta)
+    acc_count = jnp.where(it.err0 <= o.acceptable_tol, state.acc_count + 1, 0)
+    settled = (o.acceptable_iter > 0) & (acc_count >= o.acceptable_iter)  # stuck at the acceptable level
+    code = jnp.where(finite, jnp.where(stalled, 5, jnp.where(settled, 4, -1)), 3)
+    work = {"factorizations": state.factorizations + it.factorizations, "trials": state.trials + it.trials}
+    new = state._replace(
+        z=jnp.where(finite, z_new, z),
+        lam=jnp.where(finite, lam_new, lam),
+        zl=jnp.where(finite, zl_new, zl),
+        zu=jnp.where(finite, zu_new, zu),
+        mu=mu,
+        delta_w=it.delta_w,
+        it=state.it + 1,
+        code=code,
+        filt=filt_new,
+        best_err=jnp.where(it.better, it.err0, state.best_err),
+        best_z=jnp.where(it.better, z, state.best_z),
+        best_lam=jnp.where(it.better, lam, state.best_lam),
+        theta_best=jnp.where(it.improved, it.cmax0, state.theta_best),
+        it_best=jnp.where(it.improved, state.it, state.it_best),
+        acc_count=acc_count,
+        phase=jnp.asarray(0),
+        **work,
+    )
+    # an unfinished iteration: the barrier and filter of its start, and where to resume
+    resume = {
+        "mu": mu,
+        "filt": it.filt,
+        "delta_w": jnp.where(it.direction_now, it.delta_w, state.delta_w),
+        "phase": jnp.where(it.can_search, 2, 1),
+        "delta_try": it.d_next,
+        "inertia_k": it.k_att,
+        "dz": it.dz,
+        "dlam": it.dlam,
+        "ls_a": it.a,
+        "ls_k": it.k_ls,
+    }
+    pending = state._replace(**resume, **work)
+    # a converged point stays as it is (only its status changes)
+    kept = state._replace(code=jnp.asarray(0))
+    return jax.tree.map(lambda x, y, w: jnp.where(it.done, x, jnp.where(it.complete, y, w)), kept, new, pending)
 
-    def converged(state: IPMState, task: Task):
-        c, jac = tr.first_derivatives(state.z, task)
-        J = tr.dense_jacobian(jac)
-        err = kkt_error(state.z, state.lam, state.zl, state.zu, c, J, 0.0, task)
-        cmax = jnp.max(jnp.abs(c))
-        acceptable = jnp.minimum(err, state.best_err) <= o.acceptable_tol
-        return (err <= o.tol) & (cmax <= o.constr_tol), err, acceptable
 
-    def init(task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMState:
-        """Start point; a warm start passes mu0 < mu_init: smaller bound push, centred bound multipliers."""
-        lo, hi = tr.z_bounds(task)
-        width = hi - lo
-        warm = mu0 < o.mu_init
-        bp = o.bound_push * jnp.minimum(1.0, mu0 / o.mu_init)
-        push = jnp.minimum(bp * jnp.maximum(1.0, jnp.abs(lo)), 0.5 * width)
-        push_u = jnp.minimum(bp * jnp.maximum(1.0, jnp.abs(hi)), 0.5 * width)
-        z = jnp.clip(z0, lo + push, hi - push_u)
-        theta_init = jnp.sum(jnp.abs(tr.constraints(z, task)))
-        return IPMState(
-            z,
-            lam0,
-            jnp.where(warm, mu0 / (z - lo), 1.0),
-            jnp.where(warm, mu0 / (hi - z), 1.0),
-            jnp.asarray(mu0, jnp.float64),
-            jnp.asarray(0.0),
-            jnp.asarray(0),
-            jnp.asarray(jnp.inf),
-            jnp.asarray(-1),
-            jnp.full((o.filter_size, 2), jnp.inf),
-            theta_init,
-            jnp.asarray(jnp.inf),
-            z,
-            lam0,
-            jnp.asarray(jnp.inf),
-            jnp.asarray(0),
-            jnp.asarray(0),
-            jnp.asarray(0),
-            jnp.asarray(0),
-            jnp.asarray(0),
-            jnp.asarray(0.0),
-            jnp.asarray(-1),
-            jnp.zeros_like(z),
-            jnp.zeros_like(lam0),
-            jnp.asarray(0.0),
-            jnp.asarray(0),
-        )
+def converged(tr: Transcription, o: IPMOptions, state: IPMState, task: Task):
+    """(converged at ``tol``, the KKT error, acceptable: the error or the best seen within ``acceptable_tol``)."""
+    c, jac = tr.first_derivatives(state.z, task)
+    J = dense_jacobian(tr, jac)
+    err = kkt_error(tr, state.z, state.lam, state.zl, state.zu, c, J, 0.0, task)
+    cmax = jnp.max(jnp.abs(c))
+    acceptable = jnp.minimum(err, state.best_err) <= o.acceptable_tol
+    return (err <= o.tol) & (cmax <= o.constr_tol), err, acceptable
+
+
+def init(tr: Transcription, o: IPMOptions, task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMState:
+    """Start point; a warm start passes mu0 < mu_init: smaller bound push, centred bound multipliers."""
+    lo, hi = tr.z_bounds(task)
+    width = hi - lo
+    warm = mu0 < o.mu_init
+    bp = o.bound_push * jnp.minimum(1.0, mu0 / o.mu_init)
+    push = jnp.minimum(bp * jnp.maximum(1.0, jnp.abs(lo)), BOUND_FRAC * width)
+    push_u = jnp.minimum(bp * jnp.maximum(1.0, jnp.abs(hi)), BOUND_FRAC * width)
+    z = jnp.clip(z0, lo + push, hi - push_u)
+    return IPMState(
+        z=z,
+        lam=lam0,
+        zl=jnp.where(warm, mu0 / (z - lo), 1.0),
+        zu=jnp.where(warm, mu0 / (hi - z), 1.0),
+        mu=jnp.asarray(mu0, jnp.float64),
+        delta_w=jnp.asarray(0.0),
+        it=jnp.asarray(0),
+        code=jnp.asarray(-1),
+        filt=jnp.full((o.filter_size, 2), jnp.inf),
+        theta_init=jnp.sum(jnp.abs(tr.constraints(z, task))),
+        best_err=jnp.asarray(jnp.inf),
+        best_z=z,
+        best_lam=lam0,
+        theta_best=jnp.asarray(jnp.inf),
+        it_best=jnp.asarray(0),
+        acc_count=jnp.asarray(0),
+        factorizations=jnp.asarray(0),
+        trials=jnp.asarray(0),
+        phase=jnp.asarray(0),
+        delta_try=jnp.asarray(0.0),
+        inertia_k=jnp.asarray(-1),
+        dz=jnp.zeros_like(z),
+        dlam=jnp.zeros_like(lam0),
+        ls_a=jnp.asarray(0.0),
+        ls_k=jnp.asarray(0),
+    )
+
+
+def running(o: IPMOptions, s: IPMState) -> Array:
+    return (s.code < 0) & (s.it < o.max_iter)
+
+
+def finish(tr: Transcription, o: IPMOptions, s: IPMState, task: Task) -> IPMResult:
+    """The result of a stopped run; an "acceptable" run returns its best iterate."""
+    done, err, acceptable = converged(tr, o, s, task)
+    code = jnp.where(done, 0, jnp.where(s.code < 0, jnp.where(acceptable, 4, 1), s.code))
+    best = (code == 4) & (s.best_err < err)
+    return IPMResult(  # in field order: z, lam, iterations, code, kkt_error, mu, factorizations, trials
+        jnp.where(best, s.best_z, s.z),
+        jnp.where(best, s.best_lam, s.lam),
+        s.it,
+        code,
+        jnp.where(best, s.best_err, err),
+        s.mu,
+        s.factorizations,
+        s.trials,
+    )
+
+
+def make_ipm(tr: Transcription, options: IPMOptions | None = None) -> IPMFunctions:
+    """The interior point for ``tr`` as an :class:`IPMFunctions` of pure functions (to jit and vmap).
+
+    The effort weight and the t_f bounds come from the (traced) task: the node Hessian values carry the dynamics
+    only and the objective's diagonal is added from the task."""
+    o = options or IPMOptions()
+    tr = dataclasses.replace(tr, effort_weight=0.0)
 
     def solve(task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMResult:
-        s0 = init(task, z0, lam0, mu0)
-
-        def cond(s):
-            return (s.code < 0) & (s.it < o.max_iter)
-
-        return finish(jax.lax.while_loop(cond, lambda s: step(s, task), s0), task)
-
-    def finish(s: IPMState, task: Task) -> IPMResult:
-        """The result of a stopped run; an "acceptable" run returns its best iterate."""
-        done, err, acceptable = converged(s, task)
-        code = jnp.where(done, 0, jnp.where(s.code < 0, jnp.where(acceptable, 4, 1), s.code))
-        best = (code == 4) & (s.best_err < err)
-        return IPMResult(
-            jnp.where(best, s.best_z, s.z),
-            jnp.where(best, s.best_lam, s.lam),
-            s.it,
-            code,
-            jnp.where(best, s.best_err, err),
-            s.mu,
-            s.factorizations,
-            s.trials,
+        state = jax.lax.while_loop(
+            functools.partial(running, o), lambda s: step(tr, o, s, task), init(tr, o, task, z0, lam0, mu0)
         )
+        return finish(tr, o, state, task)
 
-    def running(s: IPMState):
-        return (s.code < 0) & (s.it < o.max_iter)
-
-    # for step-by-step inspection and for continuous batching (:mod:`jaxocp.solvers.continuous`)
-    solve.init, solve.step, solve.converged, solve.finish, solve.running = init, step, converged, finish, running
-    return solve
+    return IPMFunctions(
+        init=functools.partial(init, tr, o),
+        step=functools.partial(step, tr, o),
+        running=functools.partial(running, o),
+        finish=functools.partial(finish, tr, o),
+        converged=functools.partial(converged, tr, o),
+        solve=solve,
+    )
 
 
 def run_ipm(
@@ -533,6 +713,6 @@ def run_ipm(
     z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
     lam0 = jnp.zeros(tr.ncon) if lam0 is None else jnp.asarray(lam0)
     res, compile_s, wall_s = compile_and_run(
-        ("ipm", structure_key(tr.problem), options), lambda: make_ipm(tr, options), task, z0, lam0, mu0
+        ("ipm", structure_key(tr.problem), options), lambda: make_ipm(tr, options).solve, task, z0, lam0, mu0
     )
     return raw_result(tr, res, None, wall_s, compile_s, {})

@@ -7,6 +7,7 @@ import dataclasses
 
 from jaxocp._cache.keys import structure_key
 from jaxocp._cache.solves import compile_and_run
+from jaxocp.dynamics.base import pad_to_multiple
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers import batching
@@ -64,11 +65,11 @@ def run_ipm_batch(
             raise JaxocpInputError(f"tail_slots must be an integer in [0, slots), got {tail_slots!r}")
         res, compile_s, wall_s, info = run_continuous(tr, *args, options, slots, tail_slots, device=devs[0])
         return res, compile_s, wall_s, {"devices": 1, "batch_mode": mode, **info}
-    args, size = batching.pad_to_multiple(args, len(devs))
+    args, size = pad_to_multiple(args, len(devs))
     args = batching.place(args, devs)
     key = ("ipm-batch", structure_key(tr.problem), options, mode, tuple(d.id for d in devs))
     res, compile_s, wall_s = compile_and_run(
-        key, lambda: batching.sharded(batching.batched(make_ipm(tr, options), mode), devs), *args
+        key, lambda: batching.sharded(batching.batched(make_ipm(tr, options).solve, mode), devs), *args
     )
     res = jax.tree.map(lambda a: a[:size], res)
     return res, compile_s, wall_s, {"devices": len(devs), "batch_mode": mode}

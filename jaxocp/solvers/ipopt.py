@@ -12,7 +12,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from jaxocp.errors import JaxocpInputError
-from jaxocp.path_limits import build_path_limits
 from jaxocp.solvers.result import RawResult, Status
 from jaxocp.transcription import Task, Transcription, task_of
 
@@ -72,7 +71,7 @@ class _Callbacks:
         self.sum_row = tr.segments > 1
         self.eval_s = 0.0
         self.iterations = 0
-        self.path = build_path_limits(tr)  # jerk and rate rows after the defects (None without limits)
+        self.path = tr.paths  # the path rows after the defects (None without)
         if self.path is not None:
             self._path_values = jax.jit(self.path.values)
             self._path_jac = jax.jit(self.path.jacobian_values)
@@ -110,7 +109,7 @@ class _Callbacks:
         return out
 
     def jacobianstructure(self):
-        rows, cols = [self.tr.jac_rows], [self.tr.jac_cols]
+        rows, cols = [self.tr.sparsity.jac_rows], [self.tr.sparsity.jac_cols]
         if self.path is not None:
             rows.append(self.tr.ncon + self.path.jac_rows)
             cols.append(self.path.jac_cols)
@@ -133,14 +132,16 @@ class _Callbacks:
 
     def hessianstructure(self):
         if self.path is None:
-            return self.tr.hess_rows, self.tr.hess_cols
-        return np.append(self.tr.hess_rows, 0), np.append(self.tr.hess_cols, 0)  # + (t_f, t_f) of the jerk rows
+            return self.tr.sparsity.hess_rows, self.tr.sparsity.hess_cols
+        return np.append(self.tr.sparsity.hess_rows, 0), np.append(
+            self.tr.sparsity.hess_cols, 0
+        )  # + (t_f, t_f) of the jerk rows
 
     def hessian(self, z, lagrange, obj_factor):
         t0 = time.perf_counter()
         _, X, U = self._unpack(jnp.asarray(z), self.task)
         lam = jnp.asarray(lagrange)
-        G, H = self._node_hess(X, U, self._mu(lam[: self.tr.ncon]), self.task.load_kg, self.tr.hess_cover)
+        G, H = self._node_hess(X, U, self._mu(lam[: self.tr.ncon]), self.task.load_kg, self.tr.sparsity.hess_cover)
         out = np.asarray(self._hess(self._stages(jnp.asarray(z)), G, H, obj_factor))
         if self.path is not None:
             out = np.append(out, float(self._path_hess(jnp.asarray(z), lam[self.tr.ncon :])))

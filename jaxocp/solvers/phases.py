@@ -98,17 +98,6 @@ def ipopt_restart(result: Outcome, options=None, same_rows: bool = False) -> Out
 
 
 # ---- the effort phase -------------------------------------------------------------------------------------------
-def effort_tol_for(effort_tol: float | None, solver: str) -> float:
-    if effort_tol is not None:
-        return effort_tol
-    return EFFORT_PHASE_TOL_IPM if solver == "ipm" else EFFORT_PHASE_TOL
-
-
-def two_phases(effort_phase: str, solver: str, problem: TimeOptimalProblem) -> bool:
-    """Whether the effort phase runs: "on", or "auto" for arms of six or more joints (not with the AL)."""
-    return effort_phase == "on" or (effort_phase == "auto" and solver != "al" and problem.dynamics.nq >= 6)
-
-
 def control_effort(sol) -> float:
     """Mean squared scaled control (dimensionless, 0..1): the quantity phase 2 minimises."""
     prob = sol.problem

@@ -16,8 +16,9 @@ inside every node interval (the polynomial evaluated by the barycentric matrix P
 
 The jerk is that of the exported velocity reference qd(t) (the third derivative of the motion). Every row is
 affine in the node values and at most quadratic in t_f, so the Jacobian pattern is fixed and the Hessian has one
-entry, (t_f, t_f). Only IPOPT takes inequality rows; :func:`path_check` measures the exported trajectory
-densely afterwards (what the limits are judged on).
+entry, (t_f, t_f). The rows are part of the transcription (:attr:`jaxocp.transcription.Transcription.paths`); of
+the backends, IPOPT takes inequality rows. :func:`path_check` measures the exported trajectory densely afterwards
+(what the limits are judged on).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 
 from jaxocp.lgl import LGL, differentiation_matrix, interpolation_matrix
 from jaxocp.trajectory import bound_violations
-from jaxocp.transcription import Task, Transcription, task_of
+from jaxocp.transcription.layout import Layout, Task, task_of
 
 import jax
 import jax.numpy as jnp
@@ -60,11 +61,11 @@ def _interior_taus(tau: np.ndarray, per_interval: int) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class PathLimits:
+class PathRows:
     """The inequality rows of one transcription: ``values(z, task)`` (m,) within [lower, upper], the Jacobian
     pattern (rows, cols) and its values, and the one Hessian entry (t_f, t_f)."""
 
-    tr: Transcription
+    tr: Layout
     P_all: np.ndarray
     P_in: np.ndarray
     lower: np.ndarray
@@ -106,7 +107,7 @@ class PathLimits:
         return -0.5 * self.tr.tf_scale**2 * jnp.sum(lam[self.quadratic_rows])
 
 
-def build_path_limits(tr: Transcription, per_interval: int | None = None) -> PathLimits | None:
+def build_path_rows(tr: Layout, per_interval: int | None = None) -> PathRows | None:
     """The path rows of ``tr``'s problem (``per_interval`` points inside every node interval, default
     :data:`SAMPLES_PER_INTERVAL`, on a mesh :data:`MESH_SAMPLES_PER_INTERVAL`), or None when it has neither a jerk
     nor a rate limit nor a multi-segment mesh."""
@@ -145,13 +146,13 @@ def build_path_limits(tr: Transcription, per_interval: int | None = None) -> Pat
         upper.append(np.zeros(2 * k * nq))
         quad = np.arange(count, count + 2 * k * nq)
         count += 2 * k * nq
-    lim = PathLimits(tr, P_all, P_in, np.concatenate(lower), np.concatenate(upper), None, None, np.asarray(quad, int))
+    lim = PathRows(tr, P_all, P_in, np.concatenate(lower), np.concatenate(upper), None, None, np.asarray(quad, int))
     # the pattern, from the Jacobian at a random point (rows are affine in the node values: exact zeros stay zero)
     rng = np.random.default_rng(7)
     z = jnp.asarray(rng.uniform(-0.5, 0.5, tr.nz)).at[0].set(1.0 + rng.uniform())
     J = np.asarray(jax.jacfwd(lim.values)(z, task_of(prob)))
     rows, cols = np.nonzero(J)
-    return PathLimits(
+    return PathRows(
         tr, P_all, P_in, lim.lower, lim.upper, rows.astype(int), cols.astype(int), np.asarray(quad, dtype=int)
     )
 

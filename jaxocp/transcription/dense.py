@@ -1,0 +1,84 @@
+"""Dense forms of the defect Jacobian for dense KKT solvers (the JAX interior point): J = A + N with A, D's
+off-diagonal part, constant, and N the t_f column and the node blocks; J^T J from that structure."""
+
+from __future__ import annotations
+
+import weakref
+
+from jaxocp.dynamics.base import Array
+from jaxocp.transcription.nlp import JacobianBlocks, Transcription
+
+import jax.numpy as jnp
+import numpy as np
+
+_LAYOUTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _layout(tr: Transcription) -> dict:
+    """The constant parts and scatter indices of ``tr``'s dense forms (built once per transcription)."""
+    lay = _LAYOUTS.get(tr)
+    if lay is None:
+        lay = _LAYOUTS[tr] = _build(tr)
+    return lay
+
+
+def _build(tr: Transcription) -> dict:
+    n, nx, nu, nz = tr.n, tr.nx, tr.nu, tr.nz
+    idx = tr.sparsity.jac_index
+    A = np.zeros((tr.ncon, nz))
+    A[idx["d_rows"], idx["d_cols"]] = idx["d_vals"]
+    i = np.arange(1, n - 1)[:, None, None]
+    k = np.arange(n)[:, None, None]
+    ax, bx = np.arange(nx)[None, :, None], np.arange(nx)[None, None, :]
+    au, bu = np.arange(nu)[None, :, None], np.arange(nu)[None, None, :]
+    xb = np.broadcast_to(tr.x_col(i, bx), (n - 2, nx, nx))
+    ub = np.broadcast_to(tr.u_col(k, bu), (n, nx, nu))
+    return {
+        "A": A,
+        "AtA": A.T @ A,
+        "At3": A[:, 1 : 1 + (n - 2) * nx].T.reshape(-1, n, nx),  # x rows of A^T, by defect node
+        "x_at": (np.broadcast_to(i * nx + ax, (n - 2, nx, nx)), xb),
+        "u_at": (np.broadcast_to(k * nx + ax, (n, nx, nu)), ub),
+        "xx_at": (np.broadcast_to(tr.x_col(i, ax), (n - 2, nx, nx)), xb),
+        "xu_at": (
+            np.broadcast_to(tr.x_col(i, ax), (n - 2, nx, nu)),
+            np.broadcast_to(tr.u_col(i, bu), (n - 2, nx, nu)),
+        ),
+        "uu_at": (np.broadcast_to(tr.u_col(k, au), (n, nu, nu)), np.broadcast_to(tr.u_col(k, bu), (n, nu, nu))),
+    }
+
+
+def dense_jacobian(tr: Transcription, b: JacobianBlocks) -> Array:
+    """The scaled defect Jacobian as a dense (n nx, nz) array."""
+    lay = _layout(tr)
+    J = jnp.asarray(lay["A"]).at[:, 0].set(b.tf_col)
+    return J.at[lay["x_at"]].add(b.x_blocks).at[lay["u_at"]].add(b.u_blocks)
+
+
+def jacobian_gram(tr: Transcription, b: JacobianBlocks) -> Array:
+    """J^T J (nz, nz) from the structure J = A + N: A^T A is constant and N (t_f column, node blocks) has
+    disjoint row blocks per node, so this costs O(n^2 nx^2 (nx + nu)) flops instead of the dense
+    O(n^3 nx^2 (nx + nu)) (at 100 R3M2 nodes ~5 instead of ~900 MFlop)."""
+    lay = _layout(tr)
+    n, nx, nu, nz = tr.n, tr.nx, tr.nu, tr.nz
+    nxi = (n - 2) * nx
+    v = b.tf_col.reshape(n, nx)
+    at3 = jnp.asarray(lay["At3"])
+    c0 = jnp.einsum("ckj,kj->c", at3, v)
+    cx = jnp.einsum("cij,ijl->cil", at3[:, 1:-1], b.x_blocks).reshape(nxi, nxi)
+    cu = jnp.einsum("ckj,kjl->ckl", at3, b.u_blocks).reshape(nxi, n * nu)
+    C = jnp.zeros((nz, nz)).at[1 : 1 + nxi].set(jnp.concatenate([c0[:, None], cx, cu], axis=1))  # A^T N
+    # N^T N: only products within one node's rows and with the t_f column remain
+    r0 = jnp.concatenate(
+        [
+            jnp.sum(v * v)[None],
+            jnp.einsum("ij,ijl->il", v[1:-1], b.x_blocks).ravel(),
+            jnp.einsum("kj,kjl->kl", v, b.u_blocks).ravel(),
+        ]
+    )
+    xu = jnp.einsum("ija,ijb->iab", b.x_blocks, b.u_blocks[1:-1])
+    G = jnp.asarray(lay["AtA"]) + C + C.T
+    G = G.at[0].add(r0).at[1:, 0].add(r0[1:])
+    G = G.at[lay["xx_at"]].add(jnp.einsum("ija,ijb->iab", b.x_blocks, b.x_blocks))
+    G = G.at[lay["xu_at"]].add(xu).at[lay["xu_at"][::-1]].add(xu)
+    return G.at[lay["uu_at"]].add(jnp.einsum("kja,kjb->kab", b.u_blocks, b.u_blocks))
