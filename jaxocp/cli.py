@@ -115,6 +115,8 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     import_s = t0 - t_start
     problem = _problem(args, q0=args.q0, qf=args.qf)
+    changes = _task_changes(args, problem)
+    problem = problem.replace(**changes) if changes else problem
     model_load_s = time.perf_counter() - t0
     if args.tasks:
         if args.mesh_tol is not None:
@@ -179,7 +181,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         where = f"{mesh.n} nodes" + (f" in {mesh.segments} segments" if mesh.segments > 1 else "")
         _write_member(sol, out, args.rate, args.interp, f"{label}, {where}, {problem.load_kg:g} kg")
         how = export_interp(sol, args.interp)
-        _log(f"jaxocp: wrote {out}/solution.json, trajectory.csv ({args.rate:g} Hz, {how}) and plot.png")
+        _log(
+            f"jaxocp: wrote {out}/solution.json, trajectory.csv and trajectory.yaml (ROS 2 JointTrajectory; "
+            f"{args.rate:g} Hz, {how}) and plot.png"
+        )
     if args.json:
         print(json.dumps(record))
     return 0 if sol.converged else 2
@@ -215,13 +220,14 @@ def _report_sensitivity(sol, names: tuple[str, ...]):
 
 
 def _read_tasks(path: str) -> list[dict]:
-    """Tasks from CSV (header with q0, qf and optional load, qd0, qdf, tf_guess; vectors space-separated) or
-    JSON lines (one object per line with the same keys)."""
+    """Tasks from CSV (header with q0, qf and optional load, qd0, qdf, tf_guess, via, via_stop; vectors
+    space-separated, waypoints of ``via`` ';'-separated, ``via_stop`` 1-based waypoint numbers) or JSON lines (one
+    object per line with the same keys; ``via`` a list of q lists or of {"q", "qd", "stop"} objects)."""
     file = Path(path)
     if not file.is_file():
         raise JaxocpInputError(f"--tasks file not found: {file}")
     lines = [line for line in file.read_text().splitlines() if line.strip()]
-    known = {"q0", "qf", "qd0", "qdf", "load", "load_kg", "tf_guess"}
+    known = {"q0", "qf", "qd0", "qdf", "load", "load_kg", "tf_guess", "via", "via_stop"}
     tasks = []
     if lines and lines[0].lstrip().startswith("{"):
         for i, line in enumerate(lines, 1):
@@ -238,7 +244,9 @@ def _read_tasks(path: str) -> list[dict]:
                 if key is None or value is None or not value.strip():
                     continue
                 key = key.strip()
-                if key.startswith("q"):
+                if key in ("via", "via_stop"):
+                    task[key] = value
+                elif key.startswith("q"):
                     try:
                         task[key] = [float(v) for v in value.replace(",", " ").split()]
                     except ValueError:
@@ -257,6 +265,8 @@ def _read_tasks(path: str) -> list[dict]:
             )
         if "load" in task:
             task["load_kg"] = task.pop("load")
+        if "via" in task or "via_stop" in task:
+            _task_waypoints(task, f"--tasks {file}, task {i}")
         for key in ("load_kg", "tf_guess"):
             if key in task:
                 try:
@@ -266,6 +276,25 @@ def _read_tasks(path: str) -> list[dict]:
     if not tasks:
         raise JaxocpInputError(f"--tasks {file} holds no task")
     return tasks
+
+
+def _task_waypoints(task: dict, label: str) -> None:
+    """A task's ``via`` (CSV text or a JSON list) and ``via_stop`` as the problem's ``via`` list, in place."""
+    via, stops = task.get("via"), task.pop("via_stop", None)
+    if isinstance(via, str):
+        try:
+            via = [[float(v) for v in w.replace(",", " ").split()] for w in via.split(";")]
+        except ValueError:
+            raise JaxocpInputError(
+                f"{label}: via must be ';'-separated waypoints of numbers (rad), got {via!r}"
+            ) from None
+    if not isinstance(via, list) or not via or any(isinstance(w, list) and not w for w in via):
+        raise JaxocpInputError(f"{label}: via must be a non-empty list of waypoints, got {task.get('via')!r}")
+    via = [dict(w) if isinstance(w, dict) else {"q": w} for w in via]
+    if stops is not None:
+        for j in _indices(str(stops).replace(" ", ","), len(via), f"{label}: via_stop"):
+            via[j]["stop"] = True
+    task["via"] = via
 
 
 def _solve_tasks(args: argparse.Namespace, problem, solve) -> int:
@@ -361,6 +390,7 @@ def _write_member(sol, out: Path, rate_hz: float, interp: str, title: str) -> No
     out.mkdir(parents=True, exist_ok=True)
     sol.save(out / "solution.json")
     sol.to_csv(out / "trajectory.csv", rate_hz, interp)
+    sol.to_ros2(out / "trajectory.yaml", rate_hz, interp)
     plot_solutions([sol], [f"{sol.solver} t_f={sol.tf:.5f} s"], out / "plot.png", title=title)
 
 
@@ -521,7 +551,9 @@ def _cmd_crosscheck(args: argparse.Namespace) -> int:
 
 def _add_model_args(p: argparse.ArgumentParser, presets) -> None:
     p.add_argument("robot", nargs="?", default=None, help=f"robot preset: {', '.join(sorted(presets))} (or --mjcf)")
-    p.add_argument("--mjcf", default=None, help="MJCF file of your own arm instead of a preset")
+    p.add_argument(
+        "--mjcf", "--urdf", dest="mjcf", default=None, help="MJCF (or URDF) file of your own arm instead of a preset"
+    )
     p.add_argument("--nodes", type=int, default=20, help="number of LGL points (default 20)")
     p.add_argument("--load", type=float, default=0.0, help="payload mass in kg (default 0)")
     p.add_argument(
@@ -557,6 +589,109 @@ def _add_model_args(p: argparse.ArgumentParser, presets) -> None:
         help="weight (s) of the mean squared scaled control added to t_f (default 0 for presets, 1e-4 for --mjcf)",
     )
     p.add_argument("--dynamics", default="mjx", help="mjx (MJCF in MuJoCo MJX, default) or ref (closed form, r3m2)")
+
+
+def _add_task_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--via",
+        default=None,
+        help="waypoints between q0 and qf, ';'-separated, each comma-separated rad or key:NAME (one LGL segment of "
+        "--nodes points per leg; passed with a free velocity unless --via-stop or --via-qd say otherwise)",
+    )
+    p.add_argument("--via-stop", default=None, help="waypoints held at rest: 1-based indices, comma-separated")
+    p.add_argument(
+        "--via-qd", default=None, help="waypoint velocities in rad/s: 'INDEX=v1,v2,...', ';'-separated (1-based)"
+    )
+    p.add_argument("--qd0", type=_floats, default=None, help="start joint velocities in rad/s (default 0)")
+    p.add_argument("--qdf", type=_floats, default=None, help="goal joint velocities in rad/s (default 0)")
+    p.add_argument("--tf-max", type=float, default=None, help="upper bound on the total time in s")
+    p.add_argument(
+        "--tf",
+        type=float,
+        default=None,
+        help="a fixed total time in s: the motion of least control effort that takes exactly that long",
+    )
+
+
+def _indices(text: str, count: int, flag: str) -> list[int]:
+    try:
+        out = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise JaxocpInputError(f"{flag} must be comma-separated waypoint numbers 1..{count}, got {text!r}") from None
+    bad = [i for i in out if not 1 <= i <= count]
+    if not out or bad:
+        raise JaxocpInputError(f"{flag} must name waypoints 1..{count} (of --via), got {text!r}")
+    return [i - 1 for i in out]
+
+
+def _waypoints(args: argparse.Namespace) -> list[dict] | None:
+    """--via, --via-stop and --via-qd as the problem's ``via`` list (one clear error per malformed part)."""
+    if args.via is None:
+        if args.via_stop is not None or args.via_qd is not None:
+            raise JaxocpInputError("--via-stop and --via-qd apply to the waypoints of --via")
+        return None
+    parts = [w.strip() for w in args.via.split(";")]
+    if not args.via.strip() or any(not w for w in parts):
+        raise JaxocpInputError(
+            f"--via must be ';'-separated waypoints, each comma-separated rad or key:NAME, got {args.via!r}"
+        )
+    via = []
+    for j, w in enumerate(parts):
+        try:
+            via.append({"q": _position(w)})
+        except argparse.ArgumentTypeError:
+            raise JaxocpInputError(
+                f"--via waypoint {j + 1} must be comma-separated rad or key:NAME, got {w!r}"
+            ) from None
+    for i in _indices(args.via_stop, len(via), "--via-stop") if args.via_stop else ():
+        via[i]["stop"] = True
+    for item in (args.via_qd or "").split(";"):
+        if not item.strip():
+            continue
+        index, sep, values = item.partition("=")
+        if not sep:
+            raise JaxocpInputError(f"--via-qd must be 'INDEX=v1,v2,...' items, got {item!r}")
+        i = _indices(index, len(via), "--via-qd")[0]
+        try:
+            via[i]["qd"] = _floats(values)
+        except argparse.ArgumentTypeError:
+            raise JaxocpInputError(
+                f"--via-qd {index}: velocities must be comma-separated rad/s, got {values!r}"
+            ) from None
+        if via[i].get("stop"):
+            raise JaxocpInputError(f"waypoint {index} is in --via-stop and --via-qd: give one")
+    return via
+
+
+def _task_changes(args: argparse.Namespace, problem) -> dict:
+    """The task options of ``solve`` (waypoints, moving boundary states, durations) as problem changes."""
+    changes = {}
+    via = _waypoints(args)
+    if via is not None:
+        changes["via"] = via
+    for key in ("qd0", "qdf"):
+        if getattr(args, key) is not None:
+            changes[key] = getattr(args, key)
+    if args.tf is not None and args.tf_max is not None:
+        raise JaxocpInputError("give --tf (a fixed duration) or --tf-max (a bound), not both")
+    if args.tf is not None or args.tf_max is not None:
+        value = args.tf if args.tf is not None else args.tf_max
+        flag = "--tf" if args.tf is not None else "--tf-max"
+        if not (value > 0 and np.isfinite(value)):
+            raise JaxocpInputError(f"{flag} must be a finite time > 0 s, got {value}")
+        changes["tf_bounds"] = (value, value) if args.tf is not None else (problem.tf_bounds[0], value)
+        if args.tf is not None and args.effort_weight is None:
+            changes["effort_weight"] = 1.0
+    if not changes:
+        return {}
+    changed = problem.replace(**changes)
+    if changed.tf_bounds[1] < changed.tf_speed_bound:
+        flag = "--tf" if args.tf is not None else "--tf-max"
+        raise JaxocpInputError(
+            f"{flag} {changed.tf_bounds[1]:g} s is below the shortest time the speed limits allow for this task "
+            f"({changed.tf_speed_bound:.4g} s); leave it out for the minimum time"
+        )
+    return changes
 
 
 def _add_effort_phase_arg(p: argparse.ArgumentParser) -> None:
@@ -595,6 +730,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("solve", help="solve a robot's minimum-time point-to-point problem")
     _add_model_args(s, PRESETS)
     s.add_argument("--solver", default="ipopt", choices=list(SOLVERS), help="NLP solver (default ipopt)")
+    _add_task_args(s)
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
     _add_output_args(s)
     _add_effort_phase_arg(s)
@@ -636,7 +772,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.set_defaults(func=_cmd_sweep)
     i = sub.add_parser("inspect", help="show what jaxocp reads from an MJCF arm: joints, ranges, actuators, bounds")
     i.add_argument("robot", nargs="?", default=None, help=f"robot preset: {', '.join(sorted(PRESETS))}")
-    i.add_argument("--mjcf", default=None, help="MJCF file of the arm")
+    i.add_argument("--mjcf", "--urdf", dest="mjcf", default=None, help="MJCF (or URDF) file of the arm")
     i.add_argument("--lock", type=_names, default=None, help="joints held fixed, comma-separated")
     i.add_argument("--payload-body", default=None, help="body that carries the load")
     i.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")

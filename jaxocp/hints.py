@@ -7,6 +7,8 @@ below what the speed limits allow, and a start or goal at rest that the actuator
 
 from __future__ import annotations
 
+from jaxocp.problem import TF_BOUNDS
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -41,6 +43,12 @@ def infeasibility_hints(problem) -> list[str]:
         hints.append(
             f"t_f is bounded by {problem.tf_bounds[1]:g} s, but joint {names[j]} needs at least {t_speed:.4g} s "
             f"to travel {abs(problem.qf[j] - problem.q0[j]):.4g} rad at its speed limit"
+        )
+    elif problem.tf_bounds[1] < TF_BOUNDS[1]:  # a duration the user gave: it may be below the minimum time
+        hints.append(
+            f"t_f is {'fixed at' if problem.tf_fixed else 'bounded by'} {problem.tf_bounds[1]:g} s: below the task's "
+            "minimum time no motion exists; solve without the duration (--tf / --tf-max, tf_bounds) for the "
+            f"minimum time (the speed limits alone allow {problem.tf_speed_bound:.4g} s)"
         )
     try:
         held = holding_controls(problem)

@@ -17,7 +17,7 @@ from jaxocp.dynamics.mjx import from_mjcf, with_changes
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.robots import preset
-from jaxocp.trajectory import sample, sample_times
+from jaxocp.trajectory import export_times, sample
 
 import numpy as np
 
@@ -84,6 +84,7 @@ def problem_record(prob) -> dict:
         "jerk_max": None if prob.jerk_max is None else prob.jerk_max.tolist(),
         "udot_max": None if prob.udot_max is None else prob.udot_max.tolist(),
         "mesh": None if prob.mesh is None else prob.mesh.to_dict(),
+        "via": [w.to_dict() for w in prob.via],
         "joint_names": list(dyn.joint_names),
         "actuator_names": list(dyn.actuator_names),
     }
@@ -132,6 +133,7 @@ def rebuild_problem(rec: dict) -> TimeOptimalProblem:
         "jerk_max": rec.get("jerk_max"),
         "udot_max": rec.get("udot_max"),
         "mesh": rec.get("mesh"),
+        "via": [{"q": w["q"], "qd": w.get("qd"), "stop": w.get("mode") == "stop"} for w in rec.get("via") or ()],
         "name": rec["name"],
     }
     if "preset" in src:
@@ -174,14 +176,61 @@ def csv_columns(sol) -> list[str]:
 
 
 def write_csv(sol, path: str | Path, rate_hz: float = 1000.0, interp: str = "auto") -> Path:
-    """The trajectory at ``rate_hz`` (samples at k / rate_hz and at t_f) as CSV with a header row; columns:
+    """The trajectory at ``rate_hz`` (samples at k / rate_hz, at every waypoint and at t_f) as CSV with a header
+    row; columns:
     t (s), q (rad), qd (rad/s), qdd (rad/s^2) per joint, u per actuator, tau (N m) per joint."""
-    s = sample(sol, sample_times(sol.tf, rate_hz), interp)
+    s = sample(sol, export_times(sol, rate_hz), interp)
     table = np.concatenate([s["t"][:, None], s["q"], s["qd"], s["qdd"], s["u"], s["tau"]], axis=1)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savetxt(path, table, delimiter=",", header=",".join(csv_columns(sol)), comments="", fmt="%.17g")
     return path
+
+
+ROS2_MESSAGE = "trajectory_msgs/msg/JointTrajectory"
+
+
+def ros2_trajectory(sol, rate_hz: float = 1000.0, interp: str = "auto") -> dict:
+    """The exported trajectory as a ROS 2 ``trajectory_msgs/msg/JointTrajectory`` message (a plain dict): the
+    joint names, and per sample (the CSV's: k / rate_hz, every waypoint, t_f) positions (rad), velocities
+    (rad/s), accelerations (rad/s^2), effort (the joint torques, N m) and ``time_from_start`` (sec, nanosec)."""
+    s = sample(sol, export_times(sol, rate_hz), interp)
+    points = []
+    for k, t in enumerate(s["t"]):
+        sec = int(np.floor(t))
+        nanosec = min(int(round((t - sec) * 1e9)), 999_999_999)
+        points.append(
+            {
+                "positions": s["q"][k].tolist(),
+                "velocities": s["qd"][k].tolist(),
+                "accelerations": s["qdd"][k].tolist(),
+                "effort": s["tau"][k].tolist(),
+                "time_from_start": {"sec": sec, "nanosec": nanosec},
+            }
+        )
+    return {
+        "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+        "joint_names": list(sol.problem.dynamics.joint_names),
+        "points": points,
+    }
+
+
+def write_ros2_trajectory(sol, path: str | Path, rate_hz: float = 1000.0, interp: str = "auto") -> Path:
+    """Write :func:`ros2_trajectory` as YAML (what ``ros2 topic pub TOPIC trajectory_msgs/msg/JointTrajectory
+    "$(cat trajectory.yaml)"`` and a ``joint_trajectory_controller`` accept); floats at full precision."""
+    import yaml
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(ros2_trajectory(sol, rate_hz, interp), sort_keys=False, default_flow_style=None))
+    return path
+
+
+def read_ros2_trajectory(path: str | Path) -> dict:
+    """A ``trajectory.yaml`` read back (the message as a dict)."""
+    import yaml
+
+    return yaml.safe_load(Path(path).read_text())
 
 
 def read_csv(path: str | Path) -> tuple[list[str], np.ndarray]:

@@ -14,7 +14,7 @@ import time
 from jaxocp._cache import stats
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import interpolate
-from jaxocp.problem import TimeOptimalProblem
+from jaxocp.problem import TF_BOUNDS, TimeOptimalProblem
 from jaxocp.solution import Solution, assemble
 from jaxocp.solvers import phases
 from jaxocp.solvers.choices import IPM, SOLVERS, Solver, as_solver
@@ -106,6 +106,8 @@ def solve_outcome(
     _check_effort_args(effort_phase, effort_tol)
     chosen.check(problem)
     first = _attempt(problem, chosen, warm_start)
+    if first.status == "infeasible" and problem.tf_bounds[1] < TF_BOUNDS[1]:
+        return _with_minimum_time(first, chosen)
     if not _two_phases(effort_phase, chosen, problem):
         return first
     report = phases.phase1_report(first, effort_tol)
@@ -116,8 +118,30 @@ def solve_outcome(
     return phases.combined(first, second if second.converged else first, report)
 
 
+MINIMUM_TIME_WEIGHT = 1e-4
+"""Effort weight (s) of the minimum-time solve behind an infeasible duration's hint: t_f within 1e-4 s of the
+pure minimum, and robust convergence on many-joint arms."""
+
+
+def _with_minimum_time(result: Outcome, solver: Solver) -> Outcome:
+    """An infeasible fixed or bounded duration: solve the task without it and say its minimum time."""
+    free = result.problem.replace(tf_bounds=TF_BOUNDS, effort_weight=MINIMUM_TIME_WEIGHT, tf_guess=None)
+    best = _attempt(free, solver, None)
+    if best.converged:
+        hint = (
+            f"the minimum time of this task is {best.tf:.6f} s (solved without the duration, effort weight "
+            f"{MINIMUM_TIME_WEIGHT:g} s); a duration at or above it is feasible"
+        )
+    else:
+        hint = f"the task without the duration did not converge either ({best.status}): see the other hints"
+    verdict = dataclasses.replace(result.verdict, hints=(*result.verdict.hints, hint))
+    return dataclasses.replace(result, verdict=verdict)
+
+
 def _two_phases(effort_phase: str, solver: Solver, problem: TimeOptimalProblem) -> bool:
     """Whether the effort phase runs: "on", or "auto" for arms of six or more joints (where the solver has one)."""
+    if problem.tf_fixed:  # the duration is given: the task's objective is the effort already
+        return False
     return effort_phase == "on" or (effort_phase == "auto" and solver.effort_phase_auto and problem.dynamics.nq >= 6)
 
 

@@ -91,6 +91,20 @@ def plot_solutions(
                 half = 0.5 * (b[j, 1] - b[j, 0])
                 on = (nodes >= b[j, 1] - ACTIVE_TOL * half) | (nodes <= b[j, 0] + ACTIVE_TOL * half)
                 _shade(ax, sol.t, on, color)
+    first = solutions[0]
+    if first.problem.via and first.legs:  # legs shaded alternately, waypoints marked at their times
+        knots, _ = first.problem.knots()
+        for j in range(rows):
+            for col in range(3):
+                for k, g in enumerate(first.legs):
+                    if k % 2:
+                        axes[j, col].axvspan(g["start_s"], g["end_s"], color="0.85", alpha=0.35, lw=0)
+            if j < nq:
+                ends = [g["end_s"] for g in first.legs[:-1]]
+                axes[j, 1].plot(
+                    ends, knots[1:-1, j], "o", ms=6, mfc="none", color="k", label="waypoints" if j == 0 else None
+                )
+        axes[0, 1].legend(fontsize=8, loc="best")
     units = {"q": "rad", "qd": "rad/s"}
     for j in range(rows):
         if j < nu:
@@ -113,7 +127,8 @@ def plot_solutions(
         axes[0, col].set_title(name)
         axes[-1, col].set_xlabel("t (s)")
     axes[0, 0].legend(fontsize=8, loc="best")
-    fig.suptitle(title or f"{prob.name}: {prob.nodes} nodes (shaded: a bound is active; dashed: the bounds)")
+    legs = f", {len(prob.via) + 1} legs (grey: every second leg; circles: waypoints)" if prob.via else ""
+    fig.suptitle(title or f"{prob.name}: {prob.nodes} nodes{legs} (shaded: a bound is active; dashed: the bounds)")
     fig.tight_layout()
     if path is None:
         return fig

@@ -16,11 +16,13 @@ from pathlib import Path
 from jaxocp.dynamics.base import Dynamics
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import MIN_POINTS
-from jaxocp.mesh import Mesh, node_batch
+from jaxocp.mesh import MAX_SEGMENT_POINTS, Mesh, node_batch
 
 import numpy as np
 
 MAX_NODES = 400
+TF_BOUNDS = (1e-3, 100.0)
+"""Default (min, max) final time in s: wide enough for any arm move; a tighter max is a duration the user gave."""
 DEFAULT_EFFORT_WEIGHT = 1e-4
 """Effort weight (s) of problems on users' MJCF arms: on the 7-joint test arm at 15 nodes IPOPT then converges in
 41 iterations (t_f +1.9e-6 s over the unregularised point, which stopped 'acceptable' after 524 iterations)."""
@@ -89,6 +91,51 @@ _SHORTHAND = {"q_bounds": "q_max", "qd_bounds": "qd_max", "u_bounds": "u_max"}
 
 
 @dataclass(frozen=True, eq=False)
+class Waypoint:
+    """A point a task passes on its way: joint positions ``q`` (nq,) in rad, passed with a free velocity, or
+    held at rest (``stop``), or passed with the given velocity ``qd`` (nq,) in rad/s."""
+
+    q: np.ndarray
+    qd: np.ndarray | None = None
+    stop: bool = False
+
+    @property
+    def mode(self) -> str:
+        """ "pass" (velocity free), "stop" (at rest) or "velocity" (the given qd)."""
+        return "stop" if self.stop else ("velocity" if self.qd is not None else "pass")
+
+    def fixed_qd(self) -> np.ndarray | None:
+        """The velocity (nq,) rad/s the waypoint fixes, or None when it is free."""
+        if self.stop:
+            return np.zeros_like(self.q)
+        return self.qd
+
+    def to_dict(self) -> dict:
+        return {"q": self.q.tolist(), "mode": self.mode, "qd": None if self.qd is None else self.qd.tolist()}
+
+
+def _waypoint(j: int, value, nq: int, dyn: Dynamics) -> Waypoint:
+    """A validated :class:`Waypoint` from a Waypoint, a dict ({"q", "qd", "stop"}), a keyframe name or q itself."""
+    if isinstance(value, Waypoint):
+        q, qd, stop = value.q, value.qd, value.stop
+    elif isinstance(value, dict):
+        unknown = set(value) - {"q", "qd", "stop"}
+        if unknown or "q" not in value:
+            raise JaxocpInputError(f"via[{j}] must give q (and optionally qd or stop), got keys {sorted(value)}")
+        q, qd, stop = value["q"], value.get("qd"), bool(value.get("stop", False))
+    else:
+        q, qd, stop = value, None, False
+    if isinstance(q, str):
+        q = _keyframe(dyn, f"via[{j}]", q)
+    q = _vector(f"via[{j}].q", q, nq)
+    if qd is not None:
+        if stop:
+            raise JaxocpInputError(f"via[{j}]: give stop or a velocity qd, not both (stop means qd = 0)")
+        qd = _vector(f"via[{j}].qd", qd, nq)
+    return Waypoint(q, qd, bool(stop))
+
+
+@dataclass(frozen=True, eq=False)
 class TimeOptimalProblem:
     """A minimum-time point-to-point task for one robot.
 
@@ -105,7 +152,8 @@ class TimeOptimalProblem:
       qd_bounds: joint velocity bounds (default: +-``jaxocp_qd_max`` of the model).
       u_bounds: control bounds (default: the model's actuator input bounds, see ``dynamics.actuators``).
       load_kg: payload mass in kg (>= 0).
-      tf_bounds: (min, max) final time in s.
+      tf_bounds: (min, max) final time in s; min = max fixes the duration (with effort_weight > 0: the motion
+        of least control effort that takes exactly that long).
       tf_guess: initial guess of t_f in s (default: 1.5 x the speed-limit lower bound).
       name: label used in results.
       jerk_max: optional jerk limit (nq,) in rad/s^3 (m/s^3), a scalar for all joints: |d^2 qd/dt^2| of the
@@ -114,6 +162,10 @@ class TimeOptimalProblem:
       mesh: optional multi-segment LGL mesh (:class:`jaxocp.mesh.Mesh`: points per segment and the initial
         split of t_f; the breakpoints are free, solver "ipopt"); ``nodes`` is then its node total. A
         one-segment mesh is the same as ``nodes`` alone. :func:`jaxocp.refine` builds meshes adaptively.
+      via: waypoints between q0 and qf (:class:`Waypoint`, or q vectors passed with a free velocity): the task
+        is q0 -> via[0] -> ... -> qf in one NLP, one LGL segment of ``nodes`` points per leg (the mesh, built
+        from them), q and qd continuous at the junctions, each leg's duration free, their sum minimised
+        (solver "ipopt"). ``nodes`` is then the count per leg; the problem's ``nodes`` becomes the total.
       effort_weight: weight (s) of the mean squared scaled control added to t_f (0: pure minimum time). A small
         weight makes the controls unique where t_f leaves them free (non-critical joints), which IPOPT and ipm
         need to converge on many-joint arms; it raises t_f by at most ``effort_weight`` s over the minimum
@@ -130,13 +182,14 @@ class TimeOptimalProblem:
     qd_bounds: np.ndarray | None = None
     u_bounds: np.ndarray | None = None
     load_kg: float = 0.0
-    tf_bounds: tuple[float, float] = (1e-3, 100.0)
+    tf_bounds: tuple[float, float] = TF_BOUNDS
     tf_guess: float | None = None
     name: str = "problem"
     effort_weight: float = 0.0
     jerk_max: np.ndarray | None = None
     udot_max: np.ndarray | None = None
     mesh: Mesh | None = None
+    via: tuple[Waypoint, ...] = ()
     q_max: InitVar[np.ndarray | float | None] = None
     qd_max: InitVar[np.ndarray | float | None] = None
     u_max: InitVar[np.ndarray | float | None] = None
@@ -211,13 +264,18 @@ class TimeOptimalProblem:
         set_(self, "load_kg", load)
 
         lo, hi = (float(v) for v in self.tf_bounds)
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
-            raise JaxocpInputError(f"tf_bounds must satisfy 0 < min < max (s), got {self.tf_bounds}")
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
+            raise JaxocpInputError(f"tf_bounds must satisfy 0 < min <= max (s), got {self.tf_bounds}")
         set_(self, "tf_bounds", (lo, hi))
         weight = float(self.effort_weight) if np.ndim(self.effort_weight) == 0 else np.nan
         if not (np.isfinite(weight) and 0.0 <= weight <= 1.0):
             raise JaxocpInputError(f"effort_weight must be in [0, 1] s, got {self.effort_weight!r}")
         set_(self, "effort_weight", weight)
+        if lo == hi and weight == 0.0:
+            raise JaxocpInputError(
+                f"a fixed duration (tf_bounds min = max = {lo:g} s) needs the effort objective: effort_weight > 0 "
+                "(e.g. 1.0), else every feasible motion is optimal"
+            )
         for key, size in (("jerk_max", nq), ("udot_max", nu)):
             value = getattr(self, key)
             if value is None:
@@ -235,6 +293,55 @@ class TimeOptimalProblem:
             if not (np.isfinite(guess) and lo <= guess <= hi):
                 raise JaxocpInputError(f"tf_guess must be in tf_bounds [{lo}, {hi}] s, got {self.tf_guess}")
             set_(self, "tf_guess", guess)
+        self._check_via()
+
+    def _check_via(self) -> None:
+        """Validate the waypoints and give the task its legs' mesh (one segment of ``nodes`` points per leg)."""
+        via = self.via
+        if via is None or isinstance(via, str | bytes | Waypoint) or not hasattr(via, "__len__"):
+            raise JaxocpInputError(f"via must be a list of waypoints, got {via!r}")
+        dyn, names = self.dynamics, self.dynamics.joint_names
+        points = tuple(_waypoint(j, w, dyn.nq, dyn) for j, w in enumerate(via))
+        object.__setattr__(self, "via", points)
+        if not points:
+            return
+        if self.has_path_limits:
+            raise JaxocpInputError("jerk_max and udot_max work on one LGL segment: leave them out of a task with via")
+        for j, w in enumerate(points):
+            _check_within(f"via[{j}].q", w.q, self.q_bounds, "q_bounds", names)
+            if w.qd is not None:
+                _check_within(f"via[{j}].qd", w.qd, self.qd_bounds, "qd_bounds", names)
+        legs = len(points) + 1
+        if self.mesh is None:
+            if not MIN_POINTS <= self.nodes <= MAX_SEGMENT_POINTS:
+                raise JaxocpInputError(
+                    f"nodes (per leg, with via) must be in [{MIN_POINTS}, {MAX_SEGMENT_POINTS}], got {self.nodes}"
+                )
+            if legs * self.nodes > MAX_NODES:
+                raise JaxocpInputError(
+                    f"{legs} legs x {self.nodes} nodes = {legs * self.nodes} nodes, more than {MAX_NODES}: "
+                    "fewer nodes per leg"
+                )
+            bounds = np.asarray([max(b, 1e-3) for b in self.leg_speed_bounds()])
+            object.__setattr__(self, "mesh", Mesh((self.nodes,) * legs, tuple(bounds / bounds.sum())))
+            object.__setattr__(self, "nodes", self.mesh.n)
+        elif self.mesh.segments != legs:
+            raise JaxocpInputError(
+                f"the mesh has {self.mesh.segments} segments but the task has {legs} legs (one per via point + 1)"
+            )
+
+    def knots(self) -> tuple[np.ndarray, np.ndarray]:
+        """The task's fixed points in order: positions (K+2, nq) rad and velocities (K+2, nq) rad/s of q0, the
+        waypoints and qf (a waypoint's free velocity as NaN)."""
+        q = np.stack([self.q0, *(w.q for w in self.via), self.qf])
+        nan = np.full(self.dynamics.nq, np.nan)
+        qd = np.stack([self.qd0, *(nan if w.fixed_qd() is None else w.fixed_qd() for w in self.via), self.qdf])
+        return q, qd
+
+    def leg_speed_bounds(self) -> list[float]:
+        """Per leg, the shortest duration (s) the joint speed limits allow for the distance it travels."""
+        q, _ = self.knots()
+        return [_speed_time(q[k + 1] - q[k], self.qd_bounds) for k in range(len(q) - 1)]
 
     # ---- bounds as vectors ---------------------------------------------------------------------------------
     @property
@@ -265,6 +372,11 @@ class TimeOptimalProblem:
         return key if self.mesh is None else (*key, ("mesh", self.mesh.points))
 
     @property
+    def tf_fixed(self) -> bool:
+        """Whether the duration is given (tf_bounds min = max): the task then minimises the control effort."""
+        return self.tf_bounds[0] == self.tf_bounds[1]
+
+    @property
     def has_path_limits(self) -> bool:
         """Whether the plan has jerk or control-rate limits (inequality rows on the LGL polynomial)."""
         return self.jerk_max is not None or self.udot_max is not None
@@ -282,12 +394,10 @@ class TimeOptimalProblem:
     @property
     def tf_speed_bound(self) -> float:
         """Lower bound on t_f (s) from the speed limits alone: max_i (qf_i - q0_i) / qd_upper_i for a joint moving
-        up (|.| / |qd_lower_i| moving down)."""
-        dq = self.qf - self.q0
-        speed = np.where(dq >= 0, self.qd_bounds[:, 1], -self.qd_bounds[:, 0])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(dq == 0, 0.0, np.abs(dq) / np.maximum(speed, 0.0))
-        return float(np.max(t))
+        up (|.| / |qd_lower_i| moving down); with waypoints the sum of the legs' bounds."""
+        if self.via:
+            return float(sum(self.leg_speed_bounds()))
+        return _speed_time(self.qf - self.q0, self.qd_bounds)
 
     @property
     def tf_initial(self) -> float:
@@ -335,6 +445,14 @@ class TimeOptimalProblem:
         kwargs.setdefault("name", dyn.name)
         kwargs.setdefault("effort_weight", DEFAULT_EFFORT_WEIGHT)
         return cls(dynamics=dyn, nodes=nodes, q0=q0, qf=qf, **kwargs)
+
+
+def _speed_time(dq: np.ndarray, qd_bounds: np.ndarray) -> float:
+    """The shortest time (s) to move each joint by dq (rad) at its speed limit, the slowest joint's."""
+    speed = np.where(dq >= 0, qd_bounds[:, 1], -qd_bounds[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(dq == 0, 0.0, np.abs(dq) / np.maximum(speed, 0.0))
+    return float(np.max(t))
 
 
 def _mesh_from(value) -> Mesh:

@@ -45,6 +45,9 @@ class Solution:
         control rate of both phases and which one was returned (see :func:`jaxocp.solve`); None without.
       refinement: with mesh refinement (:func:`jaxocp.refine`), its tolerance, whether it was met and a row per
         round; None without.
+      legs: with waypoints (``problem.via``), each leg's start time, duration and end (s) and the exported
+        trajectory's distance from the waypoint at that time (see :func:`jaxocp.verify.leg_report`); None
+        without.
       phase1_z: when phase 2 was returned, phase 1's minimum-time point (the NLP vector, as ``z``): what
         :func:`jaxocp.sensitivity` differentiates at.
     """
@@ -72,6 +75,7 @@ class Solution:
     hints: tuple[str, ...] = ()
     phase1_z: np.ndarray | None = field(default=None, repr=False)
     refinement: dict | None = None
+    legs: tuple[dict, ...] | None = None
 
     @property
     def converged(self) -> bool:
@@ -93,6 +97,11 @@ class Solution:
     def to_csv(self, path, rate_hz: float = 1000.0, interp: str = "auto"):
         """Write the trajectory resampled at ``rate_hz`` (Hz, ending exactly at t_f) as CSV; returns the path."""
         return io.write_csv(self, path, rate_hz, interp)
+
+    def to_ros2(self, path, rate_hz: float = 1000.0, interp: str = "auto"):
+        """Write the trajectory resampled at ``rate_hz`` as a ROS 2 ``trajectory_msgs/msg/JointTrajectory`` in YAML
+        (see :func:`jaxocp.io.ros2_trajectory`); returns the path."""
+        return io.write_ros2_trajectory(self, path, rate_hz, interp)
 
     def plot(self, path=None, others=(), labels=None, interp: str = "auto"):
         """Figure of this solution (and ``others`` overlaid): control effort in % of its limit, q and qd per
@@ -146,6 +155,9 @@ class Solution:
             "mesh": None if prob.mesh is None else prob.mesh.to_dict(),
             "refinement": self.refinement,
         }
+        if prob.via:
+            out["via"] = [w.to_dict() for w in prob.via]
+            out["legs"] = list(self.legs or ())
         if arrays:
             out.update(
                 t=self.t.tolist(), q=self.q.tolist(), qd=self.qd.tolist(), u=self.u.tolist(), tau=self.tau.tolist()
@@ -195,6 +207,7 @@ def assemble(outcome: Outcome, open_loop: bool = True) -> Solution:
         hints=verdict.hints,
         phase1_z=outcome.phase1_z,
         refinement=outcome.refinement,
+        legs=verdict.legs,
     )
 
 
@@ -221,5 +234,6 @@ def load_solution(path: str | Path) -> Solution:
         hints=tuple(rec.get("hints") or ()),
         phase1_z=None if rec.get("phase1_z") is None else np.asarray(rec["phase1_z"], dtype=np.float64),
         refinement=rec.get("refinement"),
+        legs=None if rec.get("legs") is None else tuple(rec["legs"]),
         **arr,
     )

@@ -160,6 +160,16 @@ def sample_times(tf: float, rate_hz: float) -> np.ndarray:
     return np.append(np.arange(count) / rate_hz, tf)
 
 
+def export_times(sol, rate_hz: float) -> np.ndarray:
+    """The times (s) an export samples: :func:`sample_times` at ``rate_hz`` and, for a task with waypoints, the
+    time of every waypoint (a leg's end), so the exported samples pass each waypoint exactly."""
+    t = sample_times(sol.tf, rate_hz)
+    if not sol.problem.via:
+        return t
+    mesh = sol.problem.node_mesh
+    return np.union1d(t, sol.t[mesh.starts[1:]])
+
+
 def bound_violations(sol, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> dict[str, float]:
     """Worst violation of each bound kind over samples (rad, rad/s, control units; 0 inside) and the worst
     excursion |value - centre| / half-width of each (<= 1 inside; for symmetric bounds |value| / bound)."""

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from jaxocp.hints import infeasibility_hints
 from jaxocp.solvers.result import RawResult
 from jaxocp.tolerances import BOUND_TOL, DEFECT_TOL
-from jaxocp.trajectory import NodeTrajectory, between_nodes_check
+from jaxocp.trajectory import NodeTrajectory, between_nodes_check, sample_states
 from jaxocp.transcription import Task, Transcription, task_of
 from jaxocp.transcription.paths import path_check
 
@@ -98,6 +98,8 @@ class Verdict:
       between_nodes: the exported and LGL trajectories sampled between the nodes (and "path", the dense jerk
         and rate check, for limited plans).
       hints: simple causes in words when the result did not converge.
+      legs: with waypoints, each leg's start time, duration and end, and how far the exported trajectory is
+        from the waypoint at the leg's end time (see :func:`leg_report`); None without.
       verification_s: seconds spent judging.
     """
 
@@ -106,7 +108,37 @@ class Verdict:
     status: str
     between_nodes: dict = field(default_factory=dict)
     hints: tuple[str, ...] = ()
+    legs: tuple[dict, ...] | None = None
     verification_s: float = 0.0
+
+
+def leg_report(traj: NodeTrajectory) -> tuple[dict, ...]:
+    """Per leg of a task with waypoints: start and end time and duration (s), the point it ends at ("via[j]"
+    or "qf"), its mode, and the largest |q - w| (rad) and, where the waypoint fixes it, |qd - w_qd| (rad/s) of
+    the exported trajectory at the leg's end time."""
+    prob = traj.problem
+    mesh = prob.node_mesh
+    starts = traj.t[mesh.starts]
+    ends = np.r_[starts[1:], traj.tf]
+    at = sample_states(traj, ends)
+    q, qd = prob.knots()
+    legs = []
+    for k in range(mesh.segments):
+        qd_fixed = qd[k + 1]
+        free = np.isnan(qd_fixed)
+        legs.append(
+            {
+                "leg": k,
+                "start_s": float(starts[k]),
+                "duration_s": float(ends[k] - starts[k]),
+                "end_s": float(ends[k]),
+                "to": f"via[{k}]" if k < len(prob.via) else "qf",
+                "mode": prob.via[k].mode if k < len(prob.via) else "goal",
+                "q_error_rad": float(np.max(np.abs(at["q"][k] - q[k + 1]))),
+                "qd_error_rad_s": None if free.all() else float(np.max(np.abs(at["qd"][k] - qd_fixed)[~free])),
+            }
+        )
+    return tuple(legs)
 
 
 def judge(raw: RawResult) -> Verdict:
@@ -126,12 +158,17 @@ def judge(raw: RawResult) -> Verdict:
     nq = prob.dynamics.nq
     traj = NodeTrajectory(problem=prob, tf=float(tf), t=tr.node_times(raw.z), q=X[:, :nq], qd=X[:, nq:], u=U)
     between = between_nodes_check(traj)
+    legs = leg_report(traj) if prob.via else None
+    if legs is not None and status == "converged":
+        worst = max(max(g["q_error_rad"], g["qd_error_rad_s"] or 0.0) for g in legs)
+        if worst > BOUND_TOL:  # the exported trajectory must pass every waypoint at its time
+            status = "tolerance_not_met"
     if prob.has_path_limits:
         between["path"] = path = path_check(traj)
         if status == "converged" and not path["within_limits"]:  # judged densely, not at the constraint points
             status = "tolerance_not_met"
     hints = () if status == "converged" else tuple(infeasibility_hints(prob))
-    return Verdict(traj, check, status, between, hints, time.perf_counter() - t0)
+    return Verdict(traj, check, status, between, hints, legs, time.perf_counter() - t0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,7 +212,7 @@ class Outcome:
 
 _DELEGATED = (
     ("raw", ("problem", "z", "multipliers", "solver", "iterations", "wall_s", "compile_s")),
-    ("verdict", ("trajectory", "verification", "between_nodes", "hints")),
+    ("verdict", ("trajectory", "verification", "between_nodes", "hints", "legs")),
     ("trajectory", ("tf", "t", "q", "qd", "u")),
     ("verification", ("max_defect", "max_bound_violation")),
 )

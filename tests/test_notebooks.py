@@ -52,4 +52,5 @@ def test_the_notebooks_are_there():
         "03_fmu_crosscheck.ipynb",
         "04_your_own_arm.ipynb",
         "05_sensitivities.ipynb",
+        "06_cycle.ipynb",
     ]

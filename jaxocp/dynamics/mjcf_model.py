@@ -2,7 +2,11 @@
 
 Steps, each a small function over a ``mujoco.MjSpec`` or the compiled ``MjModel``:
 
-1. :func:`parse` reads the file (``<include>`` and relative paths resolve against its folder).
+1. :func:`parse` reads the file (``<include>`` and relative paths resolve against its folder). A URDF file goes
+   through MuJoCo's own URDF compiler (visual meshes it cannot resolve, e.g. ``package://`` paths, are dropped;
+   the fixed base merges into the world); :func:`add_urdf_drives` then gives every moving joint a motor (gear
+   1, ctrl = joint torque in N m, bounded by the URDF's ``<limit effort>``) and records its ``<limit
+   velocity>`` as the joints' speed limits, which MuJoCo does not keep.
 2. :func:`lock_joints` welds joints the user holds fixed (at their reference position).
 3. :func:`strip_assets` drops mesh, height-field and texture files the dynamics never need; an inertia that
    would come from a missing mesh is an error naming the file and the body.
@@ -101,15 +105,57 @@ class ArmModel:
         return np.array([a.u_bounds for a in self.actuators], dtype=np.float64).reshape(-1, 2)
 
 
+def is_urdf(path: str | Path) -> bool:
+    return Path(path).suffix.lower() == ".urdf"
+
+
 def parse(path: str | Path) -> mujoco.MjSpec:
-    """Parse an MJCF file without loading its asset files (meshes are read only at compile time)."""
+    """Parse an MJCF (or URDF) file without loading its asset files (meshes are read only at compile time)."""
     path = Path(path)
+    kind = "URDF" if is_urdf(path) else "MJCF"
     if not path.is_file():
-        raise JaxocpInputError(f"MJCF file not found: {path}")
+        raise JaxocpInputError(f"{kind} file not found: {path}")
     try:
-        return mujoco.MjSpec.from_file(str(path))
+        spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:  # MuJoCo's XML parser error
-        raise JaxocpInputError(f"malformed MJCF {path}: {str(exc).strip()}") from None
+        raise JaxocpInputError(f"malformed {kind} {path}: {str(exc).strip()}") from None
+    if is_urdf(path):
+        add_urdf_drives(spec, path)
+    return spec
+
+
+URDF_MOVING = ("revolute", "continuous", "prismatic")
+
+
+def add_urdf_drives(spec: mujoco.MjSpec, path: Path) -> None:
+    """A motor per moving URDF joint (ctrl = joint force in N m or N, within ``<limit effort>``) and the joints'
+    ``<limit velocity>`` as :data:`QD_MAX_FIELD` (when every joint gives one). Read from the URDF's XML, since
+    MuJoCo's URDF compiler creates no actuators and drops the velocity limits."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise JaxocpInputError(f"malformed URDF {path}: {exc}") from None
+    joints = {j.get("name"): j for j in root.iter("joint") if j.get("type") in URDF_MOVING}
+    speeds = []
+    for joint in spec.joints:
+        urdf = joints.get(joint.name)
+        if urdf is None:
+            continue
+        limit = urdf.find("limit")
+        effort = float(limit.get("effort", 0)) if limit is not None else 0.0
+        if not effort > 0:
+            raise JaxocpInputError(
+                f"URDF {path}: joint {joint.name!r} has no <limit effort> > 0; jaxocp plans its torque within it"
+            )
+        act = spec.add_actuator(name=f"{joint.name}_effort", target=joint.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.gear[0] = 1.0
+        act.ctrlrange = [-effort, effort]
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        speeds.append(float(limit.get("velocity", 0)))
+    if speeds and all(v > 0 for v in speeds):
+        spec.add_numeric(name=QD_MAX_FIELD, data=speeds, size=len(speeds))
 
 
 def lock_joints(spec: mujoco.MjSpec, names: tuple[str, ...], label: str, model: mujoco.MjModel) -> None:

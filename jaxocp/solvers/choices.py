@@ -60,6 +60,8 @@ class Solver:
             )
         if problem.mesh is not None and problem.has_path_limits:
             raise JaxocpInputError("jerk_max and udot_max work on one LGL segment: leave out the mesh")
+        if problem.tf_fixed and not self.inequality_rows:
+            raise JaxocpInputError(f"a fixed duration (tf_bounds min = max) needs solver 'ipopt', got {self.name!r}")
 
     def run(self, tr: Transcription, z0: np.ndarray | None, lam0: np.ndarray | None):
         """One backend run from z0 (and the defect multipliers lam0 where it takes them): a RawResult."""

@@ -169,6 +169,14 @@ class Layout:
         ``problem`` (default: this transcription's) may be any task of the same structure.
         """
         prob = problem or self.problem
+        if prob.via:  # piecewise linear in time through the waypoints (a free velocity guessed as 0)
+            q, qd = prob.knots()
+            knots = np.nan_to_num(np.concatenate([q, qd], axis=1))
+            t = self.mesh.node_times(np.asarray(self.mesh.fractions))
+            at = t[np.r_[self.mesh.starts, self.n - 1]]
+            X = np.stack([np.interp(t, at, knots[:, i]) for i in range(self.nx)], axis=1)
+            U = np.broadcast_to(np.clip(0.0, prob.u_lower, prob.u_upper), (self.n, self.nu))
+            return self.pack(prob.tf_initial, X, U)
         # one segment: linear in the node index (the paper's); a mesh: linear in time
         s = (np.linspace(0.0, 1.0, self.n) if self.segments == 1 else 0.5 * (self.mesh.tau + 1.0))[:, None]
         X = prob.x0[None] + s * (prob.xf - prob.x0)[None]
@@ -191,11 +199,22 @@ def make_layout(problem: TimeOptimalProblem, tf_scale: float = TF_SCALE) -> Layo
     # guess (t_f guess x fraction), so no segment collapses to nothing (their sum is a row of IPOPT's)
     if S == 1:
         lo[0] = problem.tf_bounds[0] / tf_scale
+    elif problem.via:  # a leg lasts at least what the speed limits allow for its distance, at most t_f's bound
+        lo[:S] = np.maximum(problem.leg_speed_bounds(), 1e-6) / tf_scale
+        hi[:S] = problem.tf_bounds[1] / tf_scale
     else:
         guess = problem.tf_initial * np.asarray(mesh.fractions)
         lo[:S] = guess / SEGMENT_RANGE / tf_scale
         hi[:S] = np.minimum(guess * SEGMENT_RANGE, problem.tf_bounds[1]) / tf_scale
-    return Layout(problem, mesh, x_center, x_scale, u_center, u_scale, tf_scale, lo, hi)
+    layout = Layout(problem, mesh, x_center, x_scale, u_center, u_scale, tf_scale, lo, hi)
+    for j, w in enumerate(problem.via):  # a waypoint fixes the junction state's q (and qd when it stops or is given)
+        node = int(mesh.starts[j + 1])
+        fixed = np.r_[w.q, np.full(nx - w.q.size, np.nan) if w.fixed_qd() is None else w.fixed_qd()]
+        cols = layout.x_col(node, np.arange(nx))
+        keep = ~np.isnan(fixed)
+        value = (fixed - x_center) / x_scale
+        lo[cols[keep]] = hi[cols[keep]] = value[keep]
+    return layout
 
 
 SEGMENT_RANGE = 4.0
