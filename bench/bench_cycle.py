@@ -1,6 +1,7 @@
-"""Cycles through waypoints against the same moves solved one by one, rest to rest: total time, iterations and
-solve time (after compile), on R3M2 (MJX, 10 nodes per leg; the moves at 20) and the 7-joint test arm (MJX,
-6 nodes per leg; the moves at 20). Writes bench/results/cycle_cpu.json.
+"""Cycles through waypoints against the same moves made rest to rest: total time, iterations and solve time
+(after compile), on R3M2 (MJX, 10 nodes per leg) and the 7-joint test arm (MJX, 6 nodes per leg). The rest-to-
+rest moves are the cycle that stops at every waypoint (the same legs and nodes: it decouples into the separate
+moves), and, as a finer reference, the moves solved one by one at 20 nodes. Writes bench/results/cycle_cpu.json.
 
 Usage: python bench/bench_cycle.py [--out bench/results/cycle_cpu.json]
 """
@@ -43,6 +44,10 @@ def main() -> None:
         t0 = time.perf_counter()
         cycle = jaxocp.solve(problem, open_loop=False)
         cycle_s = time.perf_counter() - t0
+        stops_problem = base.replace(via=[{"q": w.q, "stop": True} for w in problem.via])
+        t0 = time.perf_counter()
+        stops = jaxocp.solve(stops_problem, open_loop=False)
+        stops_s = time.perf_counter() - t0
         q, _ = problem.knots()
         moves = [base.replace(q0=a, qf=b, nodes=20) for a, b in zip(q[:-1], q[1:], strict=True)]
         jaxocp.solve(moves[0], open_loop=False)  # compile
@@ -59,12 +64,17 @@ def main() -> None:
             "cycle_solve_s": cycle_s,
             "leg_durations_s": [g["duration_s"] for g in cycle.legs],
             "max_waypoint_error_rad": max(g["q_error_rad"] for g in cycle.legs),
+            "all_stop_status": stops.status,
+            "all_stop_tf_s": stops.tf,
+            "all_stop_iterations": stops.iterations,
+            "all_stop_solve_s": stops_s,
+            "cycle_over_all_stop": cycle.tf / stops.tf,
             "separate_status": [s.status for s in separate],
             "separate_tf_s": [s.tf for s in separate],
             "separate_sum_s": sum(s.tf for s in separate),
             "separate_iterations": sum(s.iterations for s in separate),
             "separate_solve_s": separate_s,
-            "cycle_over_separate": cycle.tf / sum(s.tf for s in separate),
+            "cycle_over_separate_20_nodes": cycle.tf / sum(s.tf for s in separate),
         }
         print(name, json.dumps(rows[name]), flush=True)
     out = Path(args.out)

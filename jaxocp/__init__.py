@@ -6,7 +6,7 @@ from jaxocp.dynamics import Dynamics, Params, from_mjcf, r3m2_reference
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import LGL
 from jaxocp.mesh import Mesh
-from jaxocp.pipeline import solve, solve_batch
+from jaxocp.pipeline import replan, solve, solve_batch
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.refine import refine
 from jaxocp.robots import preset
@@ -43,6 +43,7 @@ __all__ = [
     "preset",
     "r3m2_reference",
     "refine",
+    "replan",
     "sensitivities",
     "sensitivity",
     "solve",

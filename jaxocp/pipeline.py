@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from dataclasses import dataclass
 
 from jaxocp._cache import stats
 from jaxocp.errors import JaxocpInputError
@@ -20,12 +21,13 @@ from jaxocp.solvers import phases
 from jaxocp.solvers.choices import IPM, SOLVERS, Solver, as_solver
 from jaxocp.solvers.ipm_batch import run_ipm_members
 from jaxocp.solvers.phases import EFFORT_PHASES, judged
+from jaxocp.trajectory import NodeTrajectory, sample_states
 from jaxocp.transcription import Transcription, build
 from jaxocp.verify import Outcome
 
 import numpy as np
 
-__all__ = ["SOLVERS", "solve", "solve_batch", "solve_outcome", "warm_start_point"]
+__all__ = ["SOLVERS", "replan", "solve", "solve_batch", "solve_outcome", "warm_start_point"]
 
 
 def warm_start_point(tr: Transcription, previous) -> np.ndarray:
@@ -85,6 +87,40 @@ def solve(
         :data:`jaxocp.solvers.phases.EFFORT_PHASE_TOL_IPM`).
     """
     return assemble(solve_outcome(problem, solver, warm_start, options, effort_phase, effort_tol), open_loop)
+
+
+@dataclass(frozen=True, eq=False)
+class _Remainder(NodeTrajectory):
+    """The rest of a plan, resampled at a new problem's node times: a warm start without multipliers."""
+
+    multipliers: None = None
+
+
+def replan(plan: Solution, at_s: float, solver: str | Solver = "ipopt", **changes) -> Solution:
+    """Re-plan mid-motion: the task from the state ``plan``'s exported trajectory reaches at ``at_s`` (s), moving
+    (q0, qd0 from there), to the plan's goal through the waypoints it has not passed yet, warm-started from
+    the rest of the plan. ``changes`` are problem fields to change too (a new goal, load, bounds, ...); other
+    keywords of :func:`solve` may be given as well (``options``, ``effort_phase``, ``open_loop``)."""
+    if not isinstance(plan, Solution):
+        raise JaxocpInputError(f"plan must be a jaxocp Solution, got {type(plan).__name__}")
+    if not (np.isfinite(at_s) and 0.0 <= at_s < plan.tf):
+        raise JaxocpInputError(f"at_s must be in [0, t_f) = [0, {plan.tf:.6g}) s, got {at_s!r}")
+    solve_kwargs = {k: changes.pop(k) for k in ("options", "effort_phase", "effort_tol", "open_loop") if k in changes}
+    old = plan.problem
+    state = sample_states(plan, np.array([at_s]))
+    task = {"q0": state["q"][0], "qd0": state["qd"][0]}
+    if old.via:
+        ends = [g["end_s"] for g in plan.legs[:-1]]
+        left = [w for w, end in zip(old.via, ends, strict=True) if end > at_s]
+        points = old.node_mesh.points[len(old.via) - len(left) :]
+        task.update(via=left, mesh=None, nodes=points[0])
+    problem = old.replace(**{**task, **changes})
+    remaining = plan.tf - at_s
+    mesh = problem.node_mesh
+    t = mesh.node_times(remaining * np.asarray(mesh.fractions))
+    at = sample_states(plan, at_s + t)
+    guess = _Remainder(problem=problem, tf=remaining, t=t, q=at["q"], qd=at["qd"], u=at["u"])
+    return solve(problem, solver, warm_start=guess, **solve_kwargs)
 
 
 def solve_outcome(

@@ -90,11 +90,12 @@ def export_interp(sol, interp: str = "auto") -> str:
     """The interpolation an export uses: "auto" is the smooth LGL polynomial for a jerk- or rate-limited plan
     (the limits hold on it between the nodes, see :mod:`jaxocp.transcription.paths`), the segments' polynomials
     clamped to the bounds on a multi-segment mesh ("lgl_clamped": its breakpoints sit at the switches, so the
-    polynomials are smooth and accurate between the nodes) and "hermite" otherwise."""
+    polynomials are smooth and accurate between the nodes) and "hermite" otherwise (a task with waypoints too: its
+    legs export as single moves do)."""
     if interp == "auto":
         if sol.problem.has_path_limits:
             return "lgl"
-        return "hermite" if sol.problem.mesh is None else "lgl_clamped"
+        return "hermite" if sol.problem.mesh is None or sol.problem.via else "lgl_clamped"
     if interp not in INTERPOLATIONS:
         raise JaxocpInputError(f"interp must be one of {['auto', *INTERPOLATIONS]}, got {interp!r}")
     return interp

@@ -42,7 +42,7 @@ def test_cycle_passes_each_waypoint_at_its_time_and_verifies(cycle):
     assert max(g["q_error_rad"] for g in legs) <= 1e-9
     # re-verified between the nodes like a single move
     assert cycle.between_nodes["hermite"]["max_u_violation"] == 0.0
-    assert cycle.between_nodes["integrated"]["max_rel_error"] < 0.05
+    assert 0.0 < cycle.between_nodes["integrated"]["max_rel_error"] < 0.2  # a single move at 20 nodes: 0.135
     assert cycle.open_loop is not None
 
 
@@ -170,8 +170,19 @@ def test_cli_cycle_with_stop_writes_ros2_output(tmp_path):
     assert Path(out / "trajectory.csv").is_file()
 
 
+def test_stopping_at_every_waypoint_is_the_sum_of_separate_moves(base, cycle):
+    """A cycle that stops at every waypoint decouples into its legs: its t_f is the sum of the separate
+    rest-to-rest moves on the same discretisation, so it serves as that sum where separate solves would compile
+    other node counts."""
+    stops = jaxocp.solve(base.replace(via=[{"q": w.q, "stop": True} for w in cycle.problem.via]), open_loop=False)
+    q, _ = cycle.problem.knots()
+    separate = [jaxocp.solve(base.replace(q0=a, qf=b), open_loop=False) for a, b in zip(q[:-1], q[1:], strict=True)]
+    assert stops.converged and stops.tf == pytest.approx(sum(s.tf for s in separate), rel=1e-7)
+    assert cycle.tf < stops.tf
+
+
 @pytest.mark.slow
-def test_seven_joint_arm_cycle_passes_its_waypoints_faster_than_separate_moves():
+def test_seven_joint_arm_cycle_passes_its_waypoints_faster_than_stopping_at_each():
     arm7 = Path(__file__).parent / "models" / "arm7_menagerie_style.xml"
     p = jaxocp.TimeOptimalProblem.from_mjcf(arm7, q0="key:home", qf="key:ready", payload_body="tool", load_kg=1.0)
     d = p.qf - p.q0
@@ -183,7 +194,23 @@ def test_seven_joint_arm_cycle_passes_its_waypoints_faster_than_separate_moves()
     q, _ = cycle.problem.knots()
     assert np.abs(at["q"] - q[1:]).max() <= 1e-9 and np.abs(at["qd"][1]).max() <= 1e-9
     assert cycle.between_nodes["hermite"]["max_qd_violation"] == 0.0
-    # separate rest-to-rest moves at 20 nodes (the node batch the cycle's legs run on): finer, so no slower
-    separate = [jaxocp.solve(p.replace(q0=a, qf=b), open_loop=False) for a, b in zip(q[:-1], q[1:], strict=True)]
-    assert all(s.converged for s in separate)
-    assert cycle.tf < sum(s.tf for s in separate)
+    # the separate rest-to-rest moves, as one NLP on the same legs (see the test above)
+    stops = jaxocp.solve(p.replace(nodes=6, via=[{"q": x, "stop": True} for x in w]), open_loop=False)
+    assert stops.converged and cycle.tf < stops.tf
+
+
+def test_replanning_mid_motion_starts_moving_and_continues_the_plan(base, cycle):
+    plan = jaxocp.solve(base, open_loop=False)
+    at = 0.4 * plan.tf
+    state = sample_states(plan, np.array([at]))
+    again = jaxocp.replan(plan, at, open_loop=False)
+    cold = jaxocp.solve(again.problem, open_loop=False)
+    assert again.converged and np.array_equal(again.problem.qd0, state["qd"][0])
+    assert np.abs(again.problem.qd0).max() > 0.1  # it starts moving
+    assert again.tf == pytest.approx(cold.tf, rel=1e-7) and again.iterations < cold.iterations
+    assert again.tf <= plan.tf - at + 2e-3  # the rest of an optimal plan is nearly optimal (discretisation)
+    # a cycle replanned after its first waypoint keeps the waypoints it has not passed
+    later = jaxocp.replan(cycle, cycle.legs[1]["start_s"] + 0.01, open_loop=False)
+    assert later.converged and len(later.problem.via) == 2 and [g["mode"] for g in later.legs][-1] == "goal"
+    with pytest.raises(JaxocpInputError, match=r"at_s must be in \[0, t_f\)"):
+        jaxocp.replan(plan, plan.tf + 1.0)

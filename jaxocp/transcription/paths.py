@@ -51,8 +51,9 @@ bounds between its nodes) and the free breakpoints need not move onto the switch
 
 
 def has_path_rows(problem) -> bool:
-    """Whether the NLP has inequality rows: jerk or rate limits, or a multi-segment mesh (polynomial bounds)."""
-    return problem.has_path_limits or problem.mesh is not None
+    """Whether the NLP has inequality rows: jerk or rate limits, or a refinement mesh (polynomial bounds). The legs
+    of a task with waypoints have none: their junctions are fixed, and they export as single moves do."""
+    return problem.has_path_limits or (problem.mesh is not None and not problem.via)
 
 
 def _interior_taus(tau: np.ndarray, per_interval: int) -> np.ndarray:
