@@ -602,15 +602,16 @@ def _add_task_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--via-qd", default=None, help="waypoint velocities in rad/s: 'INDEX=v1,v2,...', ';'-separated (1-based)"
     )
+    p.add_argument(
+        "--via-dwell", default=None, help="dwell times at rest in s: 'INDEX=SECONDS', ';'-separated (1-based)"
+    )
     p.add_argument("--qd0", type=_floats, default=None, help="start joint velocities in rad/s (default 0)")
     p.add_argument("--qdf", type=_floats, default=None, help="goal joint velocities in rad/s (default 0)")
-    p.add_argument("--tf-max", type=float, default=None, help="upper bound on the total time in s")
-    p.add_argument(
-        "--tf",
-        type=float,
-        default=None,
-        help="a fixed total time in s: the motion of least control effort that takes exactly that long",
-    )
+    for flag, text in (
+        ("--tf-max", "upper bound on the total time in s"),
+        ("--tf", "a fixed total time in s: the motion of least control effort that takes exactly that long"),
+    ):
+        p.add_argument(flag, type=float, default=None, help=text)
 
 
 def _indices(text: str, count: int, flag: str) -> list[int]:
@@ -627,8 +628,8 @@ def _indices(text: str, count: int, flag: str) -> list[int]:
 def _waypoints(args: argparse.Namespace) -> list[dict] | None:
     """--via, --via-stop and --via-qd as the problem's ``via`` list (one clear error per malformed part)."""
     if args.via is None:
-        if args.via_stop is not None or args.via_qd is not None:
-            raise JaxocpInputError("--via-stop and --via-qd apply to the waypoints of --via")
+        if args.via_stop is not None or args.via_qd is not None or args.via_dwell is not None:
+            raise JaxocpInputError("--via-stop, --via-qd and --via-dwell apply to the waypoints of --via")
         return None
     parts = [w.strip() for w in args.via.split(";")]
     if not args.via.strip() or any(not w for w in parts):
@@ -660,6 +661,20 @@ def _waypoints(args: argparse.Namespace) -> list[dict] | None:
             ) from None
         if via[i].get("stop"):
             raise JaxocpInputError(f"waypoint {index} is in --via-stop and --via-qd: give one")
+    for item in (args.via_dwell or "").split(";"):
+        if not item.strip():
+            continue
+        index, sep, value = item.partition("=")
+        i = _indices(index, len(via), "--via-dwell")[0] if sep else None
+        try:
+            seconds = float(value)
+        except ValueError:
+            seconds = float("nan")
+        if i is None or not (seconds >= 0 and np.isfinite(seconds)):
+            raise JaxocpInputError(f"--via-dwell must be 'INDEX=SECONDS' items (seconds >= 0), got {item!r}")
+        if "qd" in via[i]:
+            raise JaxocpInputError(f"waypoint {index} is in --via-qd and --via-dwell: a dwell is at rest")
+        via[i].update(stop=True, dwell_s=seconds)
     return via
 
 

@@ -133,7 +133,10 @@ def rebuild_problem(rec: dict) -> TimeOptimalProblem:
         "jerk_max": rec.get("jerk_max"),
         "udot_max": rec.get("udot_max"),
         "mesh": rec.get("mesh"),
-        "via": [{"q": w["q"], "qd": w.get("qd"), "stop": w.get("mode") == "stop"} for w in rec.get("via") or ()],
+        "via": [
+            {"q": w["q"], "qd": w.get("qd"), "stop": w.get("mode") == "stop", "dwell_s": w.get("dwell_s", 0.0)}
+            for w in rec.get("via") or ()
+        ],
         "name": rec["name"],
     }
     if "preset" in src:

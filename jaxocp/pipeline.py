@@ -109,11 +109,14 @@ def replan(plan: Solution, at_s: float, solver: str | Solver = "ipopt", **change
     old = plan.problem
     state = sample_states(plan, np.array([at_s]))
     task = {"q0": state["q"][0], "qd0": state["qd"][0]}
-    if old.via:
-        ends = [g["end_s"] for g in plan.legs[:-1]]
-        left = [w for w, end in zip(old.via, ends, strict=True) if end > at_s]
-        points = old.node_mesh.points[len(old.via) - len(left) :]
-        task.update(via=left, mesh=None, nodes=points[0])
+    if old.via:  # the waypoints not reached yet (a dwell under way is over: the arm moves on from its state)
+        arrival = {}
+        for g in plan.legs:
+            if g["to"] != "qf":
+                arrival.setdefault(int(g["to"][4:-1]), g["end_s"])
+        left = [w for j, w in enumerate(old.via) if arrival[j] > at_s]
+        moves = [p for p, kind in zip(old.node_mesh.points, old.leg_kinds(), strict=True) if kind == "move"]
+        task.update(via=left, mesh=None, nodes=moves[-1])
     problem = old.replace(**{**task, **changes})
     remaining = plan.tf - at_s
     mesh = problem.node_mesh

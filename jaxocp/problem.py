@@ -93,11 +93,13 @@ _SHORTHAND = {"q_bounds": "q_max", "qd_bounds": "qd_max", "u_bounds": "u_max"}
 @dataclass(frozen=True, eq=False)
 class Waypoint:
     """A point a task passes on its way: joint positions ``q`` (nq,) in rad, passed with a free velocity, or
-    held at rest (``stop``), or passed with the given velocity ``qd`` (nq,) in rad/s."""
+    held at rest (``stop``), or passed with the given velocity ``qd`` (nq,) in rad/s. ``dwell_s`` (s, with
+    ``stop``) holds the arm at rest there that long (a leg of fixed duration whose controls hold the pose)."""
 
     q: np.ndarray
     qd: np.ndarray | None = None
     stop: bool = False
+    dwell_s: float = 0.0
 
     @property
     def mode(self) -> str:
@@ -111,20 +113,32 @@ class Waypoint:
         return self.qd
 
     def to_dict(self) -> dict:
-        return {"q": self.q.tolist(), "mode": self.mode, "qd": None if self.qd is None else self.qd.tolist()}
+        qd = None if self.qd is None else self.qd.tolist()
+        return {"q": self.q.tolist(), "mode": self.mode, "qd": qd, "dwell_s": self.dwell_s}
 
 
 def _waypoint(j: int, value, nq: int, dyn: Dynamics) -> Waypoint:
-    """A validated :class:`Waypoint` from a Waypoint, a dict ({"q", "qd", "stop"}), a keyframe name or q itself."""
+    """A validated :class:`Waypoint` from a Waypoint, a dict ({"q", "qd", "stop", "dwell_s"}), a keyframe name or
+    q itself."""
     if isinstance(value, Waypoint):
-        q, qd, stop = value.q, value.qd, value.stop
+        q, qd, stop, dwell = value.q, value.qd, value.stop, value.dwell_s
     elif isinstance(value, dict):
-        unknown = set(value) - {"q", "qd", "stop"}
+        unknown = set(value) - {"q", "qd", "stop", "dwell_s"}
         if unknown or "q" not in value:
-            raise JaxocpInputError(f"via[{j}] must give q (and optionally qd or stop), got keys {sorted(value)}")
-        q, qd, stop = value["q"], value.get("qd"), bool(value.get("stop", False))
+            raise JaxocpInputError(
+                f"via[{j}] must give q (and optionally qd, stop or dwell_s), got keys {sorted(value)}"
+            )
+        q, qd, stop, dwell = value["q"], value.get("qd"), bool(value.get("stop", False)), value.get("dwell_s", 0.0)
     else:
-        q, qd, stop = value, None, False
+        q, qd, stop, dwell = value, None, False, 0.0
+    try:
+        dwell = float(dwell or 0.0)
+    except (TypeError, ValueError):
+        raise JaxocpInputError(f"via[{j}].dwell_s must be a number of seconds, got {dwell!r}") from None
+    if not (np.isfinite(dwell) and dwell >= 0.0):
+        raise JaxocpInputError(f"via[{j}].dwell_s must be a finite time >= 0 s, got {dwell!r}")
+    if dwell > 0.0 and not stop:
+        raise JaxocpInputError(f"via[{j}]: a dwell (dwell_s = {dwell:g} s) holds the arm at rest: give stop too")
     if isinstance(q, str):
         q = _keyframe(dyn, f"via[{j}]", q)
     q = _vector(f"via[{j}].q", q, nq)
@@ -132,7 +146,7 @@ def _waypoint(j: int, value, nq: int, dyn: Dynamics) -> Waypoint:
         if stop:
             raise JaxocpInputError(f"via[{j}]: give stop or a velocity qd, not both (stop means qd = 0)")
         qd = _vector(f"via[{j}].qd", qd, nq)
-    return Waypoint(q, qd, bool(stop))
+    return Waypoint(q, qd, bool(stop), dwell)
 
 
 @dataclass(frozen=True, eq=False)
@@ -311,7 +325,7 @@ class TimeOptimalProblem:
             _check_within(f"via[{j}].q", w.q, self.q_bounds, "q_bounds", names)
             if w.qd is not None:
                 _check_within(f"via[{j}].qd", w.qd, self.qd_bounds, "qd_bounds", names)
-        legs = len(points) + 1
+        legs = len(self.leg_kinds())
         if self.mesh is None:
             if not MIN_POINTS <= self.nodes <= MAX_SEGMENT_POINTS:
                 raise JaxocpInputError(
@@ -323,25 +337,48 @@ class TimeOptimalProblem:
                     "fewer nodes per leg"
                 )
             bounds = np.asarray([max(b, 1e-3) for b in self.leg_speed_bounds()])
-            object.__setattr__(self, "mesh", Mesh((self.nodes,) * legs, tuple(bounds / bounds.sum())))
+            points = tuple(MIN_POINTS if kind == "dwell" else self.nodes for kind in self.leg_kinds())
+            object.__setattr__(self, "mesh", Mesh(points, tuple(bounds / bounds.sum())))
             object.__setattr__(self, "nodes", self.mesh.n)
         elif self.mesh.segments != legs:
             raise JaxocpInputError(
-                f"the mesh has {self.mesh.segments} segments but the task has {legs} legs (one per via point + 1)"
+                f"the mesh has {self.mesh.segments} segments but the task has {legs} legs (one per via point + 1, "
+                "and one per dwell)"
             )
+
+    def knot_waypoints(self) -> list[int | None]:
+        """For each of the task's fixed points in order (:meth:`knots`), the waypoint it is (None: q0 or qf); a
+        waypoint with a dwell is two points, the dwell's start and end."""
+        out: list[int | None] = [None]
+        for j, w in enumerate(self.via):
+            out += [j, j] if w.dwell_s > 0 else [j]
+        return [*out, None]
 
     def knots(self) -> tuple[np.ndarray, np.ndarray]:
         """The task's fixed points in order: positions (K+2, nq) rad and velocities (K+2, nq) rad/s of q0, the
-        waypoints and qf (a waypoint's free velocity as NaN)."""
-        q = np.stack([self.q0, *(w.q for w in self.via), self.qf])
+        waypoints (twice where the arm dwells) and qf (a waypoint's free velocity as NaN)."""
         nan = np.full(self.dynamics.nq, np.nan)
-        qd = np.stack([self.qd0, *(nan if w.fixed_qd() is None else w.fixed_qd() for w in self.via), self.qdf])
-        return q, qd
+        q, qd = [self.q0], [self.qd0]
+        for j in self.knot_waypoints()[1:-1]:
+            w = self.via[j]
+            q.append(w.q)
+            qd.append(nan if w.fixed_qd() is None else w.fixed_qd())
+        return np.stack([*q, self.qf]), np.stack([*qd, self.qdf])
+
+    def leg_kinds(self) -> list[str]:
+        """Per leg between consecutive :meth:`knots`: "move", or "dwell" (held at rest at a waypoint)."""
+        idx = self.knot_waypoints()
+        return ["dwell" if a is not None and a == b else "move" for a, b in zip(idx[:-1], idx[1:], strict=True)]
 
     def leg_speed_bounds(self) -> list[float]:
-        """Per leg, the shortest duration (s) the joint speed limits allow for the distance it travels."""
+        """Per leg, the shortest duration (s) the joint speed limits allow for the distance it travels (a dwell:
+        its duration)."""
         q, _ = self.knots()
-        return [_speed_time(q[k + 1] - q[k], self.qd_bounds) for k in range(len(q) - 1)]
+        idx = self.knot_waypoints()
+        return [
+            self.via[idx[k]].dwell_s if kind == "dwell" else _speed_time(q[k + 1] - q[k], self.qd_bounds)
+            for k, kind in enumerate(self.leg_kinds())
+        ]
 
     # ---- bounds as vectors ---------------------------------------------------------------------------------
     @property

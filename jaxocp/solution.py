@@ -183,57 +183,47 @@ def assemble(outcome: Outcome, open_loop: bool = True) -> Solution:
         if integrated is not None:
             between["integrated"] = integrated
         timings.update(sim_timings)
+    nodes = {k: getattr(traj, k) for k in ("tf", "t", "q", "qd", "u")}
+    reports = {k: getattr(outcome, k) for k in ("options", "effort_phase", "phase1_z", "refinement")}
+    counts = {"iterations": int(raw.iterations), "wall_s": float(raw.wall_s), "compile_s": float(raw.compile_s)}
     return Solution(
         problem=raw.problem,
         solver=raw.solver,
         status=outcome.status,
-        tf=traj.tf,
-        t=traj.t,
-        q=traj.q,
-        qd=traj.qd,
-        u=traj.u,
         tau=np.asarray(tau),
         verification=verdict.verification,
-        iterations=int(raw.iterations),
-        wall_s=float(raw.wall_s),
-        compile_s=float(raw.compile_s),
         z=np.asarray(raw.z),
         multipliers=raw.multipliers,
         open_loop=ol,
         timings=timings,
         between_nodes=between,
-        options=outcome.options,
-        effort_phase=outcome.effort_phase,
         hints=verdict.hints,
-        phase1_z=outcome.phase1_z,
-        refinement=outcome.refinement,
         legs=verdict.legs,
+        **nodes,
+        **counts,
+        **reports,
     )
 
 
 def load_solution(path: str | Path) -> Solution:
     """Read a ``solution.json`` written by :meth:`Solution.save` (same arrays; its problem rebuilt)."""
     rec, prob = io.read_solution_record(path)
-    arr = {k: np.asarray(rec[k], dtype=np.float64) for k in ("t", "q", "qd", "u", "tau", "z")}
     ver = rec["verification"]
+    arrays = {k: None if rec.get(k) is None else np.asarray(rec[k], dtype=np.float64)
+              for k in ("t", "q", "qd", "u", "tau", "z", "multipliers", "phase1_z")}  # fmt: skip
+    reports = {k: rec.get(k) for k in ("open_loop", "between_nodes", "effort_phase", "refinement")}
+    counts = {"iterations": int(rec["iterations"]), **{k: float(rec[k]) for k in ("wall_s", "compile_s")}}
     return Solution(
-        problem=prob,
-        solver=rec["solver"],
-        status=rec["status"],
-        tf=float(rec["tf"]),
+        prob,
+        rec["solver"],
+        rec["status"],
+        float(rec["tf"]),
         verification=Verification(ver["max_defect"], ver["max_bound_violation"], ver["boundary_error"]),
-        iterations=int(rec["iterations"]),
-        wall_s=float(rec["wall_s"]),
-        compile_s=float(rec["compile_s"]),
-        multipliers=None if rec.get("multipliers") is None else np.asarray(rec["multipliers"], dtype=np.float64),
-        open_loop=rec.get("open_loop"),
         timings=rec.get("timings") or {},
-        between_nodes=rec.get("between_nodes"),
         options=rec.get("solver_options"),
-        effort_phase=rec.get("effort_phase"),
         hints=tuple(rec.get("hints") or ()),
-        phase1_z=None if rec.get("phase1_z") is None else np.asarray(rec["phase1_z"], dtype=np.float64),
-        refinement=rec.get("refinement"),
         legs=None if rec.get("legs") is None else tuple(rec["legs"]),
-        **arr,
+        **counts,
+        **arrays,
+        **reports,
     )

@@ -114,26 +114,30 @@ class Verdict:
 
 def leg_report(traj: NodeTrajectory) -> tuple[dict, ...]:
     """Per leg of a task with waypoints: start and end time and duration (s), the point it ends at ("via[j]"
-    or "qf"), its mode, and the largest |q - w| (rad) and, where the waypoint fixes it, |qd - w_qd| (rad/s) of
-    the exported trajectory at the leg's end time."""
+    or "qf"), its mode ("pass", "stop", "velocity" at a waypoint, "dwell" held there, "goal"), and the largest
+    |q - w| (rad) and, where the waypoint fixes it, |qd - w_qd| (rad/s) of the exported trajectory at the
+    leg's end time."""
     prob = traj.problem
     mesh = prob.node_mesh
     starts = traj.t[mesh.starts]
     ends = np.r_[starts[1:], traj.tf]
     at = sample_states(traj, ends)
     q, qd = prob.knots()
+    idx, kinds = prob.knot_waypoints(), prob.leg_kinds()
     legs = []
     for k in range(mesh.segments):
         qd_fixed = qd[k + 1]
         free = np.isnan(qd_fixed)
+        j = idx[k + 1]
+        mode = "goal" if j is None else ("dwell" if kinds[k] == "dwell" else prob.via[j].mode)
         legs.append(
             {
                 "leg": k,
                 "start_s": float(starts[k]),
                 "duration_s": float(ends[k] - starts[k]),
                 "end_s": float(ends[k]),
-                "to": f"via[{k}]" if k < len(prob.via) else "qf",
-                "mode": prob.via[k].mode if k < len(prob.via) else "goal",
+                "to": "qf" if j is None else f"via[{j}]",
+                "mode": mode,
                 "q_error_rad": float(np.max(np.abs(at["q"][k] - q[k + 1]))),
                 "qd_error_rad_s": None if free.all() else float(np.max(np.abs(at["qd"][k] - qd_fixed)[~free])),
             }

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import jaxocp
@@ -77,6 +78,28 @@ def record(case: str) -> dict:
     out["multipliers"] = None if sol.multipliers is None else np.asarray(sol.multipliers).tolist()
     out["verification"] = _plain(vars(sol.verification))
     return out
+
+
+def differences(new, old, path="") -> list[str]:
+    """Where ``new`` differs from the stored ``old``, exactly; entries ``old`` lacks are not compared."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = [f"{path}.{k}: missing" for k in old if k not in new]
+        for k in old:
+            if k in new:
+                out += differences(new[k], old[k], f"{path}.{k}")
+        return out
+    if isinstance(old, list) and isinstance(new, list):
+        if len(old) != len(new):
+            return [f"{path}: length {len(new)} != {len(old)}"]
+        out = []
+        for i, (a, b) in enumerate(zip(new, old, strict=True)):
+            out += differences(a, b, f"{path}[{i}]")
+        return out
+    if isinstance(old, float) and isinstance(new, float) and (math.isnan(old) and math.isnan(new)):
+        return []
+    if type(new) is not type(old) or new != old:
+        return [f"{path}: {new!r} != stored {old!r}"]
+    return []
 
 
 def stored(case: str) -> dict:

@@ -141,7 +141,8 @@ def test_bad_waypoints_and_durations_get_one_clear_line(base):
         (["--via", "0.3,x,0.3"], "--via waypoint 1 must be comma-separated rad"),
         (["--via", "0.3,-1.6"], r"via\[0\].q must have 3 entries"),
         (["--via", "0.3,-1.6,0.3", "--via-stop", "2"], "--via-stop must name waypoints 1..1"),
-        (["--via-stop", "1"], "--via-stop and --via-qd apply to the waypoints of --via"),
+        (["--via-stop", "1"], "--via-stop, --via-qd and --via-dwell apply to the waypoints of --via"),
+        (["--via", "0.3,-1.6,0.3", "--via-dwell", "1=-2"], "--via-dwell must be 'INDEX=SECONDS' items"),
         (["--tf", "0.1"], "--tf 0.1 s is below the shortest time the speed limits allow"),
         (["--tf", "0.6", "--tf-max", "0.7"], "give --tf .* or --tf-max"),
         (["--qd0", "0,0,9"], r"qd0\[2\] \(q3\) = 9 is outside"),
@@ -161,10 +162,12 @@ def test_cli_cycle_with_stop_writes_ros2_output(tmp_path):
 
     out = tmp_path / "out"
     code = main(["solve", "r3m2", "--dynamics", "ref", "--nodes", "10", "--via", "0.3,-1.6,0.3;0.6,-1.9,0.6",
-                 "--via-stop", "2", "--tf-max", "5", "--out", str(out), "--rate", "100"])  # fmt: skip
+                 "--via-stop", "2", "--via-dwell", "2=0.1", "--tf-max", "5", "--out", str(out),
+                 "--rate", "100"])  # fmt: skip
     assert code == 0
     rec = json.loads((out / "solution.json").read_text())
-    assert [w["mode"] for w in rec["via"]] == ["pass", "stop"] and len(rec["legs"]) == 3
+    assert [w["mode"] for w in rec["via"]] == ["pass", "stop"] and rec["via"][1]["dwell_s"] == 0.1
+    assert [g["mode"] for g in rec["legs"]] == ["pass", "stop", "dwell", "goal"]
     msg = read_ros2_trajectory(out / "trajectory.yaml")
     assert msg["points"][-1]["positions"] == pytest.approx([1.0, -1.95, 1.0], abs=1e-12)
     assert Path(out / "trajectory.csv").is_file()
@@ -214,3 +217,21 @@ def test_replanning_mid_motion_starts_moving_and_continues_the_plan(base, cycle)
     assert later.converged and len(later.problem.via) == 2 and [g["mode"] for g in later.legs][-1] == "goal"
     with pytest.raises(JaxocpInputError, match=r"at_s must be in \[0, t_f\)"):
         jaxocp.replan(plan, plan.tf + 1.0)
+
+
+def test_dwell_holds_the_arm_at_rest_for_exactly_its_time(base, cycle):
+    via = [[0.3, -1.6, 0.3], {"q": [0.6, -1.9, 0.6], "stop": True, "dwell_s": 0.25}, [0.8, -1.7, 0.9]]
+    s = jaxocp.solve(base.replace(via=via), open_loop=False)
+    assert s.converged and [g["mode"] for g in s.legs] == ["pass", "stop", "dwell", "pass", "goal"]
+    hold = s.legs[2]
+    assert hold["duration_s"] == pytest.approx(0.25, abs=1e-12) and hold["to"] == "via[1]"
+    t = np.linspace(hold["start_s"], hold["end_s"], 7)
+    at = sample_states(s, t)
+    assert np.abs(at["q"] - [0.6, -1.9, 0.6]).max() <= 1e-9 and np.abs(at["qd"]).max() <= 1e-9
+    # the moves around the dwell are those of the same cycle without it (the dwell decouples them)
+    stops = jaxocp.solve(base.replace(via=[via[0], {"q": via[1]["q"], "stop": True}, via[2]]), open_loop=False)
+    assert s.tf == pytest.approx(stops.tf + 0.25, rel=1e-7)
+    with pytest.raises(JaxocpInputError, match=r"via\[0\]: a dwell .* holds the arm at rest: give stop too"):
+        base.replace(via=[{"q": [0.3, -1.6, 0.3], "dwell_s": 0.2}])
+    with pytest.raises(JaxocpInputError, match=r"via\[0\].dwell_s must be a finite time >= 0 s"):
+        base.replace(via=[{"q": [0.3, -1.6, 0.3], "stop": True, "dwell_s": -1.0}])

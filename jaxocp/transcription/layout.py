@@ -202,14 +202,17 @@ def make_layout(problem: TimeOptimalProblem, tf_scale: float = TF_SCALE) -> Layo
     elif problem.via:  # a leg lasts at least what the speed limits allow for its distance, at most t_f's bound
         lo[:S] = np.maximum(problem.leg_speed_bounds(), 1e-6) / tf_scale
         hi[:S] = problem.tf_bounds[1] / tf_scale
+        dwell = np.asarray(problem.leg_kinds()) == "dwell"
+        hi[:S][dwell] = lo[:S][dwell]  # a dwell lasts exactly its time
     else:
         guess = problem.tf_initial * np.asarray(mesh.fractions)
         lo[:S] = guess / SEGMENT_RANGE / tf_scale
         hi[:S] = np.minimum(guess * SEGMENT_RANGE, problem.tf_bounds[1]) / tf_scale
     layout = Layout(problem, mesh, x_center, x_scale, u_center, u_scale, tf_scale, lo, hi)
-    for j, w in enumerate(problem.via):  # a waypoint fixes the junction state's q (and qd when it stops or is given)
-        node = int(mesh.starts[j + 1])
-        fixed = np.r_[w.q, np.full(nx - w.q.size, np.nan) if w.fixed_qd() is None else w.fixed_qd()]
+    knots_q, knots_qd = problem.knots()
+    for j in range(1, len(knots_q) - 1):  # a waypoint fixes the junction's q (and qd when it stops or is given)
+        node = int(mesh.starts[j])
+        fixed = np.r_[knots_q[j], knots_qd[j]]
         cols = layout.x_col(node, np.arange(nx))
         keep = ~np.isnan(fixed)
         value = (fixed - x_center) / x_scale
