@@ -330,7 +330,7 @@ def _report_effort_phase(sol) -> None:
 
 
 def _report_restarts(sol) -> None:
-    """Say when a result came from a warm IPOPT restart (see :func:`jaxocp.solvers.ipopt.restart_from`)."""
+    """Say when a result came from a warm IPOPT restart (see :func:`jaxocp.solvers.phases.ipopt_restart`)."""
     phase1 = (sol.effort_phase or {}).get("restarted_phase1")
     final = sol.timings.get("restarted")
     for label, r in (("phase 1", phase1), ("the result", None if final is phase1 else final)):

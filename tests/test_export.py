@@ -124,7 +124,7 @@ def test_cli_out_folder_and_lgl_warning(tmp_path):
                          text=True, timeout=600)  # fmt: skip
     assert res.returncode == 0, res.stderr
     assert "the LGL polynomial leaves the bounds between the nodes" in res.stderr
-    assert {p.name for p in tmp_path.iterdir()} == {"solution.json", "trajectory.csv", "plot.png"}
+    assert {p.name for p in tmp_path.iterdir()} == {"solution.json", "trajectory.csv", "trajectory.yaml", "plot.png"}
     _, rows = read_csv(tmp_path / "trajectory.csv")
     assert np.allclose(np.diff(rows[:-1, 0]), 1 / 250)
     res = subprocess.run([*cmd, "--warm-start", str(tmp_path / "solution.json"), "--json"], capture_output=True,

@@ -10,6 +10,7 @@ import jaxocp
 from jaxocp import JaxocpInputError
 from jaxocp.dynamics import Params
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -37,21 +38,27 @@ def test_urdf_reads_limits_drives_and_velocity_limits(models):
 def test_urdf_and_its_mjcf_twin_have_the_same_dynamics(models):
     arm, twin = models
     rng = np.random.default_rng(3)
-    for _ in range(25):
-        x = jnp.asarray(np.r_[rng.uniform(-2, 2, 6), rng.uniform(-3, 3, 6)])
-        u = jnp.asarray(rng.uniform(-1, 1, 6) * twin.ctrl_range[:, 1])
-        a, b = np.asarray(arm.rhs(x, u, Params(0.0))), np.asarray(twin.rhs(x, u, Params(0.0)))
-        assert np.abs(a - b).max() <= 1e-12 * (1.0 + np.abs(b).max())
-        assert np.abs(a[6:]).max() > 1.0  # the motion is not trivial
+    X = jnp.asarray(np.c_[rng.uniform(-2, 2, (25, 6)), rng.uniform(-3, 3, (25, 6))])
+    U = jnp.asarray(rng.uniform(-1, 1, (25, 6)) * twin.ctrl_range[:, 1])
+    a, b = (np.asarray(jax.jit(jax.vmap(lambda x, u, d=d: d.rhs(x, u, Params(0.0))))(X, U)) for d in (arm, twin))
+    assert np.abs(a - b).max() <= 1e-12 * (1.0 + np.abs(b).max())
+    assert np.abs(a[:, 6:]).max() > 1.0  # the motion is not trivial
 
 
 @pytest.mark.slow
-def test_urdf_and_twin_give_the_same_minimum_time():
+def test_the_urdf_optimum_is_the_twins():
+    """Solved on the URDF, verified on the twin's own NLP (its defects from the twin's right-hand side, its
+    bounds): the same point, so the same t_f, without compiling the twin's second derivatives."""
+    from jaxocp.transcription import build, task_of
+    from jaxocp.verify import verify
+
     task = {"q0": [0.0, -0.5, 1.0, 0.0, 0.5, 0.0], "qf": [1.0, 0.3, -0.2, 0.8, -0.4, 1.0], "nodes": 8}
     a = jaxocp.solve(jaxocp.TimeOptimalProblem.from_mjcf(URDF, **task), open_loop=False)
-    b = jaxocp.solve(jaxocp.TimeOptimalProblem.from_mjcf(TWIN, **task), open_loop=False)
-    assert a.converged and b.converged
-    assert a.tf == pytest.approx(b.tf, rel=1e-9)
+    twin = jaxocp.TimeOptimalProblem.from_mjcf(TWIN, **task)
+    tr = build(twin)
+    assert a.converged and np.array_equal(tr.z_lower, build(a.problem).z_lower)
+    check = verify(tr, a.z, task_of(twin))
+    assert check.meets() and check.max_defect <= 1e-9 and float(tr.unpack(a.z, task_of(twin))[0]) == a.tf
 
 
 def test_cli_inspects_a_urdf(capsys):

@@ -6,6 +6,7 @@
 * :mod:`~jaxocp._cache.traces`: jitted functions whose traces are stored (``jax.export``);
 * :mod:`~jaxocp._cache.executables`: their compiled executables, and the CLI's prefetch of them;
 * :mod:`~jaxocp._cache.solves`: compiled solver executables of this process;
+* :mod:`~jaxocp._cache.arrays`: small arrays computed once per model (the probed sparsity patterns);
 * :mod:`~jaxocp._cache.stats`: one record of the seconds and counts of all of these.
 
 Each layer has a measured reason (a warm ``jaxocp solve r3m2`` at about twice ``import jaxocp`` instead of

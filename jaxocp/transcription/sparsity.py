@@ -9,13 +9,9 @@ df/d(x, u) and in the node Hessians (probed at random points with the node Jacob
 
 from __future__ import annotations
 
-import hashlib
-import os
-from pathlib import Path
 from typing import NamedTuple
 
-from jaxocp._cache.folders import store_dir
-from jaxocp._cache.keys import code_key
+from jaxocp._cache import arrays
 from jaxocp.dynamics.base import Dynamics
 from jaxocp.transcription.layout import Layout
 
@@ -57,10 +53,10 @@ def probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale):
     X = x_center + rng.uniform(-0.9, 0.9, (n, nx)) * x_scale
     U = u_center + rng.uniform(-0.9, 0.9, (n, nu)) * u_scale
     load = rng.uniform(0.5, 10.0)
-    stored = pattern_file(dyn, X, U, load)
-    if stored is not None and stored.is_file():
-        with np.load(stored) as f:
-            return f["jx"], f["ju"], f["h"], tuple(int(i) for i in f["cover"])
+    key, probe = (dyn.cache_key if dyn.exact_hessian else None), (X, U, load)
+    stored = arrays.load("pattern", key, probe)
+    if stored is not None:
+        return stored["jx"], stored["ju"], stored["h"], tuple(int(i) for i in stored["cover"])
     X, U, load = jnp.asarray(X), jnp.asarray(U), jnp.float64(load)
 
     def jacobian(X, U):
@@ -80,23 +76,8 @@ def probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale):
     curved = moves[nx:, nx:].any(axis=0) | moves[nx:, nx:].any(axis=1)  # controls with a second derivative
     cover = tuple(int(i) for i in np.nonzero(np.r_[px.any(0), pu.any(0) & curved])[0])
     ph = moves | moves.T
-    if stored is not None:
-        stored.parent.mkdir(parents=True, exist_ok=True)
-        tmp = stored.with_suffix(f".tmp{os.getpid()}.npz")
-        np.savez(tmp, jx=px, ju=pu, h=ph, cover=np.asarray(cover, int))
-        tmp.replace(stored)
+    arrays.save("pattern", key, probe, {"jx": px, "ju": pu, "h": ph, "cover": np.asarray(cover, int)})
     return px, pu, ph, cover
-
-
-def pattern_file(dyn: Dynamics, *probe) -> Path | None:
-    """Where the probed sparsity of this model at these probe points is kept (None: not kept)."""
-    folder = store_dir()
-    if folder is None or dyn.cache_key is None or not dyn.exact_hessian:
-        return None
-    h = hashlib.sha256(f"{code_key()}|{dyn.cache_key}".encode())
-    for arr in probe:
-        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
-    return folder / f"pattern-{h.hexdigest()[:32]}.npz"
 
 
 def make_sparsity(layout: Layout, effort_weight: float) -> Sparsity:
