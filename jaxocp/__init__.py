@@ -7,7 +7,7 @@ from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import LGL
 from jaxocp.mesh import Mesh
 from jaxocp.pipeline import replan, solve, solve_batch
-from jaxocp.problem import TimeOptimalProblem
+from jaxocp.problem import TimeOptimalProblem, Waypoint
 from jaxocp.refine import refine
 from jaxocp.robots import preset
 from jaxocp.sensitivity import Sensitivity, optimal_tf, sensitivities, sensitivity
@@ -37,6 +37,7 @@ __all__ = [
     "Solution",
     "TimeOptimalProblem",
     "Verification",
+    "Waypoint",
     "from_mjcf",
     "load_solution",
     "optimal_tf",
