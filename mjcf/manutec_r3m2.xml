@@ -1,8 +1,8 @@
 <!--
   Manutec r3, DFVLR model 2 (R3M2): the three main axes with the wrist locked.
 
-  Data: Otter's R3M2SI (DFVLR model 2 of the Manutec r3) as translated in PSOPT's manutec example, collected in
-  jaxocp's reference notes (shared/reference/manutec_r3.md). Used by Xiong, Ding & Chen (2022), Table 1.
+  Data: Otter's R3M2SI (DFVLR model 2 of the Manutec r3, 1988) as translated in PSOPT's examples/manutec.
+  Used by Xiong, Ding & Chen (2022), Table 1.
 
   Frames: z up, gravity -9.81 m/s^2 along z. q1 about z; q2 about the horizontal x axis through the origin (on
   axis 1); arm 2 points along its own z (vertical at q2 = 0); joint 3 at (0, 0, 0.5) m about x; the load point

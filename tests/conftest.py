@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 R3M2_TEST_VECTORS = [
-    # (q rad, qd rad/s, u V, load kg, qdd rad/s^2) from R3M2SI, shared/reference/manutec_r3.md
+    # (q rad, qd rad/s, u V, load kg, qdd rad/s^2) from R3M2SI (Otter 1988, PSOPT's examples/manutec)
     ((0.0, -1.5, 0.0), (0, 0, 0), (0, 0, 0), 0.0, (-0.0197106453, -4.8250555656, -4.0998008729)),
     ((1.0, -1.95, 1.0), (0, 0, 0), (0, 0, 0), 0.0, (0.117001134, -4.7783269025, -3.465334744)),
     ((0.3, -1.0, 0.5), (0.5, -0.4, 1.0), (1, -2, 3), 0.0, (-3.8325649636, -13.2226361142, 26.4570365129)),

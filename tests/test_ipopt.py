@@ -7,7 +7,7 @@ from jaxocp import preset, solve
 import numpy as np
 import pytest
 
-# 20 LGL points: t_f = 0.49806 s (paper Table 1: 0.498; shared/reference/manutec_r3.md); 100 points: 0.49529.
+# 20 LGL points: t_f = 0.49806 s (paper Table 1: 0.498); 100 points: 0.49529.
 TF_20 = 0.49806
 
 
