@@ -5,6 +5,7 @@ one place, before anything is compiled."""
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -21,7 +22,7 @@ import numpy as np
 
 
 @dataclass(frozen=True)
-class Solver:
+class Solver(abc.ABC):
     """A backend with its options. Class attributes state its capabilities:
 
     * ``inequality_rows``: jerk and control-rate limits (path rows) and multi-segment meshes (free durations);
@@ -63,9 +64,9 @@ class Solver:
         if problem.tf_fixed and not self.inequality_rows:
             raise JaxocpInputError(f"a fixed duration (tf_bounds min = max) needs solver 'ipopt', got {self.name!r}")
 
+    @abc.abstractmethod
     def run(self, tr: Transcription, z0: np.ndarray | None, lam0: np.ndarray | None):
         """One backend run from z0 (and the defect multipliers lam0 where it takes them): a RawResult."""
-        raise NotImplementedError
 
     def rescue(self, result: Outcome) -> Outcome:
         """What follows a run that stopped just short (the warm IPOPT restart, where it applies)."""
