@@ -114,9 +114,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     import_s = t0 - t_start
-    problem = _problem(args, q0=args.q0, qf=args.qf)
-    changes = _task_changes(args, problem)
-    problem = problem.replace(**changes) if changes else problem
+    problem = _with_task(args, _problem(args, q0=args.q0, qf=args.qf))
     model_load_s = time.perf_counter() - t0
     if args.tasks:
         if args.mesh_tol is not None:
@@ -678,8 +676,8 @@ def _waypoints(args: argparse.Namespace) -> list[dict] | None:
     return via
 
 
-def _task_changes(args: argparse.Namespace, problem) -> dict:
-    """The task options of ``solve`` (waypoints, moving boundary states, durations) as problem changes."""
+def _with_task(args: argparse.Namespace, problem):
+    """``problem`` with the task options of ``solve`` (waypoints, moving boundary states, durations)."""
     changes = {}
     via = _waypoints(args)
     if via is not None:
@@ -698,7 +696,7 @@ def _task_changes(args: argparse.Namespace, problem) -> dict:
         if args.tf is not None and args.effort_weight is None:
             changes["effort_weight"] = 1.0
     if not changes:
-        return {}
+        return problem
     changed = problem.replace(**changes)
     if changed.tf_bounds[1] < changed.tf_speed_bound:
         flag = "--tf" if args.tf is not None else "--tf-max"
@@ -706,7 +704,7 @@ def _task_changes(args: argparse.Namespace, problem) -> dict:
             f"{flag} {changed.tf_bounds[1]:g} s is below the shortest time the speed limits allow for this task "
             f"({changed.tf_speed_bound:.4g} s); leave it out for the minimum time"
         )
-    return changes
+    return changed
 
 
 def _add_effort_phase_arg(p: argparse.ArgumentParser) -> None:
