@@ -164,6 +164,11 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         f"max bound violation {sol.max_bound_violation:.2e}, total {time.perf_counter() - t0:.1f} s"
     )
     _report_restarts(sol)
+    for g in sol.legs or ():
+        _log(
+            f"jaxocp: leg {g['leg'] + 1}: {g['start_s']:.6f} + {g['duration_s']:.6f} s to {g['to']} ({g['mode']}), "
+            f"exported trajectory {g['q_error_rad']:.1e} rad from it"
+        )
     _report_effort_phase(sol)
     for hint in sol.hints:
         _log(f"jaxocp: hint: {hint}")
