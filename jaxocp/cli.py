@@ -128,6 +128,11 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             raise JaxocpInputError(f"--mesh-tol needs --solver ipopt (free segment durations), got {args.solver!r}")
         if args.sensitivity:
             raise JaxocpInputError("--sensitivity works on one LGL segment: leave out --mesh-tol")
+        if problem.collision is not None and problem.collision.active:
+            raise JaxocpInputError(
+                "--mesh-tol refines on multi-segment meshes, and collision avoidance works on one segment per leg: "
+                "give more --nodes, or --no-collision"
+            )
     servos = [a for a in problem.dynamics.actuators if a.replaced]
     if servos:
         listed = ", ".join(f"{a.name} [{a.u_bounds[0]:g}, {a.u_bounds[1]:g}]" for a in servos)
@@ -169,6 +174,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             f"jaxocp: leg {g['leg'] + 1}: {g['start_s']:.6f} + {g['duration_s']:.6f} s to {g['to']} ({g['mode']}), "
             f"exported trajectory {g['q_error_rad']:.1e} rad from it"
         )
+    _report_collision(sol)
     _report_effort_phase(sol)
     for hint in sol.hints:
         _log(f"jaxocp: hint: {hint}")
@@ -330,6 +336,26 @@ def _report_effort_phase(sol) -> None:
         )
     else:
         _log(f"jaxocp: effort phase not used: returned {e['used']}")
+
+
+def _report_collision(sol) -> None:
+    """One line on the collision check of the exported trajectory (and one per skipped geom or pair)."""
+    c = (sol.between_nodes or {}).get("collision")
+    if not c:
+        return
+    for line in c.get("skipped", ()):
+        _log(f"jaxocp: collision: {line}")
+    if not c.get("samples"):
+        return
+    starts = c.get("starts", [])
+    rounds = sum(len(s["rounds"]) for s in starts)
+    _log(
+        f"jaxocp: collision: {len(c['kept'])} of {c['pairs']} geom pairs kept as rows; at {c['samples']} samples "
+        f"({c['rate_hz']:g} Hz) of the exported trajectory the closest is {c['closest_pair']} at "
+        f"{c['closest_distance_m'] * 1e3:.4f} mm (t = {c['closest_t_s']:.3f} s, margin {c['margin_m'] * 1e3:g} mm): "
+        f"{'collision-free' if c['within'] else 'NOT collision-free'}"
+        + (f"; {len(starts)} start(s), {rounds} solve(s)" if starts else "")
+    )
 
 
 def _report_restarts(sol) -> None:
@@ -615,6 +641,50 @@ def _add_task_args(p: argparse.ArgumentParser) -> None:
         ("--tf", "a fixed total time in s: the motion of least control effort that takes exactly that long"),
     ):
         p.add_argument(flag, type=float, default=None, help=text)
+    p.add_argument(
+        "--collision",
+        dest="collision",
+        action="store_const",
+        const=True,
+        default=None,
+        help="avoid collisions between the model's geoms (default: on when the MJCF has geoms that can meet)",
+    )
+    p.add_argument("--no-collision", dest="collision", action="store_const", const=False, help="ignore every geom")
+    p.add_argument("--margin", type=float, default=None, help="clearance in m every geom pair keeps (default 0.005)")
+    p.add_argument(
+        "--stand-in",
+        default=None,
+        help="capsules for mesh geoms: 'NAME=r,x0,y0,z0,x1,y1,z1' (m, in the body's frame), ';'-separated",
+    )
+
+
+def _collision_setting(args: argparse.Namespace):
+    """--collision, --no-collision, --margin and --stand-in as the problem's ``collision`` (None: the default)."""
+    settings: dict = {}
+    if args.margin is not None:
+        if not (np.isfinite(args.margin) and args.margin >= 0):
+            raise JaxocpInputError(f"--margin must be a finite distance >= 0 m, got {args.margin}")
+        settings["margin_m"] = args.margin
+    for item in (args.stand_in or "").split(";"):
+        if not item.strip():
+            continue
+        name, sep, values = item.partition("=")
+        try:
+            nums = _floats(values) if sep else []
+        except argparse.ArgumentTypeError:
+            nums = []
+        if len(nums) != 7:
+            raise JaxocpInputError(
+                f"--stand-in must be 'NAME=r,x0,y0,z0,x1,y1,z1' items (7 numbers in m), got {item.strip()!r}"
+            )
+        settings.setdefault("stand_ins", {})[name.strip()] = nums
+    if args.collision is False:
+        if settings:
+            raise JaxocpInputError("--margin and --stand-in set up collision avoidance: leave out --no-collision")
+        return False
+    if settings:
+        return settings
+    return args.collision
 
 
 def _indices(text: str, count: int, flag: str) -> list[int]:
@@ -684,6 +754,9 @@ def _waypoints(args: argparse.Namespace) -> list[dict] | None:
 def _with_task(args: argparse.Namespace, problem):
     """``problem`` with the task options of ``solve`` (waypoints, moving boundary states, durations)."""
     changes = {}
+    collision = _collision_setting(args)
+    if collision is not None:
+        changes["collision"] = collision
     via = _waypoints(args)
     if via is not None:
         changes["via"] = via

@@ -85,6 +85,7 @@ def problem_record(prob) -> dict:
         "udot_max": None if prob.udot_max is None else prob.udot_max.tolist(),
         "mesh": None if prob.mesh is None else prob.mesh.to_dict(),
         "via": [w.to_dict() for w in prob.via],
+        "collision": None if prob.collision is None else prob.collision.settings(),
         "joint_names": list(dyn.joint_names),
         "actuator_names": list(dyn.actuator_names),
     }
@@ -138,6 +139,7 @@ def rebuild_problem(rec: dict) -> TimeOptimalProblem:
             for w in rec.get("via") or ()
         ],
         "name": rec["name"],
+        "collision": rec.get("collision") or False,  # records from before collision avoidance: none
     }
     if "preset" in src:
         base = preset(src["preset"], nodes=rec["nodes"], dynamics=src.get("dynamics", "mjx"))

@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass
 
 from jaxocp._cache import stats
+from jaxocp.collision.rounds import avoid
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import interpolate
 from jaxocp.problem import TF_BOUNDS, TimeOptimalProblem
@@ -144,6 +145,13 @@ def solve_outcome(
     effort_tol = chosen.effort_tol if effort_tol is None else effort_tol
     _check_effort_args(effort_phase, effort_tol)
     chosen.check(problem)
+    if problem.collision is not None and problem.collision.active:  # in rounds, from clear starts
+        return avoid(problem, lambda p, warm: _solve_once(p, chosen, warm, effort_phase, effort_tol), warm_start)
+    return _solve_once(problem, chosen, warm_start, effort_phase, effort_tol)
+
+
+def _solve_once(problem: TimeOptimalProblem, chosen: Solver, warm_start, effort_phase: str, effort_tol: float):
+    """One solve of ``problem``: the backend's run (with the infeasible-duration hint), then the effort phase."""
     first = _attempt(problem, chosen, warm_start)
     if first.status == "infeasible" and problem.tf_bounds[1] < TF_BOUNDS[1]:
         return _with_minimum_time(first, chosen)

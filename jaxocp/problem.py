@@ -180,6 +180,10 @@ class TimeOptimalProblem:
         is q0 -> via[0] -> ... -> qf in one NLP, one LGL segment of ``nodes`` points per leg (the mesh, built
         from them), q and qd continuous at the junctions, each leg's duration free, their sum minimised
         (solver "ipopt"). ``nodes`` is then the count per leg; the problem's ``nodes`` becomes the total.
+      collision: collision avoidance from the model's own geoms (:class:`jaxocp.Collision`, see
+        :mod:`jaxocp.collision`): "auto" (default: on when the MJCF has geoms that can meet), True or a dict of
+        settings ({"margin_m": 0.01, ...}), or False. Every kept pair stays ``margin_m`` (m) apart along the
+        exported trajectory (solver "ipopt"); resolved to a :class:`jaxocp.Collision` or None.
       effort_weight: weight (s) of the mean squared scaled control added to t_f (0: pure minimum time). A small
         weight makes the controls unique where t_f leaves them free (non-critical joints), which IPOPT and ipm
         need to converge on many-joint arms; it raises t_f by at most ``effort_weight`` s over the minimum
@@ -204,6 +208,7 @@ class TimeOptimalProblem:
     udot_max: np.ndarray | None = None
     mesh: Mesh | None = None
     via: tuple[Waypoint, ...] = ()
+    collision: object = "auto"
     q_max: InitVar[np.ndarray | float | None] = None
     qd_max: InitVar[np.ndarray | float | None] = None
     u_max: InitVar[np.ndarray | float | None] = None
@@ -308,6 +313,23 @@ class TimeOptimalProblem:
                 raise JaxocpInputError(f"tf_guess must be in tf_bounds [{lo}, {hi}] s, got {self.tf_guess}")
             set_(self, "tf_guess", guess)
         self._check_via()
+        self._check_collision()
+
+    def _check_collision(self) -> None:
+        from jaxocp.collision.options import resolve
+
+        col = resolve(self.collision, self)
+        object.__setattr__(self, "collision", col)
+        if col is not None and col.active:
+            if self.has_path_limits:
+                raise JaxocpInputError(
+                    "collision avoidance holds the Hermite export apart from obstacles: leave jerk_max and udot_max "
+                    "out (or collision=False)"
+                )
+            if self.mesh is not None and not self.via:
+                raise JaxocpInputError(
+                    "collision avoidance works on one LGL segment per leg: leave the mesh out (or collision=False)"
+                )
 
     def _check_via(self) -> None:
         """Validate the waypoints and give the task its legs' mesh (one segment of ``nodes`` points per leg)."""

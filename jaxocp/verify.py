@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+from jaxocp.collision.check import clearance_check
 from jaxocp.hints import infeasibility_hints
 from jaxocp.solvers.result import RawResult
 from jaxocp.tolerances import BOUND_TOL, DEFECT_TOL
@@ -96,7 +97,8 @@ class Verdict:
       status: "converged" only when the backend succeeded and every check holds; "tolerance_not_met" when it
         succeeded and a check does not; else the backend's own status.
       between_nodes: the exported and LGL trajectories sampled between the nodes (and "path", the dense jerk
-        and rate check, for limited plans).
+        and rate check, for limited plans; "collision", the dense clearance check of every geom pair, see
+        :func:`jaxocp.collision.check.clearance_check`).
       hints: simple causes in words when the result did not converge.
       legs: with waypoints, each leg's start time, duration and end, and how far the exported trajectory is
         from the waypoint at the leg's end time (see :func:`leg_report`); None without.
@@ -172,6 +174,17 @@ def judge(raw: RawResult) -> Verdict:
         if status == "converged" and not path["within_limits"]:  # judged densely, not at the constraint points
             status = "tolerance_not_met"
     hints = () if status == "converged" else tuple(infeasibility_hints(prob))
+    if prob.collision is not None:  # judged on the exported trajectory at 1 kHz, every pair of the scene
+        between["collision"] = clear = clearance_check(traj)
+        if not clear["within"]:
+            if status == "converged":
+                status = "tolerance_not_met"
+            hints = (
+                *hints,
+                f"no collision-free plan: geoms {clear['closest_pair'].replace('/', ' and ')} come to "
+                f"{clear['closest_distance_m']:.6g} m at t = {clear['closest_t_s']:.4g} s (margin "
+                f"{clear['closest_distance_m'] - clear['min_clearance_over_margin_m']:g} m)",
+            )
     return Verdict(traj, check, status, between, hints, legs, time.perf_counter() - t0)
 
 

@@ -61,6 +61,11 @@ class Solver(abc.ABC):
             )
         if problem.mesh is not None and problem.has_path_limits:
             raise JaxocpInputError("jerk_max and udot_max work on one LGL segment: leave out the mesh")
+        if problem.collision is not None and problem.collision.active and not self.inequality_rows:
+            raise JaxocpInputError(
+                f"collision avoidance (clearance rows for {len(problem.collision.kept)} geom pairs) needs solver "
+                f"'ipopt', got {self.name!r}; pass collision=False (CLI --no-collision) to plan without it"
+            )
         if problem.tf_fixed and not self.inequality_rows:
             raise JaxocpInputError(f"a fixed duration (tf_bounds min = max) needs solver 'ipopt', got {self.name!r}")
 

@@ -76,16 +76,21 @@ class _Callbacks:
             self._path_values = jax.jit(self.path.values)
             self._path_jac = jax.jit(self.path.jacobian_values)
             self._path_hess = jax.jit(self.path.hessian_tf)
+        self.clear = tr.clearance  # the clearance rows after them (None without collision avoidance)
+        self._clear_at = tr.ncon + (0 if self.path is None else self.path.m)
 
     @property
     def m(self) -> int:
-        return self.tr.ncon + (0 if self.path is None else self.path.m) + int(self.sum_row)
+        return self._clear_at + (0 if self.clear is None else self.clear.m) + int(self.sum_row)
 
     def constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = [np.zeros(self.tr.ncon)], [np.zeros(self.tr.ncon)]
         if self.path is not None:
             lo.append(self.path.lower)
             hi.append(self.path.upper)
+        if self.clear is not None:
+            lo.append(self.clear.lower)
+            hi.append(self.clear.upper)
         if self.sum_row:
             lo.append(np.array([self.tr.problem.tf_bounds[0] / self.tr.tf_scale]))
             hi.append(np.array([self.tr.problem.tf_bounds[1] / self.tr.tf_scale]))
@@ -103,6 +108,8 @@ class _Callbacks:
         out = np.asarray(self._defects(self._stages(jnp.asarray(z)), X, self._node_rhs(X, U, self.task.load_kg)))
         if self.path is not None:
             out = np.concatenate([out, np.asarray(self._path_values(jnp.asarray(z), self.task))])
+        if self.clear is not None:
+            out = np.concatenate([out, self.clear.values(z, self.task)])
         if self.sum_row:
             out = np.append(out, np.sum(z[: self.tr.segments]))
         self.eval_s += time.perf_counter() - t0
@@ -113,6 +120,9 @@ class _Callbacks:
         if self.path is not None:
             rows.append(self.tr.ncon + self.path.jac_rows)
             cols.append(self.path.jac_cols)
+        if self.clear is not None:
+            rows.append(self._clear_at + self.clear.jac_rows)
+            cols.append(self.clear.jac_cols)
         if self.sum_row:
             rows.append(np.full(self.tr.segments, self.m - 1))
             cols.append(np.arange(self.tr.segments))
@@ -125,17 +135,22 @@ class _Callbacks:
         out = np.asarray(self._jac(self._stages(jnp.asarray(z)), F, JX, JU))
         if self.path is not None:
             out = np.concatenate([out, np.asarray(self._path_jac(jnp.asarray(z), self.task))])
+        if self.clear is not None:
+            out = np.concatenate([out, self.clear.jacobian_values(z, self.task)])
         if self.sum_row:
             out = np.concatenate([out, np.ones(self.tr.segments)])
         self.eval_s += time.perf_counter() - t0
         return out
 
     def hessianstructure(self):
-        if self.path is None:
-            return self.tr.sparsity.hess_rows, self.tr.sparsity.hess_cols
-        return np.append(self.tr.sparsity.hess_rows, 0), np.append(
-            self.tr.sparsity.hess_cols, 0
-        )  # + (t_f, t_f) of the jerk rows
+        rows, cols = [self.tr.sparsity.hess_rows], [self.tr.sparsity.hess_cols]
+        if self.path is not None:  # + (t_f, t_f) of the jerk rows
+            rows.append([0])
+            cols.append([0])
+        if self.clear is not None:
+            rows.append(self.clear.hess_rows)
+            cols.append(self.clear.hess_cols)
+        return np.concatenate(rows).astype(int), np.concatenate(cols).astype(int)
 
     def hessian(self, z, lagrange, obj_factor):
         t0 = time.perf_counter()
@@ -145,6 +160,9 @@ class _Callbacks:
         out = np.asarray(self._hess(self._stages(jnp.asarray(z)), G, H, obj_factor))
         if self.path is not None:
             out = np.append(out, float(self._path_hess(jnp.asarray(z), lam[self.tr.ncon :])))
+        if self.clear is not None:
+            rows = np.asarray(lagrange)[self._clear_at : self._clear_at + self.clear.m]
+            out = np.concatenate([out, self.clear.hessian_values(z, rows, self.task)])
         self.eval_s += time.perf_counter() - t0
         return out
 

@@ -61,6 +61,9 @@ class Transcription(Layout):
     paths: object | None = None
     """The path rows (:class:`~jaxocp.transcription.paths.PathRows`): jerk and rate limits, and the polynomial
     bounds of a multi-segment mesh; None when the problem has neither."""
+    clearance: object | None = None
+    """The collision rows (:class:`~jaxocp.transcription.clearance.ClearanceRows`): each kept geom pair at least its
+    margin apart along the exported trajectory; None without collision avoidance."""
 
     # ---- the model at the nodes, in batches of the problem's node batch (multi-segment meshes) --------------
     def at_nodes(self, fn, *arrays):
@@ -229,7 +232,8 @@ class Transcription(Layout):
 
 def build(problem: TimeOptimalProblem, tf_scale: float = TF_SCALE) -> Transcription:
     """The NLP of ``problem`` (probes the RHS sparsity once; no large compile), built in one constructor call:
-    its layout, the derivatives' sparsity and the path rows."""
+    its layout, the derivatives' sparsity, the path rows and the clearance rows."""
+    from jaxocp.transcription.clearance import build_clearance_rows
     from jaxocp.transcription.paths import build_path_rows
 
     layout = make_layout(problem, tf_scale)
@@ -239,4 +243,5 @@ def build(problem: TimeOptimalProblem, tf_scale: float = TF_SCALE) -> Transcript
         sparsity=make_sparsity(layout, problem.effort_weight),
         effort_weight=float(problem.effort_weight),
         paths=build_path_rows(layout),
+        clearance=build_clearance_rows(layout),
     )

@@ -1,0 +1,234 @@
+"""Clearance rows: every kept geom pair at least its margin apart (m) along the exported trajectory.
+
+The rows sit on the trajectory a controller receives (:mod:`jaxocp.trajectory`): between nodes k and k+1 of one
+segment, q(s) is the cubic Hermite interpolant of the node positions with the node velocities as slopes,
+
+    q(s) = H00(s) q_k + H01(s) q_k+1 + h (H10(s) qd_k + H11(s) qd_k+1),   h = t_k+1 - t_k = T tau_diff / 2,
+
+so a sample's row depends on 4 nq + 1 local values (the two nodes' positions and velocities and the stage
+duration T) that are affine in z. Samples sit at the nodes and at :data:`SAMPLES_PER_INTERVAL` points inside every
+node interval, plus the points the dense check adds where the motion dipped below a margin between samples
+(:func:`jaxocp.collision.rounds` adds them, round by round). Rows are
+
+    d_p(q(s_j)) >= margin_p + SLACK_M     for every sample j and kept pair p,
+
+padded to a multiple of :data:`SAMPLE_BUCKET` samples with rows that bound nothing, so the jitted functions keep
+their shapes while samples are added. Jacobian and Hessian are those of the local values, mapped to z (the
+Hessian's pattern: each interval's local block, fixed for a problem).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+from jaxocp.collision.distance import pair_distance_fn
+from jaxocp.lgl import LGL
+from jaxocp.transcription.layout import Layout, Task
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+SAMPLES_PER_INTERVAL = 3
+"""Clearance samples inside every node interval, besides the nodes."""
+SAMPLE_BUCKET = 32
+SLACK_M = 2e-6
+"""The rows ask for this much (m) over the margin, so the dense check's samples between the rows' samples hold
+the margin to its tolerance (1e-6 m)."""
+INACTIVE = -1e20
+"""Lower bound of a padding row (IPOPT reads <= -1e19 as no bound)."""
+
+
+def hermite_basis(s):
+    """H00, H01, H10, H11 of the cubic Hermite interpolant at s in [0, 1]."""
+    s2, s3 = s * s, s * s * s
+    return 2 * s3 - 3 * s2 + 1, -2 * s3 + 3 * s2, s3 - 2 * s2 + s, s3 - s2
+
+
+@functools.lru_cache(maxsize=32)
+def _local_functions(scene, pairs: tuple[int, ...], nq: int):
+    """Jitted (values, Jacobians, Hessians) of the kept pairs' distances over samples of local values."""
+    dist = pair_distance_fn(scene, pairs)
+
+    def at(v, s):
+        qa, qb, va, vb, h = v[:nq], v[nq : 2 * nq], v[2 * nq : 3 * nq], v[3 * nq : 4 * nq], v[4 * nq]
+        h00, h01, h10, h11 = hermite_basis(s)
+        return dist(h00 * qa + h01 * qb + h * (h10 * va + h11 * vb))
+
+    def hess(v, s, lam):
+        return jax.hessian(lambda w: lam @ at(w, s))(v)
+
+    return (
+        jax.jit(jax.vmap(at)),
+        jax.jit(jax.vmap(jax.jacfwd(at))),
+        jax.jit(jax.vmap(hess)),
+        jax.jit(dist),
+    )
+
+
+def node_intervals(tr: Layout) -> np.ndarray:
+    """(first node, second node, local tau difference, segment) of every node interval inside a segment."""
+    out = []
+    for seg, (sl, p) in enumerate(zip(tr.mesh.slices(), tr.mesh.points, strict=True)):
+        tau = LGL.create(p).tau
+        for i in range(p - 1):
+            out.append((sl.start + i, sl.start + i + 1, tau[i + 1] - tau[i], seg))
+    return np.array(out, dtype=np.float64)
+
+
+def base_samples(tr: Layout) -> list[tuple[int, float]]:
+    """(interval, s) of the standard samples: each interval's start and :data:`SAMPLES_PER_INTERVAL` points inside
+    (the start node, fixed, has none)."""
+    count = len(node_intervals(tr))
+    s = np.arange(SAMPLES_PER_INTERVAL + 1) / (SAMPLES_PER_INTERVAL + 1)
+    return [(k, float(v)) for k in range(count) for v in s if (k, v) != (0, 0.0)]
+
+
+@dataclass(frozen=True, eq=False)
+class ClearanceRows:
+    """The clearance rows of one transcription (see the module docstring): ``values``, ``jacobian_values`` and
+    ``hessian_values`` in NumPy, within [lower, upper], on the patterns (jac_rows, jac_cols), (hess_rows,
+    hess_cols)."""
+
+    tr: Layout
+    scene: object
+    pairs: tuple[int, ...]
+    margins: np.ndarray
+    samples: np.ndarray
+    """(J, 2): interval index and s of every sample, padding included."""
+    active: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    h_factor: np.ndarray
+    """dtau / 2 of each sample's interval: h = T h_factor."""
+    seg: np.ndarray
+    cols: np.ndarray
+    scales: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    jac_mask: np.ndarray
+    jac_rows: np.ndarray
+    jac_cols: np.ndarray
+    hess_rows: np.ndarray
+    hess_cols: np.ndarray
+    hess_map: np.ndarray
+
+    @property
+    def m(self) -> int:
+        return self.lower.size
+
+    @property
+    def P(self) -> int:
+        return len(self.pairs)
+
+    def local_values(self, z: np.ndarray, task: Task) -> np.ndarray:
+        """(J, 4 nq + 1): each sample's node positions, velocities and interval duration h (s)."""
+        tr = self.tr
+        nq = tr.problem.dynamics.nq
+        _, X, _ = tr.unpack(np.asarray(z, dtype=np.float64), task)
+        X = np.asarray(X)
+        T = np.asarray(tr.durations(np.asarray(z)))[self.seg]
+        return np.concatenate(
+            [X[self.a, :nq], X[self.b, :nq], X[self.a, nq:], X[self.b, nq:], (T * self.h_factor)[:, None]], axis=1
+        )
+
+    def _fns(self):
+        return _local_functions(self.scene, self.pairs, self.tr.problem.dynamics.nq)
+
+    def distances(self, z: np.ndarray, task: Task) -> np.ndarray:
+        """Distances (J, P) in m of the kept pairs at the samples."""
+        return np.asarray(self._fns()[0](jnp.asarray(self.local_values(z, task)), jnp.asarray(self.samples[:, 1])))
+
+    def values(self, z: np.ndarray, task: Task) -> np.ndarray:
+        return self.distances(z, task).ravel()
+
+    def jacobian_values(self, z: np.ndarray, task: Task) -> np.ndarray:
+        J = np.asarray(self._fns()[1](jnp.asarray(self.local_values(z, task)), jnp.asarray(self.samples[:, 1])))
+        return (J * self.scales[:, None, :])[self.jac_mask]
+
+    def hessian_values(self, z: np.ndarray, lam: np.ndarray, task: Task) -> np.ndarray:
+        lam = np.asarray(lam, dtype=np.float64).reshape(-1, self.P) * self.active[:, None]
+        H = np.asarray(
+            self._fns()[2](jnp.asarray(self.local_values(z, task)), jnp.asarray(self.samples[:, 1]), jnp.asarray(lam))
+        )
+        H = H * self.scales[:, :, None] * self.scales[:, None, :]
+        keep = self.hess_map >= 0
+        return np.bincount(self.hess_map[keep], weights=H[keep], minlength=self.hess_rows.size)
+
+
+def build_clearance_rows(tr: Layout, extra=()) -> ClearanceRows | None:
+    """The clearance rows of ``tr``'s problem (its kept pairs at the standard samples and the ``extra`` (interval,
+    s) samples), or None when the problem keeps no pair."""
+    col = getattr(tr.problem, "collision", None)
+    if col is None or not col.kept:
+        return None
+    nq = tr.problem.dynamics.nq
+    pairs = tuple(col.kept)
+    margins = np.array([col.margin_of(col.scene.pairs[i]) for i in pairs])
+    intervals = node_intervals(tr)
+    samples = sorted(set(base_samples(tr)) | {(int(k), float(s)) for k, s in (*col.extra, *extra)})
+    count = len(samples)
+    total = -(-count // SAMPLE_BUCKET) * SAMPLE_BUCKET
+    samples = np.array(samples + [samples[-1]] * (total - count), dtype=np.float64)
+    active = np.arange(total) < count
+    k = samples[:, 0].astype(int)
+    a, b = intervals[k, 0].astype(int), intervals[k, 1].astype(int)
+    seg = intervals[k, 3].astype(int)
+    h_factor = 0.5 * intervals[k, 2]
+    fixed_state = {0, tr.n_states - 1}
+    L = 4 * nq + 1
+    cols = np.full((total, L), -1, dtype=int)
+    scales = np.zeros((total, L))
+    state = tr.mesh.state_of_node
+    for j in range(total):
+        for slot, (node, offset) in enumerate(((a[j], 0), (b[j], 0), (a[j], nq), (b[j], nq))):
+            if int(state[node]) in fixed_state:
+                continue
+            ls = np.arange(nq) + offset
+            cols[j, slot * nq : (slot + 1) * nq] = tr.x_col(node, ls)
+            scales[j, slot * nq : (slot + 1) * nq] = tr.x_scale[ls]
+        cols[j, -1] = 0 if tr.segments == 1 else seg[j]
+        scales[j, -1] = tr.tf_scale * h_factor[j]
+    P = len(pairs)
+    lower = np.where(active[:, None], margins[None] + SLACK_M, INACTIVE).ravel()
+    upper = np.full(total * P, np.inf)
+    jac_mask = np.broadcast_to((cols >= 0)[:, None, :], (total, P, L)).copy()
+    rows = np.broadcast_to(np.arange(total * P).reshape(total, P, 1), (total, P, L))
+    jac_rows, jac_cols = rows[jac_mask], np.broadcast_to(cols[:, None, :], (total, P, L))[jac_mask]
+    # Hessian: the lower triangle (row >= col in z) of every interval's local block, in one shared pattern
+    where: dict[tuple[int, int], int] = {}
+    hess_map = np.full((total, L, L), -1, dtype=int)
+    for j in range(total):
+        for i1 in range(L):
+            c1 = cols[j, i1]
+            if c1 < 0:
+                continue
+            for i2 in range(L):
+                c2 = cols[j, i2]
+                if c2 < 0 or c2 > c1:
+                    continue
+                hess_map[j, i1, i2] = where.setdefault((int(c1), int(c2)), len(where))
+    entries = np.array(list(where), dtype=int).reshape(-1, 2)
+    return ClearanceRows(
+        tr,
+        col.scene,
+        pairs,
+        margins,
+        samples,
+        active,
+        a,
+        b,
+        h_factor,
+        seg,
+        cols,
+        scales,
+        lower,
+        upper,
+        jac_mask,
+        jac_rows.astype(int),
+        jac_cols.astype(int),
+        entries[:, 0],
+        entries[:, 1],
+        hess_map,
+    )
