@@ -2,6 +2,8 @@
 
 import jaxocp._setup  # noqa: F401  (float64, XLA flags, compile cache, quiet imports: before anything else)
 from jaxocp._version import __version__
+from jaxocp.collision.options import Collision
+from jaxocp.collision.scene import StandIn
 from jaxocp.dynamics import Dynamics, Params, from_mjcf, r3m2_reference
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import LGL
@@ -20,6 +22,8 @@ from jaxocp.sweep import sweep
 from jaxocp.verify import Verification
 
 __all__ = [
+    "Collision",
+    "StandIn",
     "__version__",
     "AL",
     "IPM",

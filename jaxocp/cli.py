@@ -971,6 +971,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         "assets_not_loaded": list(dyn.removed_assets),
         "notes": list(dyn.notes),
         "missing": missing,
+        "collision": _collision_report(dyn),
     }
     if args.json:
         print(json.dumps(report))
@@ -990,7 +991,39 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         print(f"  note: {note}")
     for m in missing:
         print(f"  missing: {m}")
+    col = report["collision"]
+    rows = [p["name"] for p in col["pairs"] if p["supported"]]
+    print(
+        f"  collision: {len(col['pairs'])} geom pairs MuJoCo would collide, {len(rows)} with constraint rows "
+        f"(kept for a task when they come within {col['broad_phase_m']:g} m on its path), the rest checked densely"
+    )
+    for p in col["pairs"]:
+        how = "rows" if p["supported"] else "dense check only"
+        print(f"    pair {p['name']:<28} {p['kind']:<6} {how}, {p['distance_m']:.4f} m apart at {col['at']}")
+    for line in col["skipped"]:
+        print(f"    skipped: {line}")
     return 0
+
+
+def _collision_report(dyn) -> dict:
+    """The model's collision pairs (MuJoCo's filter), their distance at the first keyframe (else qpos0) and what
+    was skipped."""
+    from jaxocp.collision.scene import BROAD_PHASE_M, collision_scene
+
+    scene = collision_scene(dyn)
+    at, q = ("qpos0", None)
+    if dyn.keyframes:
+        at = f"keyframe {next(iter(dyn.keyframes))}"
+        q = np.asarray(next(iter(dyn.keyframes.values())), dtype=np.float64)
+    if scene is None:
+        return {"pairs": [], "skipped": [], "broad_phase_m": BROAD_PHASE_M, "at": at}
+    q = np.asarray(scene.model.qpos0, dtype=np.float64) if q is None else q
+    d = scene.distances(q, distmax=10.0) if scene.pairs else []
+    pairs = [
+        {"name": p.name, "kind": p.kind, "supported": p.supported, "distance_m": float(di)}
+        for p, di in zip(scene.pairs, d, strict=True)
+    ]
+    return {"pairs": pairs, "skipped": list(scene.skipped), "broad_phase_m": BROAD_PHASE_M, "at": at}
 
 
 class _Parser(argparse.ArgumentParser):

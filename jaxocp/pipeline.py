@@ -145,16 +145,26 @@ def solve_outcome(
     effort_tol = chosen.effort_tol if effort_tol is None else effort_tol
     _check_effort_args(effort_phase, effort_tol)
     chosen.check(problem)
-    if problem.collision is not None and problem.collision.active:  # in rounds, from clear starts
-        return avoid(problem, lambda p, warm: _solve_once(p, chosen, warm, effort_phase, effort_tol), warm_start)
-    return _solve_once(problem, chosen, warm_start, effort_phase, effort_tol)
+    if problem.collision is not None and problem.collision.active:  # phase 1 in rounds, from clear starts
+        first = avoid(problem, lambda p, warm: _phase1(p, chosen, warm), warm_start)
+        return _keep_starts(first, _effort_phase(first, chosen, effort_phase, effort_tol))
+    return _effort_phase(_phase1(problem, chosen, warm_start), chosen, effort_phase, effort_tol)
 
 
-def _solve_once(problem: TimeOptimalProblem, chosen: Solver, warm_start, effort_phase: str, effort_tol: float):
-    """One solve of ``problem``: the backend's run (with the infeasible-duration hint), then the effort phase."""
+def _phase1(problem: TimeOptimalProblem, chosen: Solver, warm_start) -> Outcome:
+    """The backend's run on ``problem`` (an infeasible duration answered with the task's minimum time)."""
     first = _attempt(problem, chosen, warm_start)
     if first.status == "infeasible" and problem.tf_bounds[1] < TF_BOUNDS[1]:
         return _with_minimum_time(first, chosen)
+    return first
+
+
+def _effort_phase(first: Outcome, chosen: Solver, effort_phase: str, effort_tol: float) -> Outcome:
+    """Phase 2 after ``first`` where it runs (see :func:`solve`); on a collision task on phase 1's rows and
+    samples, its result judged by the same dense check (phase 1's is kept when it fails)."""
+    problem = first.problem
+    if first.status == "infeasible" and problem.tf_bounds[1] < TF_BOUNDS[1]:
+        return first
     if not _two_phases(effort_phase, chosen, problem):
         return first
     report = phases.phase1_report(first, effort_tol)
@@ -163,6 +173,14 @@ def _solve_once(problem: TimeOptimalProblem, chosen: Solver, warm_start, effort_
     second = _attempt(phases.pinned(first, effort_tol), chosen, first)
     report = phases.phase2_report(report, second)
     return phases.combined(first, second if second.converged else first, report)
+
+
+def _keep_starts(first: Outcome, result: Outcome) -> Outcome:
+    """``result`` with the starts and rounds of the collision search (reported on ``first``)."""
+    starts = first.between_nodes["collision"].get("starts")
+    between = dict(result.between_nodes)
+    between["collision"] = {**between["collision"], "starts": starts}
+    return dataclasses.replace(result, verdict=dataclasses.replace(result.verdict, between_nodes=between))
 
 
 MINIMUM_TIME_WEIGHT = 1e-4

@@ -28,12 +28,14 @@ TIME_KEYS = frozenset({"timings", "wall_s", "compile_s", "solve_s_phase2", "opti
 
 
 def _problem(name: str) -> jaxocp.TimeOptimalProblem:
+    # the presets with collision avoidance switched on: their models have no geoms that can meet, so the
+    # results must stay those stored before the feature existed
     if name == "r3m2_20":
-        return jaxocp.preset("r3m2", nodes=20)
+        return jaxocp.preset("r3m2", nodes=20, collision=True)
     if name == "r3m2_100":
         return jaxocp.preset("r3m2", nodes=100)
     if name == "r3m1_7kg":
-        return jaxocp.preset("r3m1", nodes=20, load_kg=7.0)
+        return jaxocp.preset("r3m1", nodes=20, load_kg=7.0, collision=True)
     if name == "arm7":
         return jaxocp.TimeOptimalProblem.from_mjcf(
             ARM7, q0="key:home", qf="key:ready", payload_body="tool", load_kg=2.0, nodes=15

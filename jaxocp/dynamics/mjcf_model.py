@@ -118,7 +118,8 @@ def parse(path: str | Path) -> mujoco.MjSpec:
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:  # MuJoCo's XML parser error
-        raise JaxocpInputError(f"malformed {kind} {path}: {str(exc).strip()}") from None
+        detail = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+        raise JaxocpInputError(f"malformed {kind} {path}: {detail}") from None
     if is_urdf(path):
         add_urdf_drives(spec, path)
     return spec
