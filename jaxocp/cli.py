@@ -438,6 +438,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     problem = _problem(args, q0=args.q0, qf=args.qf)
+    engine = args.engine or ("dask" if args.tasks or args.cluster or args.resume or args.workers else "batch")
+    if engine == "dask":
+        return _sweep_on_cluster(args, problem)
+    if args.tasks:
+        raise JaxocpInputError("--tasks runs on the Dask engine: leave out --engine batch")
     if args.random:
         problems = random_tasks(problem, args.random, seed=args.seed)
         what = f"{args.random} seeded random tasks (seed {args.seed})"
@@ -483,6 +488,48 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0 if converged == len(sols) else 2
 
 
+def _sweep_on_cluster(args: argparse.Namespace, problem) -> int:
+    """``jaxocp sweep --engine dask``: the tasks in chunks on a Dask cluster (see :mod:`jaxocp.distributed`)."""
+    from jaxocp.distributed import run_sweep
+    from jaxocp.sweep import random_tasks
+
+    if not args.out:
+        raise JaxocpInputError("the Dask engine appends to a table: give --out DIR")
+    if args.tasks and args.random:
+        raise JaxocpInputError("give --tasks FILE or --random N, not both")
+    if args.tasks:
+        tasks = _read_tasks(args.tasks)
+    elif args.random:
+        tasks = [
+            {"q0": p.q0.tolist(), "qf": p.qf.tolist(), "load_kg": p.load_kg}
+            for p in random_tasks(problem, args.random, seed=args.seed)
+        ]
+    elif args.loads is not None:
+        tasks = [{"load_kg": float(v)} for v in args.loads]
+    else:
+        raise JaxocpInputError("the Dask engine needs --tasks FILE, --random N or --loads")
+    where = (
+        args.cluster
+        or os.environ.get("DASK_SCHEDULER_ADDRESS")
+        or f"a local cluster ({args.workers or 'one worker per core'})"
+    )
+    _log(f"jaxocp: sweep of {len(tasks)} tasks in chunks of {args.chunk} on {where}; table {args.out}/results.csv")
+    summary = run_sweep(
+        problem, tasks, args.out, cluster=args.cluster, workers=args.workers, chunk_size=args.chunk,
+        resume=args.resume, solver=args.solver, effort_phase=args.effort_phase, solutions=args.solutions,
+    )  # fmt: skip
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(summary["counts"].items()))
+    _log(
+        f"jaxocp: {summary['recorded']}/{summary['tasks']} tasks in the table ({counts}); {summary['wall_s']:.1f} s"
+        + ("; interrupted: --resume continues" if summary["interrupted"] else "")
+    )
+    if args.json:
+        print(json.dumps(summary))
+    if summary["interrupted"]:
+        return 130
+    return 0 if summary["counts"].get("converged", 0) == summary["tasks"] else 2
+
+
 def _write_sweep(sols, out: Path, rate_hz: float, interp: str) -> None:
     """sweep.csv (one row per member) and member_NNN/ (each member's solution.json, trajectory.csv, plot.png)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -503,6 +550,13 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     import jaxocp
     from jaxocp.plotting import plot_solutions
 
+    if len(args.solutions) == 1 and Path(args.solutions[0]).is_dir():  # a sweep folder: t_f over its inputs
+        from jaxocp.distributed import read_table
+        from jaxocp.plotting import plot_sweep
+
+        out = plot_sweep(read_table(args.solutions[0]), args.out, title=args.title or "")
+        _log(f"jaxocp: wrote {out}")
+        return 0
     sols = [jaxocp.load_solution(p) for p in args.solutions]
     first = sols[0].problem
     for path, s in zip(args.solutions, sols, strict=True):
@@ -857,6 +911,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="vmap, lax.map per device, or continuous batching (--slots tasks in flight)",
     )
     w.add_argument("--slots", type=int, default=64, help="tasks in flight with --batch-mode continuous")
+    w.add_argument(
+        "--engine",
+        default=None,
+        choices=("batch", "dask"),
+        help="batch: one batched ipm solve in this process (default for --loads); dask: chunks of tasks on a Dask "
+        "cluster, appended to --out DIR/results.csv as they complete (default with --tasks, --cluster, --resume)",
+    )
+    w.add_argument("--tasks", default=None, help="CSV or JSON-lines file of tasks (q0, qf, load, ...), engine dask")
+    w.add_argument(
+        "--cluster", default=None, help="Dask scheduler address (default DASK_SCHEDULER_ADDRESS, else a local one)"
+    )
+    w.add_argument("--workers", type=int, default=None, help="local cluster worker processes (default: one per core)")
+    w.add_argument("--chunk", type=int, default=8, help="tasks per submitted chunk (default 8)")
+    w.add_argument("--resume", action="store_true", help="continue the sweep in --out, skipping the tasks done")
+    w.add_argument("--solver", default="ipopt", choices=list(SOLVERS), help="engine dask: the solver per task")
+    w.add_argument("--solutions", action="store_true", help="engine dask: also write each task's solution.json")
     w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
     _add_effort_phase_arg(w)
     _add_output_args(w)
@@ -869,7 +939,11 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
     i.set_defaults(func=_cmd_inspect)
     f = sub.add_parser("plot", help="figure of saved solutions: controls in %% of limit, q, qd, bounds, active arcs")
-    f.add_argument("solutions", nargs="+", help="solution.json files (overlaid; one robot)")
+    f.add_argument(
+        "solutions",
+        nargs="+",
+        help="solution.json files (overlaid; one robot), or a sweep folder (t_f over its inputs)",
+    )
     f.add_argument("--out", default="plot.png", help="PNG to write (default plot.png)")
     f.add_argument("--labels", default=None, help="legend entries, comma-separated (default: solver, load, t_f)")
     f.add_argument("--title", default=None, help="figure title")

@@ -142,3 +142,43 @@ def plot_solutions(
 def _shade(ax, t: np.ndarray, on: np.ndarray, color) -> None:
     for a, b in _active_spans(t, on):
         ax.axvspan(a, b, color=color, alpha=0.12, lw=0)
+
+
+def plot_sweep(rows: list[dict], out: str | Path, title: str = "") -> Path:
+    """t_f (s) of a sweep's converged tasks over what the sweep varied: the load (kg) when it varies, else a 2-D
+    map over the two goal joints that vary most (colour t_f); the other tasks marked by status. ``rows`` as in a
+    sweep table (:mod:`jaxocp.distributed`)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not rows:
+        raise JaxocpInputError("the sweep table has no rows to plot")
+    ok = [r for r in rows if r["status"] == "converged"]
+    load = np.array([float(r["load_kg"]) for r in rows])
+    qf = np.array([[float(v) for v in r["qf"].split()] for r in rows])
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    good = np.array([r["status"] == "converged" for r in rows])
+    tf = np.array([float(r["tf_s"]) if r["status"] == "converged" else np.nan for r in rows])
+    if np.ptp(load) > 0:
+        ax.plot(load[good], tf[good], "o", ms=4, label=f"converged ({len(ok)})")
+        ax.set_xlabel("load (kg)")
+        ax.set_ylabel("t_f (s)")
+        for x in load[~good]:
+            ax.axvline(x, color="r", lw=0.6, alpha=0.5)
+    else:
+        i, j = np.argsort(-np.ptp(qf, axis=0))[:2]
+        sc = ax.scatter(qf[good, i], qf[good, j], c=tf[good], s=18, cmap="viridis")
+        fig.colorbar(sc, ax=ax, label="t_f (s)")
+        ax.plot(qf[~good, i], qf[~good, j], "rx", ms=5, label="not converged")
+        ax.set_xlabel(f"goal joint {i + 1} (rad)")
+        ax.set_ylabel(f"goal joint {j + 1} (rad)")
+    ax.set_title(title or f"sweep: {len(ok)}/{len(rows)} converged")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

@@ -33,9 +33,9 @@ MODELS = Path(__file__).parent / "models"
 SCENE = MODELS / "arm7_scene.xml"
 ARM = MODELS / "arm7_capsules.xml"
 NODES = 20
-SELF_Q0 = [0.0, -1.41, -1.73, -0.63, 0.0, 3.16, 0.8]
-SELF_QF = [0.0, -0.37, -0.4, -0.56, 0.0, 1.71, 0.8]
-"""A wrist move whose straight joint-space path folds the tool into the forearm (link4)."""
+SELF_Q0 = [0.0, -0.17, -1.48, -0.33, -1.95, 2.14, 0.8]
+SELF_QF = [0.0, 0.05, -1.03, -0.37, 2.6, 2.12, 0.8]
+"""A wrist move whose straight joint-space path folds the tool into the forearm (link4) halfway."""
 
 
 def _dense_clearance(sol) -> tuple[float, str]:
@@ -118,11 +118,12 @@ def test_the_plan_goes_around_the_box(cell):
 @pytest.mark.slow
 @SOLVES
 def test_a_fold_into_itself_is_avoided():
-    problem = TimeOptimalProblem.from_mjcf(SCENE, SELF_Q0, SELF_QF, nodes=NODES)
+    # effort weight 1e-3 s (t_f at most that much above the minimum): this long wrist move has singular arcs
+    problem = TimeOptimalProblem.from_mjcf(SCENE, SELF_Q0, SELF_QF, nodes=NODES, effort_weight=1e-3)
     col = problem.collision
     d = col.scene.distances(straight_path(problem))
     i = np.unravel_index(np.argmin(d), d.shape)[1]
-    assert d.min() < -0.05 and col.scene.pairs[i].kind == "self"  # the straight path folds the tool into link4
+    assert d.min() < -0.02 and col.scene.pairs[i].kind == "self"  # the straight path folds the tool into link4
     sol = jaxocp.solve(problem, open_loop=False, effort_phase="off")
     assert sol.converged and sol.between_nodes["collision"]["within"]
     excess, pair = _dense_clearance(sol)

@@ -56,34 +56,37 @@ def sdf(kind: int, p, size):
     raise ValueError(f"no signed distance for geom type {kind}")
 
 
-def _segment_min(kind: int, a0, a1, c, R, size):
-    """min over s in [0, 1] of sdf_B(a0 + s (a1 - a0)) for pairs stacked along axis 0 (B at c with rotation R)."""
+def _on_segment(kind: int, s, a0, a1, c, R, size):
+    """sdf_B at a0 + s (a1 - a0) for pairs stacked along axis 0 (B at c with rotation R, sizes ``size``)."""
+    p = a0 + s[:, None] * (a1 - a0)
+    return sdf(kind, jnp.einsum("pji,pj->pi", R, p - c), size)
 
-    def f(s, a0, a1, c, R):
-        p = a0 + s[:, None] * (a1 - a0)
-        return sdf(kind, jnp.einsum("pji,pj->pi", R, p - c), size)
 
+def _segment_argmin(kind: int, a0, a1, c, R, size):
+    """The minimiser s* in [0, 1] of sdf_B along each segment (golden section, then the ends compared: a minimum
+    at an end is then exact), without derivatives."""
+    a0, a1, c, R = (jax.lax.stop_gradient(v) for v in (a0, a1, c, R))
     g = 0.5 * (np.sqrt(5.0) - 1.0)
-    frozen = [jax.lax.stop_gradient(v) for v in (a0, a1, c, R)]
 
     def step(_, bracket):
         lo, hi = bracket
         x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        left = f(x1, *frozen) < f(x2, *frozen)
+        left = _on_segment(kind, x1, a0, a1, c, R, size) < _on_segment(kind, x2, a0, a1, c, R, size)
         return jnp.where(left, lo, x1), jnp.where(left, x2, hi)
 
     ones = jnp.ones(a0.shape[0])
     lo, hi = jax.lax.fori_loop(0, GOLDEN_ITERATIONS, step, (0.0 * ones, ones))
-    s = jax.lax.stop_gradient(0.5 * (lo + hi))
-    # the segment's ends too: a minimum at an end is then exact (the bracket's midpoint is 3e-13 inside it)
-    cand = jnp.stack([f(s, a0, a1, c, R), f(0.0 * ones, a0, a1, c, R), f(ones, a0, a1, c, R)])
-    return jnp.min(cand, axis=0)
+    cand = jnp.stack([0.5 * (lo + hi), 0.0 * ones, ones])
+    vals = jnp.stack([_on_segment(kind, s, a0, a1, c, R, size) for s in cand])
+    return jnp.take_along_axis(cand, jnp.argmin(vals, axis=0)[None], axis=0)[0]
 
 
 @functools.lru_cache(maxsize=64)
 def pair_distance_fn(scene: CollisionScene, pairs: tuple[int, ...]):
     """``f(q) -> (P,)``: the signed distances (m) of ``scene.pairs[i]`` for i in ``pairs`` (all supported) at joint
-    positions q (nq,) in rad, differentiable twice in q."""
+    positions q (nq,) in rad, differentiable twice in q. ``f.closest(q)`` gives the minimisers s* (no
+    derivatives) and ``f.at(q, s)`` the closed form at fixed s, which derivatives are best taken through (no
+    loop in their graphs)."""
     chosen = [scene.pairs[i] for i in pairs]
     if not all(p.supported for p in chosen):
         raise ValueError("pair_distance_fn takes supported pairs only")
@@ -102,20 +105,49 @@ def pair_distance_fn(scene: CollisionScene, pairs: tuple[int, ...]):
     radius = np.array([p.a.size[0] for p in chosen])
     b_size = np.array([p.b.size for p in chosen])
 
-    def distances(q):
+    def segments(q):
         d = mjx.kinematics(mx, d0.replace(qpos=q))
         xpos, xmat = d.geom_xpos, d.geom_xmat
         ca, Ra = xpos[a_ids], xmat[a_ids]
-        a0 = ca - half[:, None] * Ra[:, :, 2]
-        a1 = ca + half[:, None] * Ra[:, :, 2]
+        return ca - half[:, None] * Ra[:, :, 2], ca + half[:, None] * Ra[:, :, 2], xpos[b_ids], xmat[b_ids]
+
+    def closest(q):
+        """s* (P,) of every pair at q (no derivatives)."""
+        a0, a1, cb, Rb = segments(q)
         out = jnp.zeros(len(chosen))
         for kind, members in groups.items():
             m = np.asarray(members)
-            cb, Rb = xpos[b_ids[m]], xmat[b_ids[m]]
-            vals = _segment_min(kind, a0[m], a1[m], cb, Rb, jnp.asarray(b_size[m]))
+            out = out.at[m].set(_segment_argmin(kind, a0[m], a1[m], cb[m], Rb[m], jnp.asarray(b_size[m])))
+        return jax.lax.stop_gradient(out)
+
+    def at(q, s):
+        """The distances (P,) at q with the minimisers s held: a closed form, what derivatives go through."""
+        a0, a1, cb, Rb = segments(q)
+        out = jnp.zeros(len(chosen))
+        for kind, members in groups.items():
+            m = np.asarray(members)
+            vals = _on_segment(kind, s[m], a0[m], a1[m], cb[m], Rb[m], jnp.asarray(b_size[m]))
             out = out.at[m].set(vals - radius[m])
         return out
 
+    def refined(q):
+        """s* moved by one Newton step of d f / d s = 0 whose derivatives follow q (the implicit function): at
+        an interior minimum the second derivatives of ``at(q, refined(q))`` are then exact; at an end of the
+        segment, or where f is flat along it, s* stays."""
+        s0 = closest(q)
+        ones = jnp.ones_like(s0)
+
+        def fs(s):
+            return jax.jvp(lambda t: at(q, t), (s,), (ones,))[1]
+
+        f_s, f_ss = jax.jvp(fs, (s0,), (ones,))
+        inside = (s0 > 1e-9) & (s0 < 1.0 - 1e-9) & (f_ss > 1e-9)
+        return jnp.where(inside, s0 - f_s / jnp.where(inside, f_ss, 1.0), s0)
+
+    def distances(q):
+        return at(q, closest(q))
+
+    distances.closest, distances.at, distances.refined = closest, at, refined
     return distances
 
 

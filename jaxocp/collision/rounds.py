@@ -1,10 +1,10 @@
 """A collision-free plan in rounds: start where the arm is clear, solve, check densely, tighten, solve again.
 
 1. **Starts.** The straight joint-space path often runs through an obstacle. Candidate paths go through a lifted
-   midpoint instead (the middle of q0 and qf moved by a share of the range of one of the proximal joints, either
-   way); they are ranked by their least clearance over the margin on the C MuJoCo distances, the straight path
-   first when it is clear. The best :data:`STARTS` are solved (each in its rounds) and the fastest verified plan
-   is kept; a task with waypoints starts on its straight path only.
+   midpoint instead (the middle of q0 and qf moved by a share of the range of one joint, either way); they are
+   ranked by their least clearance over the margin on the C MuJoCo distances, the straight path first when it is
+   clear. The best :data:`STARTS` are solved (each in its rounds) and the fastest verified plan is kept; a task
+   with waypoints starts on its straight path only.
 2. **Rounds.** After each solve the exported trajectory is checked densely (:mod:`jaxocp.collision.check`). A
    pair that came near but had no rows is kept from then on (the broad phase refreshed), a local minimum of a
    kept pair below its margin becomes an extra sample of the rows, and the task is solved again from the last
@@ -31,8 +31,8 @@ STARTS = 3
 """Candidate starts solved when the straight path is not clear (the fastest verified plan is kept)."""
 LIFT = 0.35
 """How far a candidate's midpoint moves one joint, as a share of its range."""
-LIFTED_JOINTS = 4
-"""The proximal joints a candidate's midpoint moves (one each, either way)."""
+LIFTED_JOINTS = 8
+"""The joints (the first ones, proximal first) a candidate's midpoint moves (one each, either way)."""
 
 
 @dataclass(frozen=True, eq=False)

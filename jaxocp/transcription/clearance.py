@@ -48,20 +48,45 @@ def hermite_basis(s):
 
 @functools.lru_cache(maxsize=32)
 def _local_functions(scene, pairs: tuple[int, ...], nq: int):
-    """Jitted (values, Jacobians, Hessians) of the kept pairs' distances over samples of local values."""
-    dist = pair_distance_fn(scene, pairs)
+    """Jitted (values, Jacobians, Hessians) of the kept pairs' distances over samples of local values.
 
-    def at(v, s):
+    The derivatives go through q only (nq directions, not the 4 nq + 1 local values): with q(v) from the Hermite
+    basis, dq/dv = [H00 I, H01 I, h H10 I, h H11 I, H10 qd_k + H11 qd_k+1], and the only second derivatives of q(v)
+    are d2q / dh dqd_k = H10 I and d2q / dh dqd_k+1 = H11 I.
+    """
+    dist = pair_distance_fn(scene, pairs)
+    eye = jnp.eye(nq)
+
+    def q_and_dq(v, s):
         qa, qb, va, vb, h = v[:nq], v[nq : 2 * nq], v[2 * nq : 3 * nq], v[3 * nq : 4 * nq], v[4 * nq]
         h00, h01, h10, h11 = hermite_basis(s)
-        return dist(h00 * qa + h01 * qb + h * (h10 * va + h11 * vb))
+        q = h00 * qa + h01 * qb + h * (h10 * va + h11 * vb)
+        dq = jnp.concatenate([h00 * eye, h01 * eye, h * h10 * eye, h * h11 * eye, (h10 * va + h11 * vb)[:, None]], 1)
+        return q, dq, h10, h11
+
+    def at(v, s):
+        return dist(q_and_dq(v, s)[0])
+
+    def jac(v, s):
+        q, dq, _, _ = q_and_dq(v, s)
+        closest = dist.closest(q)
+        return jax.jacfwd(lambda x: dist.at(x, closest))(q) @ dq  # (P, 4 nq + 1)
 
     def hess(v, s, lam):
-        return jax.hessian(lambda w: lam @ at(w, s))(v)
+        q, dq, h10, h11 = q_and_dq(v, s)
+
+        def weighted(x):  # s* following x: the exact Hessian (see jaxocp.collision.distance)
+            return lam @ dist.at(x, dist.refined(x))
+
+        grad = jax.grad(weighted)
+        gq, hq = grad(q), jax.jacfwd(grad)(q)
+        cross = jnp.zeros((4 * nq + 1, 4 * nq + 1))
+        cross = cross.at[4 * nq, 2 * nq : 3 * nq].set(h10 * gq).at[4 * nq, 3 * nq : 4 * nq].set(h11 * gq)
+        return dq.T @ hq @ dq + cross + cross.T
 
     return (
         jax.jit(jax.vmap(at)),
-        jax.jit(jax.vmap(jax.jacfwd(at))),
+        jax.jit(jax.vmap(jac)),
         jax.jit(jax.vmap(hess)),
         jax.jit(dist),
     )

@@ -1,0 +1,87 @@
+"""Sweeps on a real local Dask cluster of two worker processes (not a mock): the same t_f per task as in-process
+solves, a worker killed mid-sweep losing and duplicating nothing, an interrupted sweep resumed to every task
+exactly once, and an existing table never overwritten."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from collections import Counter
+
+import jaxocp
+from jaxocp.distributed import ResultTable, run_sweep
+from jaxocp.errors import JaxocpInputError
+from jaxocp.sweep import random_tasks
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+NODES = 20
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """Two worker processes, one thread each; they keep their compiled R3M2 executables between the sweeps."""
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+    ) as local:
+        yield local
+
+
+def _tasks(count: int, seed: int) -> tuple[jaxocp.TimeOptimalProblem, list[dict]]:
+    base = jaxocp.preset("r3m2", nodes=NODES)
+    tasks = [{"q0": p.q0.tolist(), "qf": p.qf.tolist(), "load_kg": p.load_kg} for p in random_tasks(base, count, seed)]
+    return base, tasks
+
+
+def test_forty_tasks_match_in_process_solves(cluster, tmp_path):
+    base, tasks = _tasks(40, seed=3)
+    summary = run_sweep(base, tasks, tmp_path, cluster=cluster.scheduler_address, chunk_size=6, progress=False)
+    rows = ResultTable(tmp_path, resume=True).rows()
+    assert summary["recorded"] == 40 and sorted(int(r["task"]) for r in rows) == list(range(40))
+    workers = {r["worker"] for r in rows}
+    assert len(workers) == 2  # both worker processes solved
+    for r in rows:
+        here = jaxocp.solve(base.replace(**tasks[int(r["task"])]), open_loop=False)
+        assert r["status"] == here.status
+        assert abs(float(r["tf_s"]) - here.tf) <= 1e-12 * here.tf
+
+
+def test_a_killed_worker_loses_and_repeats_nothing(cluster, tmp_path):
+    base, tasks = _tasks(16, seed=5)
+
+    def kill_one_when_running(client):
+        def kill():
+            while not (tmp_path / "results.csv").is_file() or len(ResultTable(tmp_path, True).rows()) < 2:
+                time.sleep(0.05)
+            pid = next(iter(client.run(os.getpid).values()))
+            os.kill(pid, signal.SIGKILL)  # a worker dies mid-sweep; its nanny starts a new one
+
+        threading.Thread(target=kill, daemon=True).start()
+
+    run_sweep(base, tasks, tmp_path, cluster=cluster.scheduler_address, chunk_size=2, progress=False,
+              on_client=kill_one_when_running)  # fmt: skip
+    rows = ResultTable(tmp_path, resume=True).rows()
+    assert Counter(int(r["task"]) for r in rows) == Counter(range(16))  # each exactly once
+    assert all(r["status"] == "converged" for r in rows)
+    assert len({r["worker"] for r in rows}) >= 2
+
+
+def test_an_interrupted_sweep_resumes_to_every_task_once(cluster, tmp_path):
+    base, tasks = _tasks(12, seed=7)
+
+    def interrupt(rows):
+        raise KeyboardInterrupt  # Ctrl-C after the first chunk is in the table
+
+    first = run_sweep(base, tasks, tmp_path, cluster=cluster.scheduler_address, chunk_size=3, progress=False,
+                      on_rows=interrupt)  # fmt: skip
+    assert first["interrupted"] and 3 <= first["recorded"] < 12
+    with pytest.raises(JaxocpInputError, match="exists: pass --resume"):
+        run_sweep(base, tasks, tmp_path, cluster=cluster.scheduler_address, progress=False)
+    done = run_sweep(base, tasks, tmp_path, cluster=cluster.scheduler_address, chunk_size=3, progress=False,
+                     resume=True)  # fmt: skip
+    rows = ResultTable(tmp_path, resume=True).rows()
+    assert not done["interrupted"] and Counter(int(r["task"]) for r in rows) == Counter(range(12))
+    assert done["counts"] == {"converged": 12}
