@@ -516,7 +516,8 @@ def _sweep_on_cluster(args: argparse.Namespace, problem) -> int:
     _log(f"jaxocp: sweep of {len(tasks)} tasks in chunks of {args.chunk} on {where}; table {args.out}/results.csv")
     summary = run_sweep(
         problem, tasks, args.out, cluster=args.cluster, workers=args.workers, chunk_size=args.chunk,
-        resume=args.resume, solver=args.solver, effort_phase=args.effort_phase, solutions=args.solutions,
+        resume=args.resume, solver=args.solver, effort_phase=args.effort_phase, batch_mode=args.batch_mode,
+        solutions=args.solutions,
     )  # fmt: skip
     counts = ", ".join(f"{v} {k}" for k, v in sorted(summary["counts"].items()))
     _log(
@@ -925,7 +926,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--workers", type=int, default=None, help="local cluster worker processes (default: one per core)")
     w.add_argument("--chunk", type=int, default=8, help="tasks per submitted chunk (default 8)")
     w.add_argument("--resume", action="store_true", help="continue the sweep in --out, skipping the tasks done")
-    w.add_argument("--solver", default="ipopt", choices=list(SOLVERS), help="engine dask: the solver per task")
+    w.add_argument(
+        "--solver",
+        default="ipopt",
+        choices=list(SOLVERS),
+        help="engine dask: ipopt or al per task, or ipm (each chunk one batched solve, --batch-mode)",
+    )
     w.add_argument("--solutions", action="store_true", help="engine dask: also write each task's solution.json")
     w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
     _add_effort_phase_arg(w)

@@ -76,6 +76,8 @@ def solve_chunk(spec: dict, chunk: list[tuple[int, dict]]) -> list[dict]:
 
     base = _base_problem(json.dumps(spec["problem"], sort_keys=True))
     crash = os.environ.get(CRASH_ENV)
+    if spec["solver"] == "ipm":  # the chunk as one batched ipm solve (continuous batching on a GPU worker)
+        return _batched_chunk(spec, base, chunk, crash)
     rows = []
     for task_id, task in chunk:
         if crash is not None and int(crash) == task_id:
@@ -89,13 +91,29 @@ def solve_chunk(spec: dict, chunk: list[tuple[int, dict]]) -> list[dict]:
         sol = jaxocp.solve(problem, solver=spec["solver"], effort_phase=spec["effort_phase"], open_loop=False)
         if spec.get("solutions"):
             sol.save(Path(spec["solutions"]) / f"task_{task_id:06d}.json")
-        rows.append(
-            _row(
-                task_id, problem, t0, status=sol.status, tf_s=f"{sol.tf:.17g}", iterations=sol.iterations,
-                max_defect=f"{sol.max_defect:.3e}", max_bound_violation=f"{sol.max_bound_violation:.3e}",
-            )
-        )  # fmt: skip
+        rows.append(_solution_row(task_id, sol, t0))
     return rows
+
+
+def _solution_row(task_id: int, sol, started: float) -> dict:
+    return _row(
+        task_id, sol.problem, started, status=sol.status, tf_s=f"{sol.tf:.17g}", iterations=sol.iterations,
+        max_defect=f"{sol.max_defect:.3e}", max_bound_violation=f"{sol.max_bound_violation:.3e}",
+    )  # fmt: skip
+
+
+def _batched_chunk(spec: dict, base, chunk: list[tuple[int, dict]], crash: str | None) -> list[dict]:
+    import jaxocp
+
+    if crash is not None and any(int(crash) == i for i, _ in chunk):
+        os._exit(17)
+    t0 = time.perf_counter()
+    problems = [base.replace(**task) for _, task in chunk]
+    sols = jaxocp.solve_batch(problems, batch_mode=spec.get("batch_mode", "auto"), effort_phase=spec["effort_phase"])
+    if spec.get("solutions"):
+        for (i, _), sol in zip(chunk, sols, strict=True):
+            sol.save(Path(spec["solutions"]) / f"task_{i:06d}.json")
+    return [_solution_row(i, sol, t0) for (i, _), sol in zip(chunk, sols, strict=True)]
 
 
 # ---- the table ----------------------------------------------------------------------------------------------
@@ -200,6 +218,7 @@ def run_sweep(
     resume: bool = False,
     solver: str = "ipopt",
     effort_phase: str = "auto",
+    batch_mode: str = "auto",
     solutions: bool = False,
     max_tries: int = MAX_TRIES,
     progress: bool = True,
@@ -208,7 +227,9 @@ def run_sweep(
 ) -> dict:
     """Solve ``problem`` with each task's fields (``[{"q0": ..., "qf": ..., "load_kg": ...}, ...]``, task id =
     position) on a Dask cluster, appending to ``out/results.csv`` (see the module docstring); returns the summary
-    (:func:`summary`). ``solutions`` also writes each task's solution.json under ``out/solutions/``.
+    (:func:`summary`). ``solver`` "ipopt" or "al" solves a chunk's tasks one by one; "ipm" solves each chunk as
+    one batch (:func:`jaxocp.solve_batch`, ``batch_mode``; give a GPU worker large chunks and "continuous").
+    ``solutions`` also writes each task's solution.json under ``out/solutions/``.
     ``on_client(client)`` is called once the cluster is up and ``on_rows(rows)`` after each chunk's rows are in the
     table (what a caller watches, or a test interrupts, with)."""
     from jaxocp.io import problem_record
@@ -223,7 +244,12 @@ def run_sweep(
     table = ResultTable(out, resume)
     done = table.done()
     todo = [(i, t) for i, t in enumerate(tasks) if i not in done]
-    spec = {"problem": problem_record(problem), "solver": solver, "effort_phase": effort_phase}
+    spec = {
+        "problem": problem_record(problem),
+        "solver": solver,
+        "effort_phase": effort_phase,
+        "batch_mode": batch_mode,
+    }
     if solutions:
         spec["solutions"] = str((out / "solutions").resolve())
         Path(spec["solutions"]).mkdir(parents=True, exist_ok=True)

@@ -85,3 +85,23 @@ def test_an_interrupted_sweep_resumes_to_every_task_once(cluster, tmp_path):
     rows = ResultTable(tmp_path, resume=True).rows()
     assert not done["interrupted"] and Counter(int(r["task"]) for r in rows) == Counter(range(12))
     assert done["counts"] == {"converged": 12}
+
+
+def test_a_task_that_kills_its_worker_is_recorded_lost(tmp_path):
+    """Fault injection: task 1 ends its worker process each time it starts; once the scheduler gives up on it (here
+    after 2 losses) it is recorded as "failed: worker lost" and every other task of its chunk and of the sweep is
+    solved."""
+    from jaxocp.distributed import CRASH_ENV, LOST
+
+    import dask
+
+    base, tasks = _tasks(5, seed=9)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}), distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50,
+        env={CRASH_ENV: "1"},
+    ) as local:  # fmt: skip
+        summary = run_sweep(base, tasks, tmp_path, cluster=local.scheduler_address, chunk_size=3, progress=False)
+    rows = {int(r["task"]): r for r in ResultTable(tmp_path, resume=True).rows()}
+    assert sorted(rows) == list(range(5)) and summary["recorded"] == 5
+    assert rows[1]["status"] == LOST
+    assert all(rows[i]["status"] == "converged" for i in (0, 2, 3, 4))
