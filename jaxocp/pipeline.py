@@ -118,6 +118,8 @@ def replan(plan: Solution, at_s: float, solver: str | Solver = "ipopt", **change
         left = [w for j, w in enumerate(old.via) if arrival[j] > at_s]
         moves = [p for p, kind in zip(old.node_mesh.points, old.leg_kinds(), strict=True) if kind == "move"]
         task.update(via=left, mesh=None, nodes=moves[-1])
+    if old.collision is not None:  # the plan's rows and samples belong to its own nodes: found anew
+        task["collision"] = old.collision.replace(kept=None, extra=())
     problem = old.replace(**{**task, **changes})
     remaining = plan.tf - at_s
     mesh = problem.node_mesh
