@@ -72,7 +72,7 @@ def _row(task_id: int, problem, started: float, **result) -> dict:
 def solve_chunk(spec: dict, chunk: list[tuple[int, dict]]) -> list[dict]:
     """Solve ``chunk`` ((task id, task fields) pairs) on this worker: the base problem of ``spec["problem"]`` (a
     problem record, rebuilt once per worker) with each task's fields; one table row each."""
-    import jaxocp
+    from jaxocp.pipeline import solve
 
     base = _base_problem(json.dumps(spec["problem"], sort_keys=True))
     crash = os.environ.get(CRASH_ENV)
@@ -88,7 +88,7 @@ def solve_chunk(spec: dict, chunk: list[tuple[int, dict]]) -> list[dict]:
         except JaxocpInputError as exc:
             rows.append(_row(task_id, base, t0, status=f"failed: {exc}"))
             continue
-        sol = jaxocp.solve(problem, solver=spec["solver"], effort_phase=spec["effort_phase"], open_loop=False)
+        sol = solve(problem, solver=spec["solver"], effort_phase=spec["effort_phase"], open_loop=False)
         if spec.get("solutions"):
             sol.save(Path(spec["solutions"]) / f"task_{task_id:06d}.json")
         rows.append(_solution_row(task_id, sol, t0))
@@ -103,13 +103,13 @@ def _solution_row(task_id: int, sol, started: float) -> dict:
 
 
 def _batched_chunk(spec: dict, base, chunk: list[tuple[int, dict]], crash: str | None) -> list[dict]:
-    import jaxocp
+    from jaxocp.pipeline import solve_batch
 
     if crash is not None and any(int(crash) == i for i, _ in chunk):
         os._exit(17)
     t0 = time.perf_counter()
     problems = [base.replace(**task) for _, task in chunk]
-    sols = jaxocp.solve_batch(problems, batch_mode=spec.get("batch_mode", "auto"), effort_phase=spec["effort_phase"])
+    sols = solve_batch(problems, batch_mode=spec.get("batch_mode", "auto"), effort_phase=spec["effort_phase"])
     if spec.get("solutions"):
         for (i, _), sol in zip(chunk, sols, strict=True):
             sol.save(Path(spec["solutions"]) / f"task_{i:06d}.json")

@@ -19,6 +19,10 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 NODES = 20
+CLUSTER = pytest.mark.skipif(
+    os.environ.get("JAXOCP_CLUSTER_TESTS") != "1",
+    reason="local Dask clusters whose workers compile R3M2 (minutes on 2 cores): set JAXOCP_CLUSTER_TESTS=1",
+)
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +40,8 @@ def _tasks(count: int, seed: int) -> tuple[jaxocp.TimeOptimalProblem, list[dict]
     return base, tasks
 
 
+@pytest.mark.slow
+@CLUSTER
 def test_forty_tasks_match_in_process_solves(cluster, tmp_path):
     base, tasks = _tasks(40, seed=3)
     summary = run_sweep(base, tasks, tmp_path, cluster=cluster.scheduler_address, chunk_size=6, progress=False)
@@ -49,6 +55,8 @@ def test_forty_tasks_match_in_process_solves(cluster, tmp_path):
         assert abs(float(r["tf_s"]) - here.tf) <= 1e-12 * here.tf
 
 
+@pytest.mark.slow
+@CLUSTER
 def test_a_killed_worker_loses_and_repeats_nothing(cluster, tmp_path):
     base, tasks = _tasks(16, seed=5)
 
@@ -69,6 +77,8 @@ def test_a_killed_worker_loses_and_repeats_nothing(cluster, tmp_path):
     assert len({r["worker"] for r in rows}) >= 2
 
 
+@pytest.mark.slow
+@CLUSTER
 def test_an_interrupted_sweep_resumes_to_every_task_once(cluster, tmp_path):
     base, tasks = _tasks(12, seed=7)
 
@@ -87,6 +97,8 @@ def test_an_interrupted_sweep_resumes_to_every_task_once(cluster, tmp_path):
     assert done["counts"] == {"converged": 12}
 
 
+@pytest.mark.slow
+@CLUSTER
 def test_a_task_that_kills_its_worker_is_recorded_lost(tmp_path):
     """Fault injection: task 1 ends its worker process each time it starts; once the scheduler gives up on it (here
     after 2 losses) it is recorded as "failed: worker lost" and every other task of its chunk and of the sweep is
@@ -105,3 +117,22 @@ def test_a_task_that_kills_its_worker_is_recorded_lost(tmp_path):
     assert sorted(rows) == list(range(5)) and summary["recorded"] == 5
     assert rows[1]["status"] == LOST
     assert all(rows[i]["status"] == "converged" for i in (0, 2, 3, 4))
+
+
+def test_the_table_refuses_to_overwrite_and_resumes(tmp_path):
+    """The table alone (no cluster): rows appended stay, a second table in the folder is refused without resume,
+    and resume reads the task ids already done."""
+    from jaxocp.distributed import COLUMNS, summary
+
+    table = ResultTable(tmp_path, resume=False)
+    done = ((0, "converged", "0.5"), (3, "max_iterations", "0.9"), (1, "converged", "0.7"))
+    rows = [{c: "" for c in COLUMNS} | {"task": i, "status": s, "tf_s": tf, "wall_s": "0.5"} for i, s, tf in done]
+    table.append(rows[:2])
+    table.append(rows[2:])
+    with pytest.raises(JaxocpInputError, match="exists: pass --resume"):
+        ResultTable(tmp_path, resume=False)
+    again = ResultTable(tmp_path, resume=True)
+    assert again.done() == {0, 1, 3} and [r["task"] for r in again.rows()] == ["0", "3", "1"]
+    s = summary(again.rows(), 2.0, total=4)
+    assert s["counts"] == {"converged": 2, "max_iterations": 1} and s["tf_s"]["p50"] == pytest.approx(0.6)
+    assert s["recorded"] == 3 and s["tasks"] == 4 and s["task_s_mean"] == 0.5
