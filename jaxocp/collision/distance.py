@@ -22,6 +22,7 @@ from jaxocp.collision.scene import CollisionScene
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
 mjx = jaxocp._setup.mjx
@@ -92,8 +93,8 @@ def pair_distance_fn(scene: CollisionScene, pairs: tuple[int, ...]):
         raise ValueError("pair_distance_fn takes supported pairs only")
     model = scene.model.__copy__()
     model.opt.disableflags |= int(mujoco_contact_flags())
-    model.opt.integrator = 0  # Euler: MJX lacks "implicit"; nothing is integrated here
-    model.opt.jacobian = 1  # sparse: as the dynamics (jaxocp.dynamics.mjcf_model.load_arm)
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER  # MJX lacks "implicit"; nothing is integrated here
+    model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE  # as the dynamics (mjcf_model.load_arm)
     mx = mjx.put_model(model, impl="jax")
     d0 = mjx.make_data(mx)
     groups: dict[int, list[int]] = {}
@@ -153,6 +154,4 @@ def pair_distance_fn(scene: CollisionScene, pairs: tuple[int, ...]):
 
 def mujoco_contact_flags() -> int:
     """The disable flags that keep MJX from setting up any contact (the collision model is geometry only)."""
-    import mujoco
-
     return int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from jaxocp.collision.scene import BROAD_PHASE_M, MARGIN_M, CollisionScene, Pair, collision_scene
+from jaxocp.collision.scene import BROAD_PHASE_M, MARGIN_M, CollisionScene, Pair, StandIn, collision_scene
 from jaxocp.errors import JaxocpInputError
 
 import numpy as np
@@ -95,8 +95,6 @@ class Collision:
 
     def settings(self) -> dict:
         """The user's settings, as :func:`resolve` takes them back (a problem record's "collision")."""
-        from jaxocp.collision.scene import StandIn
-
         stand = {k: StandIn.parse(k, v) for k, v in self.stand_ins.items()}
         return {
             "margin_m": self.margin_m,

@@ -20,9 +20,10 @@ import dataclasses
 from dataclasses import dataclass
 
 from jaxocp.collision.check import dips
+from jaxocp.collision.options import straight_path
 from jaxocp.trajectory import NodeTrajectory
 from jaxocp.transcription.clearance import node_intervals
-from jaxocp.transcription.layout import make_layout
+from jaxocp.transcription.layout import make_layout, task_of
 
 import numpy as np
 
@@ -58,8 +59,6 @@ def candidate_paths(problem) -> list[tuple[str, np.ndarray]]:
 
 
 def _path(problem, mid, points: int = 21) -> np.ndarray:
-    from jaxocp.collision.options import straight_path
-
     if mid is None:
         return straight_path(problem)
     s = np.linspace(0.0, 1.0, points)[:, None]
@@ -74,7 +73,7 @@ def _guess(problem, mid) -> _Start:
     tf = problem.tf_initial
     t = mesh.node_times(tf * np.asarray(mesh.fractions))
     z = layout.initial_guess()
-    _, X, U = layout.unpack(z, _task(problem))
+    _, X, U = layout.unpack(z, task_of(problem))
     X, U = np.array(X), np.array(U)
     nq = problem.dynamics.nq
     if mid is not None:
@@ -83,12 +82,6 @@ def _guess(problem, mid) -> _Start:
         knots = np.stack([problem.q0, mid, problem.qf])
         X[:, :nq] = np.stack([np.interp(s, knots_s, knots[:, i]) for i in range(nq)], axis=1)
     return _Start(problem=problem, tf=tf, t=t, q=X[:, :nq], qd=X[:, nq:], u=U)
-
-
-def _task(problem):
-    from jaxocp.transcription.layout import task_of
-
-    return task_of(problem)
 
 
 def ranked_starts(problem) -> list[tuple[str, _Start, float]]:

@@ -88,7 +88,6 @@ def _local_functions(scene, pairs: tuple[int, ...], nq: int):
         jax.jit(jax.vmap(at)),
         jax.jit(jax.vmap(jac)),
         jax.jit(jax.vmap(hess)),
-        jax.jit(dist),
     )
 
 
