@@ -115,9 +115,11 @@ def main() -> None:
     ap.add_argument("--acceptable-iter", type=int, default=0, help="IPMOptions.acceptable_iter (0: off)")
     ap.add_argument("--batch-factorizations", type=int, default=0, help="IPMOptions.batch_factorizations")
     ap.add_argument("--batch-trials", type=int, default=0, help="IPMOptions.batch_trials")
+    ap.add_argument("--hessian", default="exact", choices=("exact", "differences"), help="IPMOptions.hessian")
     ap.add_argument("--out", default="bench/results/ipm_batch.json")
     args = ap.parse_args()
     options = IPMOptions(
+        hessian=args.hessian,
         acceptable_iter=args.acceptable_iter,
         batch_factorizations=args.batch_factorizations,
         batch_trials=args.batch_trials,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import re
@@ -155,6 +156,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.mesh_tol is not None:
         sol = jaxocp.refine(
             problem,
+            solver=_solver(args),
             mesh_tol=args.mesh_tol,
             max_nodes=args.mesh_max_nodes,
             warm_start=warm,
@@ -162,7 +164,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         )
         _report_refinement(sol)
     else:
-        sol = jaxocp.solve(problem, solver=args.solver, warm_start=warm, effort_phase=args.effort_phase)
+        sol = jaxocp.solve(problem, solver=_solver(args), warm_start=warm, effort_phase=args.effort_phase)
     _log(
         f"jaxocp: {sol.status}: t_f = {sol.tf:.6f} s, {sol.iterations} iterations, solve {sol.wall_s:.3f} s "
         f"(compile {sol.compile_s:.1f} s), max defect {sol.max_defect:.2e}, "
@@ -312,7 +314,7 @@ def _solve_tasks(args: argparse.Namespace, problem, solve) -> int:
     ok = 0
     for i, p in enumerate(problems):
         t0 = time.perf_counter()
-        sol = solve(p, solver=args.solver, effort_phase=args.effort_phase)
+        sol = solve(p, solver=_solver(args), effort_phase=args.effort_phase)
         ok += sol.converged
         sol.timings["total_s"] = time.perf_counter() - t0
         _log(f"jaxocp: task {i + 1}/{len(problems)}: {sol.status}, t_f = {sol.tf:.6f} s, {sol.iterations} it, "
@@ -840,6 +842,21 @@ def _with_task(args: argparse.Namespace, problem):
     return changed
 
 
+def _solver(args: argparse.Namespace):
+    """The solver object of ``--solver``, with ``--hessian`` in its options when given."""
+    from jaxocp.solvers.choices import as_solver
+
+    solver = as_solver(args.solver)
+    if getattr(args, "hessian", None) is None:
+        return solver
+    if not hasattr(solver.options, "hessian"):
+        raise JaxocpInputError(f"--hessian needs --solver ipopt or ipm (second derivatives), got {args.solver!r}")
+    options = solver.options
+    if isinstance(options, tuple):  # a NamedTuple (IPMOptions)
+        return type(solver)(options._replace(hessian=args.hessian))
+    return type(solver)(dataclasses.replace(options, hessian=args.hessian))
+
+
 def _add_effort_phase_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--effort-phase",
@@ -864,6 +881,7 @@ def _add_output_args(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from jaxocp.dynamics.base import HESSIANS
     from jaxocp.pipeline import SOLVERS
     from jaxocp.robots import PRESETS
 
@@ -880,6 +898,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
     _add_output_args(s)
     _add_effort_phase_arg(s)
+    s.add_argument(
+        "--hessian",
+        default=None,
+        choices=HESSIANS,
+        help="how ipopt and ipm take the node Hessians: differences (default: forward differences of exact "
+        "gradients, about a third of the graph to compile) or exact (forward-over-reverse differentiation); the "
+        "same solution either way",
+    )
     s.add_argument("--warm-start", default=None, help="a solution.json to start from (any node count)")
     s.add_argument("--tasks", default=None, help="CSV or JSON-lines file of tasks (q0, qf, load, ...): one JSON each")
     s.add_argument(

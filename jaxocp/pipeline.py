@@ -217,6 +217,7 @@ def _attempt(problem: TimeOptimalProblem, solver: Solver, warm_start) -> Outcome
     figures of the run in its counters."""
     before = stats.snapshot()
     t0 = time.perf_counter()
+    solver.prepare(problem)
     tr = build(problem)
     build_s = time.perf_counter() - t0
     z0, lam0 = None, None

@@ -45,14 +45,19 @@ def _problem(name: str) -> jaxocp.TimeOptimalProblem:
     raise KeyError(name)
 
 
+EXACT_IPOPT = jaxocp.IPOPT(jaxocp.IpoptOptions(hessian="exact"))
+EXACT_IPM = jaxocp.IPM(jaxocp.IPMOptions(hessian="exact"))
+"""The solvers with the forward-over-reverse node Hessian the stored results were solved with (their defaults
+take it by differences of exact gradients since: the same solutions, other last digits)."""
+
 CASES = {
-    "r3m2_20_ipopt": ("r3m2_20", "ipopt"),
-    "r3m2_20_ipm": ("r3m2_20", "ipm"),
-    "r3m2_100_ipopt": ("r3m2_100", "ipopt"),
-    "r3m2_100_ipm": ("r3m2_100", "ipm"),
-    "r3m1_7kg_ipopt": ("r3m1_7kg", "ipopt"),
-    "arm7_ipopt": ("arm7", "ipopt"),
-    "r3m2_mesh2_ipopt": ("r3m2_mesh2", "ipopt"),
+    "r3m2_20_ipopt": ("r3m2_20", EXACT_IPOPT),
+    "r3m2_20_ipm": ("r3m2_20", EXACT_IPM),
+    "r3m2_100_ipopt": ("r3m2_100", EXACT_IPOPT),
+    "r3m2_100_ipm": ("r3m2_100", EXACT_IPM),
+    "r3m1_7kg_ipopt": ("r3m1_7kg", EXACT_IPOPT),
+    "arm7_ipopt": ("arm7", EXACT_IPOPT),
+    "r3m2_mesh2_ipopt": ("r3m2_mesh2", EXACT_IPOPT),
 }
 """Case name -> (problem, solver): Table 1 at 20 and 100 nodes with IPOPT and the ipm, R3M1 at 7 kg (two
 phases), the 7-joint test arm and a 2-segment mesh."""

@@ -18,6 +18,7 @@ import hashlib
 import json
 import platform
 import sys
+import threading
 from importlib import metadata
 from pathlib import Path
 
@@ -69,9 +70,18 @@ def _file_hashes(files: list[Path]) -> dict[str, str]:
     return out
 
 
-@functools.cache
+_CODE_KEY_LOCK = threading.Lock()
+
+
 def code_key() -> str:
-    """The key of jaxocp's code and of the versions it runs on (computed on first use, then kept)."""
+    """The key of jaxocp's code and of the versions it runs on (computed on first use, then kept; one thread
+    computes it: ``ast.parse`` in two threads at once fails on CPython 3.11)."""
+    with _CODE_KEY_LOCK:
+        return _code_key()
+
+
+@functools.cache
+def _code_key() -> str:
     h = hashlib.sha256()
     for rel, digest_ in sorted(_file_hashes(sorted(PACKAGE.rglob("*.py"))).items()):
         h.update(f"{rel}={digest_}".encode())

@@ -14,6 +14,7 @@ as usual: ``jax.export`` has no batching rule. Times and counts go to :data:`jax
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 
@@ -51,6 +52,7 @@ class CachedFunction:
         self.key, self.make = key, make
         self._jit: Callable | None = None
         self._calls: dict[tuple, Callable] = {}
+        self._lock = threading.Lock()  # one compile per signature, also with a background warm-up under way
 
     def _plain(self) -> Callable:
         if self._jit is None:
@@ -67,11 +69,23 @@ class CachedFunction:
         call = self._calls.get(sig)
         if call is None:
             t0 = time.perf_counter()
-            call = self._calls[sig] = self._compiled(args, sig)
-            out = jax.block_until_ready(call(*args))
+            out = jax.block_until_ready(self._executable(args, sig)(*args))
             STATS["compile_s"] += time.perf_counter() - t0
             return out
         return call(*args)
+
+    def warm(self, *args) -> None:
+        """Compile (or load) the executable for these arguments without running it, e.g. in a background thread
+        ahead of the first call (which then waits for it rather than compiling it twice)."""
+        if self.key is not None:
+            self._executable(args, _signature(args))
+
+    def _executable(self, args, sig: tuple) -> Callable:
+        with self._lock:
+            call = self._calls.get(sig)
+            if call is None:
+                call = self._calls[sig] = self._compiled(args, sig)
+        return call
 
     def compile(self, *args) -> Callable:
         """Ahead-of-time compiled executable for these (concrete, strongly typed) arguments."""

@@ -7,6 +7,7 @@ jit-, vmap- and grad-able; :meth:`Dynamics.evaluate` is the validated, eager ent
 
 from __future__ import annotations
 
+import threading
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -25,6 +26,14 @@ import numpy as np
 Array = jax.Array
 TRACE_COUNTS = {"second_order": 0}
 """How often this process traced a node Hessian pass (a warm start from the export cache traces none)."""
+HESSIANS = ("differences", "exact")
+"""How the node Hessian of mu . f is taken: "differences", forward differences of exact reverse-mode gradients
+(one vmapped vector-Jacobian product per direction: a graph of the size of one gradient), or "exact",
+forward-over-reverse automatic differentiation (a second-order graph about 3x as large to compile)."""
+DIFFERENCE_STEP = 2e-8
+"""Relative step of the "differences" Hessian: h = DIFFERENCE_STEP * max(1, |w|) in w's units (rad, rad/s, control
+units), about sqrt(machine epsilon). Measured at 20 random nodes against the exact Hessian: largest error 8e-8
+(R3M2) and 5e-8 (R3M1) of the largest entry."""
 
 
 class Params(NamedTuple):
@@ -35,6 +44,7 @@ class Params(NamedTuple):
 
 
 RHS = Callable[[Array, Array, Params], Array]
+_GRAPH_LOCK = threading.Lock()
 Torque = Callable[[Array, Array, Params], Array]
 
 
@@ -113,6 +123,19 @@ class Dynamics:
         set_payload(model, pid, load_kg, float(model.body_mass[pid]) if pid >= 0 else 0.0)
         return model
 
+    def rhs_graph(self, x: Array, u: Array, params: Params) -> Array:
+        """``rhs`` evaluated from its graph (a jaxpr), traced through the model's Python code once per process:
+        the node functions' derivatives are traced from it, not from MuJoCo MJX's stages again (tracing MJX
+        through a Jacobian or a Hessian took 2-3x as long as evaluating its graph does). The same operations
+        as ``rhs``."""
+        with _GRAPH_LOCK:
+            graph = self._jitted.get("rhs_graph")
+            if graph is None:
+                x0, u0 = jnp.zeros(self.nx), jnp.zeros(self.nu)
+                rhs = lambda x, u, load: self.rhs(x, u, Params(load))  # noqa: E731
+                graph = self._jitted["rhs_graph"] = jax.make_jaxpr(rhs)(x0, u0, jnp.float64(0.0))
+        return jax.core.eval_jaxpr(graph.jaxpr, graph.consts, x, u, jnp.asarray(params.load_kg, jnp.float64))[0]
+
     def _cached_jit(self, key: str | tuple, make: Callable) -> Callable:
         """``jax.jit(make())``, traced once per process and, with a ``cache_key``, kept on disk across processes."""
         if key not in self._jitted:
@@ -121,8 +144,21 @@ class Dynamics:
 
     def node_rhs(self, X: Array, U: Array, load_kg: Array) -> Array:
         """f at n nodes: X (n, nx), U (n, nu) -> (n, nx) (jit-compiled once per shape)."""
-        make = lambda: jax.vmap(lambda x, u, load: self.rhs(x, u, Params(load)), in_axes=(0, 0, None))  # noqa: E731
-        return self._cached_jit("node_rhs", make)(X, U, load_kg)
+        return self._node_rhs_jit()(X, U, load_kg)
+
+    def _node_rhs_jit(self) -> Callable:
+        make = lambda: jax.vmap(lambda x, u, load: self.rhs_graph(x, u, Params(load)), in_axes=(0, 0, None))  # noqa: E731
+        return self._cached_jit("node_rhs", make)
+
+    def warm_ups(self, n: int, cover: tuple[int, ...], hessian: str) -> list[Callable]:
+        """Calls that compile (or load) IPOPT's node functions for ``n`` nodes without running them: f and, with
+        exact derivatives, the node Hessian along ``cover`` (:meth:`node_hessians`); each may run in its own
+        thread ahead of the first call."""
+        X, U, load = jnp.zeros((n, self.nx)), jnp.zeros((n, self.nu)), jnp.float64(0.0)
+        calls = [lambda: self._node_rhs_jit().warm(X, U, load)]
+        if self.exact_hessian:
+            calls.append(lambda: self._second_order_jit(cover, False, hessian).warm(X, U, X, load))
+        return calls
 
     def node_torques(self, X: Array, U: Array, load_kg: Array) -> Array:
         """Joint torques (n, nq) in N m at n nodes."""
@@ -131,41 +167,70 @@ class Dynamics:
 
     def node_jacobians(self, X: Array, U: Array, load_kg: Array) -> tuple[Array, Array, Array]:
         """f (n, nx), df/dx (n, nx, nx) and df/du (n, nx, nu) at n nodes (jit-compiled once per shape)."""
+        return self._node_jacobians_jit()(X, U, load_kg)
 
+    def _node_jacobians_jit(self) -> Callable:
         def make():
             def one(x, u, load):
                 p = Params(load)
-                jx, ju = jax.jacfwd(self.rhs, argnums=(0, 1))(x, u, p)
-                return self.rhs(x, u, p), jx, ju
+                jx, ju = jax.jacfwd(self.rhs_graph, argnums=(0, 1))(x, u, p)
+                return self.rhs_graph(x, u, p), jx, ju
 
             return jax.vmap(one, in_axes=(0, 0, None))
 
-        return self._cached_jit("node_jacobians", make)(X, U, load_kg)
+        return self._cached_jit("node_jacobians", make)
+
+    def node_functions(self, cover: tuple[int, ...] | None = None, hessian: str = "exact") -> dict[str, Callable]:
+        """IPOPT's node functions before jit, by name ("rhs", "jacobians", "hessians"; arguments as
+        :meth:`node_rhs`, :meth:`node_jacobians`, :meth:`node_hessians` less ``cover`` and ``hessian``): what
+        their graphs measure (``jax.jit(fn).lower(...)``)."""
+        return {
+            "rhs": self._node_rhs_jit().make(),
+            "jacobians": self._node_jacobians_jit().make(),
+            "hessians": self._second_order_jit(cover, False, hessian).make(),
+        }
 
     def node_hessians(
-        self, X: Array, U: Array, mu: Array, load_kg: Array, cover: tuple[int, ...] | None = None
+        self,
+        X: Array,
+        U: Array,
+        mu: Array,
+        load_kg: Array,
+        cover: tuple[int, ...] | None = None,
+        hessian: str = "exact",
     ) -> tuple[Array, Array]:
         """Gradient (n, nx+nu) and Hessian (n, nx+nu, nx+nu) of mu_k . f(x_k, u_k) over w_k = (x_k, u_k).
 
-        ``cover``: the directions (indices into w) along which Hessian-vector products are taken; the other
+        ``cover``: the directions (indices into w) along which the Hessian's columns are taken; the other
         columns follow by symmetry, so every structural nonzero H[a, b] needs a or b in it (the transcription
         probes one: ``Sparsity.hess_cover`` of :mod:`jaxocp.transcription.sparsity`). Default: all directions.
+        ``hessian``: one of :data:`HESSIANS`; the gradient is exact either way.
         """
-        return self._second_order_jit(cover, False)(X, U, mu, load_kg)
+        return self._second_order_jit(cover, False, hessian)(X, U, mu, load_kg)
 
     def node_derivatives(
-        self, X: Array, U: Array, mu: Array, load_kg: Array, cover: tuple[int, ...] | None = None
+        self,
+        X: Array,
+        U: Array,
+        mu: Array,
+        load_kg: Array,
+        cover: tuple[int, ...] | None = None,
+        hessian: str = "exact",
     ) -> tuple[Array, Array, Array, Array, Array]:
         """f (n, nx), df/dx (n, nx, nx), df/du (n, nx, nu) and the gradient and Hessian of mu_k . f_k over
-        w_k = (x_k, u_k) in one forward-over-reverse pass (the primal is evaluated once). ``cover`` as in
-        :meth:`node_hessians`; the Jacobian columns outside it cost one forward tangent each."""
-        return self._second_order_jit(cover, True)(X, U, mu, load_kg)
+        w_k = (x_k, u_k) in one pass (the primal is evaluated once). ``cover`` and ``hessian`` as in
+        :meth:`node_hessians`; the Jacobian columns outside the cover (all of them with "differences") cost one
+        forward tangent each."""
+        return self._second_order_jit(cover, True, hessian)(X, U, mu, load_kg)
 
-    def _second_order_jit(self, cover: tuple[int, ...] | None, with_jacobian: bool) -> Callable:
+    def _second_order_jit(self, cover: tuple[int, ...] | None, with_jacobian: bool, hessian: str) -> Callable:
+        if hessian not in HESSIANS:
+            raise JaxocpInputError(f"hessian must be one of {list(HESSIANS)}, got {hessian!r}")
         nx, nw = self.nx, self.nx + self.nu
         cover = tuple(range(nw)) if cover is None else tuple(int(i) for i in cover)
         s_idx = np.asarray(cover, dtype=int)
-        t_idx = np.setdiff1d(np.arange(nw), s_idx)
+        exact = hessian == "exact"
+        t_idx = np.setdiff1d(np.arange(nw), s_idx) if exact else np.arange(nw)
         basis = np.eye(nw)
 
         def one(x, u, m, load):
@@ -173,25 +238,36 @@ class Dynamics:
             p = Params(load)
 
             def f(w):
-                return self.rhs(w[:nx], w[nx:], p)
+                return self.rhs_graph(w[:nx], w[nx:], p)
 
             def f_and_grad(w):
                 fw, pull = jax.vjp(f, w)
                 return fw, pull(m)[0]
 
             w = jnp.concatenate([x, u])
-            (fw, grad), lin = jax.linearize(f_and_grad, w)
-            js, hs = jax.vmap(lin)(jnp.asarray(basis[s_idx]))  # J[:, S]^T (|S|, nx) and H[S, :] (|S|, nw)
+            if exact:  # forward over reverse: J[:, S]^T (|S|, nx) and H[S, :] (|S|, nw) from one linearisation
+                (fw, grad), lin = jax.linearize(f_and_grad, w)
+                js, hs = jax.vmap(lin)(jnp.asarray(basis[s_idx]))
+            else:  # exact gradients at w and at w + h e_s, one vmapped reverse pass
+                h = DIFFERENCE_STEP * jnp.maximum(1.0, jnp.abs(w[s_idx]))
+                points = jnp.concatenate([w[None], w[None] + jnp.asarray(basis[s_idx]) * h[:, None]])
+                fws, grads = jax.vmap(f_and_grad)(points)
+                fw, grad = fws[0], grads[0]
+                hs = (grads[1:] - grad) / h[:, None]
+                hs = hs.at[:, s_idx].set(0.5 * (hs[:, s_idx] + hs[:, s_idx].T))  # the S x S block symmetric
             H = jnp.zeros((nw, nw)).at[s_idx].set(hs).at[:, s_idx].set(hs.T)
             if not with_jacobian:
                 return grad, H
             jt = jax.vmap(lambda v: jax.jvp(f, (w,), (v,))[1])(jnp.asarray(basis[t_idx]))
-            Jw = jnp.zeros((nx, nw)).at[:, s_idx].set(js.T).at[:, t_idx].set(jt.T)
+            Jw = jnp.zeros((nx, nw)).at[:, t_idx].set(jt.T)
+            if exact:
+                Jw = Jw.at[:, s_idx].set(js.T)
             return fw, Jw[:, :nx], Jw[:, nx:], grad, H
 
+        key = ("second_order", cover, with_jacobian) + (() if exact else (hessian,))
         if with_jacobian:  # the ipm's pass, traced inside its solver: one vmap (chunking it is unmeasured there)
-            return self._cached_jit(("second_order", cover, True), lambda: jax.vmap(one, (0, 0, 0, None)))
-        return self._cached_jit(("second_order", cover, False), lambda: over_nodes(one, len(cover) * self.nq))
+            return self._cached_jit(key, lambda: jax.vmap(one, (0, 0, 0, None)))
+        return self._cached_jit(key, lambda: over_nodes(one, len(cover) * self.nq))
 
     def check_inputs(self, x: np.ndarray, u: np.ndarray, load_kg: float) -> None:
         """Raise :class:`JaxocpInputError` for wrong shapes or non-finite x, u or load (batch dims allowed)."""

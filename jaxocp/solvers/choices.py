@@ -9,12 +9,13 @@ import abc
 from dataclasses import dataclass, field
 from typing import ClassVar
 
+from jaxocp.dynamics.base import HESSIANS
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers import phases
 from jaxocp.solvers.al import ALOptions, run_al
 from jaxocp.solvers.ipm import IPMOptions, run_ipm
-from jaxocp.solvers.ipopt import IpoptOptions, run_ipopt
+from jaxocp.solvers.ipopt import IpoptOptions, compile_ahead, run_ipopt
 from jaxocp.transcription import Transcription
 from jaxocp.verify import Outcome
 
@@ -50,6 +51,10 @@ class Solver(abc.ABC):
                 f"options for solver {self.name!r} must be {self.options_type.__name__}, "
                 f"got {type(self.options).__name__}"
             )
+        hessian = getattr(self.options, "hessian", HESSIANS[0])
+        if hessian not in HESSIANS:
+            name = self.options_type.__name__
+            raise JaxocpInputError(f"{name}.hessian must be one of {list(HESSIANS)}, got {hessian!r}")
 
     def check(self, problem: TimeOptimalProblem) -> None:
         """Refuse what this backend cannot solve (one clear line, before any compile)."""
@@ -69,6 +74,10 @@ class Solver(abc.ABC):
         if problem.tf_fixed and not self.inequality_rows:
             raise JaxocpInputError(f"a fixed duration (tf_bounds min = max) needs solver 'ipopt', got {self.name!r}")
 
+    def prepare(self, problem: TimeOptimalProblem) -> None:
+        """Start what can be compiled before the problem's transcription is built (nothing by default)."""
+        return None
+
     @abc.abstractmethod
     def run(self, tr: Transcription, z0: np.ndarray | None, lam0: np.ndarray | None):
         """One backend run from z0 (and the defect multipliers lam0 where it takes them): a RawResult."""
@@ -83,6 +92,9 @@ class IPOPT(Solver, name="ipopt", options_type=IpoptOptions, inequality_rows=Tru
     """IPOPT with exact sparse JAX derivatives: the reference; the only backend with inequality rows."""
 
     options: IpoptOptions = field(default_factory=IpoptOptions)
+
+    def prepare(self, problem):
+        compile_ahead(problem, self.options)
 
     def run(self, tr, z0, lam0):
         return run_ipopt(tr, z0=z0, options=self.options, lam0=lam0)

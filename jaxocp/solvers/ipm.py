@@ -113,6 +113,10 @@ class IPMOptions(NamedTuple):
     # a limit an iteration of a busy member spans several calls instead (same iterates and result)
     batch_factorizations: int = 0
     batch_trials: int = 0
+    # how the node Hessians are taken (jaxocp.dynamics.base.HESSIANS): "differences" (forward differences of exact
+    # gradients: R3M2's ipm compiled in 112 s instead of 182 s on 2 cores, the same t_f and iterations) or "exact"
+    # (forward-over-reverse)
+    hessian: str = "differences"
 
 
 # ---- constants of IPOPT's algorithm, named after the IPOPT options (or the paper's symbols) they mirror ---------
@@ -425,7 +429,7 @@ def step(tr: Transcription, o: IPMOptions, state: IPMState, task: Task) -> IPMSt
     z, lam, zl, zu = state.z, state.lam, state.zl, state.zu
     fresh, resumed_inertia, searching = state.phase == 0, state.phase == 1, state.phase == 2
     lo, hi = tr.z_bounds(task)
-    d = tr.derivatives(z, lam, task)
+    d = tr.derivatives(z, lam, task, o.hessian)
     c, J = d.c, dense_jacobian(tr, d.jac)
     err0 = kkt_error(tr, z, lam, zl, zu, c, J, 0.0, task)
     done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)

@@ -11,7 +11,9 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
+from jaxocp.dynamics.base import HESSIANS
 from jaxocp.errors import JaxocpInputError
+from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers.result import RawResult, Status
 from jaxocp.transcription import Task, Transcription, task_of
 
@@ -44,7 +46,17 @@ class IpoptOptions:
     max_iter: int = 3000
     mu_strategy: str = "adaptive"
     print_level: int = 0
+    hessian: str = "differences"
+    """How the node Hessians are taken (:data:`~jaxocp.dynamics.base.HESSIANS`): "differences" (forward differences
+    of exact gradients: about half the exact Hessian's graph, a third of its compile time) or "exact"
+    (forward-over-reverse). The
+    NLP, its solution and its verification are the same; IPOPT's path to the solution may differ in the last
+    digits. Models without exact derivatives (FMUs) use IPOPT's limited-memory approximation either way."""
     extra: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.hessian not in HESSIANS:
+            raise JaxocpInputError(f"IpoptOptions.hessian must be one of {list(HESSIANS)}, got {self.hessian!r}")
 
 
 class _Callbacks:
@@ -52,8 +64,8 @@ class _Callbacks:
     only ever called through its node functions (kept on disk by :mod:`jaxocp._cache`), so a warm start
     traces nothing of MJX; the transcription's own small jits trace in milliseconds."""
 
-    def __init__(self, tr: Transcription, task: Task):
-        self.tr, self.task = tr, task
+    def __init__(self, tr: Transcription, task: Task, hessian: str = "exact"):
+        self.tr, self.task, self.hessian_method = tr, task, hessian
         dyn = tr.problem.dynamics
         # the task is an argument, not a closure: its start, goal and load are not baked into the executables
         self._unpack = jax.jit(tr.unpack)
@@ -156,7 +168,8 @@ class _Callbacks:
         t0 = time.perf_counter()
         _, X, U = self._unpack(jnp.asarray(z), self.task)
         lam = jnp.asarray(lagrange)
-        G, H = self._node_hess(X, U, self._mu(lam[: self.tr.ncon]), self.task.load_kg, self.tr.sparsity.hess_cover)
+        mu, cover = self._mu(lam[: self.tr.ncon]), self.tr.sparsity.hess_cover
+        G, H = self._node_hess(X, U, mu, self.task.load_kg, cover, self.hessian_method)
         out = np.asarray(self._hess(self._stages(jnp.asarray(z)), G, H, obj_factor))
         if self.path is not None:
             out = np.append(out, float(self._path_hess(jnp.asarray(z), lam[self.tr.ncon :])))
@@ -169,6 +182,22 @@ class _Callbacks:
     def intermediate(self, alg_mod, iter_count, *args):
         self.iterations = int(iter_count)
         return True
+
+
+_AHEAD = ThreadPoolExecutor(2, thread_name_prefix="jaxocp-compile")
+
+
+def compile_ahead(problem: TimeOptimalProblem, options: IpoptOptions) -> None:
+    """Start compiling (or loading) IPOPT's node functions in background threads: f and the node Hessian along
+    the states (the cover :mod:`jaxocp.transcription.sparsity` finds for a rigid arm, whose controls enter
+    linearly), while :func:`~jaxocp.transcription.build` compiles the node Jacobians to probe the sparsity. The
+    compiles then overlap; a first call waits for its function's compile. A model whose probed cover differs
+    compiles its own Hessian at the first call, as without this."""
+    dyn = problem.dynamics
+    if dyn.cache_key is None:
+        return
+    for call in dyn.warm_ups(problem.node_batch, tuple(range(dyn.nx)), options.hessian):
+        _AHEAD.submit(call)
 
 
 def run_ipopt(
@@ -193,7 +222,7 @@ def run_ipopt(
     if z0.shape != (tr.nz,) or not np.all(np.isfinite(z0)):
         raise JaxocpInputError(f"initial guess z0 must be a finite vector of length {tr.nz}")
     z0 = np.clip(z0, tr.z_lower, tr.z_upper)
-    cb = _Callbacks(tr, task)
+    cb = _Callbacks(tr, task, options.hessian)
 
     exact = tr.problem.dynamics.exact_hessian
     t0 = time.perf_counter()  # compile (or load from the persistent cache) every callback once, side by side:

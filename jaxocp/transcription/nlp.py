@@ -82,12 +82,21 @@ class Transcription(Layout):
     def node_jacobians(self, X: Array, U: Array, load_kg: Array):
         return self.at_nodes(self.problem.dynamics.node_jacobians, X, U, load_kg)
 
-    def node_hessians(self, X: Array, U: Array, mu: Array, load_kg: Array, cover: tuple[int, ...] | None = None):
+    def node_hessians(
+        self,
+        X: Array,
+        U: Array,
+        mu: Array,
+        load_kg: Array,
+        cover: tuple[int, ...] | None = None,
+        hessian: str = "exact",
+    ):
         """Gradients and Hessians of mu_k . f_k over (x_k, u_k), along ``cover`` (default: all directions; IPOPT's
-        node Hessian, compiled on its first call)."""
+        node Hessian, compiled on its first call), taken as ``hessian`` says
+        (:data:`~jaxocp.dynamics.base.HESSIANS`)."""
 
         def fn(X, U, mu, load):
-            return self.problem.dynamics.node_hessians(X, U, mu, load, cover)
+            return self.problem.dynamics.node_hessians(X, U, mu, load, cover, hessian)
 
         return self.at_nodes(fn, X, U, mu, load_kg)
 
@@ -179,13 +188,14 @@ class Transcription(Layout):
         v_u = b.u_blocks[:, idx["u_j"], idx["u_l"]].ravel()
         return jnp.concatenate([b.tf_col, jnp.asarray(idx["d_vals"]), v_x, v_u])
 
-    def derivatives(self, z: Array, lam: Array, task: Task) -> Derivatives:
-        """Defects, Jacobian blocks and Lagrangian Hessian values at (z, lam) in one forward-over-reverse pass
-        over the nodes (see :meth:`Dynamics.node_derivatives`)."""
+    def derivatives(self, z: Array, lam: Array, task: Task, hessian: str = "exact") -> Derivatives:
+        """Defects, Jacobian blocks and Lagrangian Hessian values at (z, lam) in one pass over the nodes (see
+        :meth:`Dynamics.node_derivatives`; ``hessian`` one of :data:`~jaxocp.dynamics.base.HESSIANS`)."""
         _, X, U = self.unpack(z, task)
         T = self.stage_durations(z)
         mu = self.multipliers_raw(lam)
-        F, JX, JU, G, H = self.problem.dynamics.node_derivatives(X, U, mu, task.load_kg, self.sparsity.hess_cover)
+        cover = self.sparsity.hess_cover
+        F, JX, JU, G, H = self.problem.dynamics.node_derivatives(X, U, mu, task.load_kg, cover, hessian)
         c = self.scaled_defects(T, X, F)
         return Derivatives(c, self.jacobian_blocks(T, F, JX, JU), self.hessian_from_nodes(T, G, H))
 
@@ -223,10 +233,11 @@ class Transcription(Layout):
             vals = vals.at[self.effort_hess_index].add(obj_factor * 2 * self.effort_scale)
         return vals
 
-    def hessian_values(self, z: Array, lam: Array, task: Task) -> Array:
+    def hessian_values(self, z: Array, lam: Array, task: Task, hessian: str = "exact") -> Array:
         """Values of the Lagrangian Hessian sum_i lam_i c_i(z) (lower triangle) at (hess_rows, hess_cols)."""
         _, X, U = self.unpack(z, task)
-        G, H = self.node_hessians(X, U, self.multipliers_raw(lam), task.load_kg, self.sparsity.hess_cover)
+        mu = self.multipliers_raw(lam)
+        G, H = self.node_hessians(X, U, mu, task.load_kg, self.sparsity.hess_cover, hessian)
         return self.hessian_from_nodes(self.stage_durations(z), G, H)
 
 

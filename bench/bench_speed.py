@@ -1,0 +1,147 @@
+"""Speed of the IPOPT path, per node-Hessian method, in one JSON:
+
+* ``cold``: a fresh ``jaxocp solve`` process with an empty cache, wall time and its split (import, model load,
+  build with the sparsity probe, tracing, compiling, solve, verification; from the result's ``timings``; the
+  trace and compile figures are summed over the threads that overlap them);
+* ``after_compile``: the solver's wall time once compiled (best of ``--repeats``), R3M2 beside the CasADi +
+  IPOPT peer of ``bench/bench_peer_casadi.py`` built in the same process (the same NLP), and R3M1 at 100 nodes
+  split into derivative evaluations and IPOPT's own work;
+* ``hlo``: StableHLO lines of the lowered node functions at 20 nodes (f, the node Jacobians, the node Hessian).
+
+Usage: python bench/bench_speed.py [--hessian differences exact] [--cold r3m2 r3m1 arm7] [--out FILE]
+``--hessian default`` passes no method (for code that has no ``hessian`` option: run this file with
+``PYTHONPATH`` and ``--root`` set to that checkout to measure it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
+from jaxocp.transcription import build
+
+import jax
+import jax.numpy as jnp
+from bench_peer_casadi import best_of, casadi_solver
+
+ROOT = Path(__file__).resolve().parents[1]
+ARM7 = ["--mjcf", "tests/models/arm7_menagerie_style.xml", "--q0", "key:home", "--qf", "key:ready",
+        "--payload-body", "tool", "--nodes", "15"]  # fmt: skip
+COLD = {"r3m2": ["r3m2"], "r3m1": ["r3m1"], "arm7": ARM7}
+SPLIT = ("import_s", "model_load_s", "build_s", "traced_s", "compiled_s", "solver_compile_s", "solve_s",
+         "verification_s", "total_s")  # fmt: skip
+
+
+def solver_for(hessian: str):
+    return "ipopt" if hessian == "default" else jaxocp.IPOPT(jaxocp.IpoptOptions(hessian=hessian))
+
+
+def cold_run(case: str, hessian: str, root: Path) -> dict:
+    """One ``jaxocp solve`` process with an empty cache folder (the JAX compile cache lives inside it)."""
+    flags = [] if hessian == "default" else ["--hessian", hessian]
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "JAXOCP_CACHE_DIR": str(Path(tmp) / "cache"), "PYTHONPATH": str(root)}
+        cmd = [sys.executable, "-m", "jaxocp", "solve", *COLD[case], *flags, "--json"]
+        t0 = time.perf_counter()
+        res = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=root)
+        wall = time.perf_counter() - t0
+    if res.returncode != 0:
+        return {"wall_s": wall, "error": res.stderr.strip().splitlines()[-1:]}
+    sol = json.loads(res.stdout)
+    timings = sol.get("timings", {})
+    return {"wall_s": wall, "status": sol["status"], "tf": sol["tf"], "iterations": sol["iterations"]} | {
+        k: timings[k] for k in SPLIT if k in timings
+    }
+
+
+def after_compile(hessian: str, peer_nodes: list[int], repeats: int, peers: dict) -> dict:
+    out = {}
+    solver = solver_for(hessian)
+    for nodes in peer_nodes:
+        if nodes not in peers:
+            nlp, args, _, tr = casadi_solver(nodes)
+            peer_s, res = best_of(lambda nlp=nlp, args=args: nlp(**args), repeats)
+            peers[nodes] = {"solve_s": peer_s, "tf": float(res["x"][0]) * tr.tf_scale,
+                            "iterations": int(nlp.stats()["iter_count"])}  # fmt: skip
+        problem = jaxocp.preset("r3m2", nodes=nodes)
+        jaxocp.solve(problem, solver=solver, open_loop=False)  # compile once
+        _, sol = best_of(lambda p=problem: jaxocp.solve(p, solver=solver, open_loop=False), repeats)
+        out[f"r3m2_{nodes}"] = _solve_row(sol) | {
+            "peer": peers[nodes],
+            "ratio_over_peer": sol.wall_s / peers[nodes]["solve_s"],
+        }
+        print(hessian, f"r3m2 {nodes}:", json.dumps(out[f"r3m2_{nodes}"]), flush=True)
+    problem = jaxocp.preset("r3m1", nodes=100, load_kg=7.0)
+    jaxocp.solve(problem, solver=solver, open_loop=False)
+    _, sol = best_of(lambda: jaxocp.solve(problem, solver=solver, open_loop=False), max(1, repeats - 1))
+    out["r3m1_7kg_100"] = _solve_row(sol)
+    print(hessian, "r3m1 100:", json.dumps(out["r3m1_7kg_100"]), flush=True)
+    return out
+
+
+def _solve_row(sol) -> dict:
+    t = sol.timings
+    return {
+        "solve_s": sol.wall_s,
+        "tf": sol.tf,
+        "status": sol.status,
+        "iterations": sol.iterations,
+        "derivative_eval_s": t.get("derivative_eval_s"),
+        "ipopt_internal_s": t.get("ipopt_internal_s"),
+    }
+
+
+def hlo_lines(robot: str, hessian: str) -> dict:
+    """StableHLO lines of the lowered node functions at 20 nodes (tracing only, nothing compiled)."""
+    tr = build(jaxocp.preset(robot, nodes=20))
+    dyn, n = tr.problem.dynamics, tr.n
+    X, U, mu, load = jnp.zeros((n, tr.nx)), jnp.zeros((n, tr.nu)), jnp.zeros((n, tr.nx)), jnp.float64(0.0)
+    args_of = {"rhs": (X, U, load), "jacobians": (X, U, load), "hessians": (X, U, mu, load)}
+    out = {}
+    for name, fn in dyn.node_functions(tr.sparsity.hess_cover, hessian).items():
+        args = args_of[name]
+        t0 = time.perf_counter()
+        text = jax.jit(fn).lower(*args).as_text()
+        out[name] = {"lines": text.count("\n"), "trace_s": time.perf_counter() - t0}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--hessian", nargs="+", default=["differences", "exact"])
+    ap.add_argument("--cold", nargs="*", default=list(COLD), choices=list(COLD))
+    ap.add_argument("--peer-nodes", type=int, nargs="*", default=[20, 100])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--no-hlo", action="store_true")
+    ap.add_argument("--root", default=str(ROOT), help="the checkout the cold processes run")
+    ap.add_argument("--out", default="bench/results/speed_cpu.json")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    result = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+              "jax": jax.__version__, "methods": {}}  # fmt: skip
+    peers: dict = {}
+    for hessian in args.hessian:
+        row = result["methods"][hessian] = {"cold": {}}
+        for case in args.cold:
+            row["cold"][case] = cold_run(case, hessian, Path(args.root))
+            print(hessian, "cold", case, json.dumps(row["cold"][case]), flush=True)
+            out.write_text(json.dumps(result, indent=1))
+        row["after_compile"] = after_compile(hessian, args.peer_nodes, args.repeats, peers)
+        if not args.no_hlo and hessian != "default":
+            row["hlo"] = {robot: hlo_lines(robot, hessian) for robot in ("r3m2", "r3m1")}
+            print(hessian, "hlo", json.dumps(row["hlo"]), flush=True)
+        out.write_text(json.dumps(result, indent=1))
+    print("wrote", out)
+
+
+if __name__ == "__main__":
+    main()
