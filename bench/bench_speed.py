@@ -49,7 +49,7 @@ def cold_run(case: str, hessian: str, root: Path) -> dict:
     flags = [] if hessian == "default" else ["--hessian", hessian]
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "JAXOCP_CACHE_DIR": str(Path(tmp) / "cache"), "PYTHONPATH": str(root)}
-        cmd = [sys.executable, "-m", "jaxocp", "solve", *COLD[case], *flags, "--json"]
+        cmd = [sys.executable, "-m", "jaxocp.cli", "solve", *COLD[case], *flags, "--json"]
         t0 = time.perf_counter()
         res = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=root)
         wall = time.perf_counter() - t0
@@ -121,6 +121,7 @@ def main() -> None:
     ap.add_argument("--peer-nodes", type=int, nargs="*", default=[20, 100])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--no-hlo", action="store_true")
+    ap.add_argument("--cold-only", action="store_true", help="only the cold processes")
     ap.add_argument("--root", default=str(ROOT), help="the checkout the cold processes run")
     ap.add_argument("--out", default="bench/results/speed_cpu.json")
     args = ap.parse_args()
@@ -135,6 +136,8 @@ def main() -> None:
             row["cold"][case] = cold_run(case, hessian, Path(args.root))
             print(hessian, "cold", case, json.dumps(row["cold"][case]), flush=True)
             out.write_text(json.dumps(result, indent=1))
+        if args.cold_only:
+            continue
         row["after_compile"] = after_compile(hessian, args.peer_nodes, args.repeats, peers)
         if not args.no_hlo and hessian != "default":
             row["hlo"] = {robot: hlo_lines(robot, hessian) for robot in ("r3m2", "r3m1")}

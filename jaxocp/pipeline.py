@@ -66,7 +66,7 @@ def solve(
     Args:
       problem: the task and model.
       solver: a solver object (:class:`jaxocp.IPOPT`, :class:`jaxocp.IPM`, :class:`jaxocp.AL`, carrying its
-        options) or its alias: "ipopt" (reference: IPOPT with exact sparse JAX derivatives) or "ipm" (the JAX
+        options) or its alias: "ipopt" (reference: IPOPT with sparse JAX derivatives) or "ipm" (the JAX
         primal-dual interior point: one jit-compiled function, vmappable; see :func:`solve_batch`) or "al"
         (augmented Lagrangian + jaxopt L-BFGS-B: fast and approximate, stalls within 0.2-2 % of the optimum;
         honest status).

@@ -121,7 +121,8 @@ def test_hessian_cover_skips_what_f_ignores_and_controls_it_is_affine_in():
     assert np.count_nonzero(np.tril(H_ref)) > 0
 
 
-def test_chunked_node_passes_equal_one_vmap(monkeypatch):
+@pytest.mark.parametrize("hessian", ["exact", "differences"])
+def test_chunked_node_passes_equal_one_vmap(monkeypatch, hessian):
     """On the CPU a second-order node pass runs in padded chunks (lax.map); the result is that of one vmap."""
     import jaxocp.dynamics.base as base
 
@@ -129,9 +130,11 @@ def test_chunked_node_passes_equal_one_vmap(monkeypatch):
     rng = np.random.default_rng(4)
     X, U, MU = (jnp.asarray(rng.normal(size=(7, k))) for k in (6, 3, 6))
     cover = tuple(range(6))
-    whole = dyn._second_order_jit(cover, False).make()(X, U, MU, jnp.float64(2.0))
+    whole = dyn.node_functions(cover, hessian)["hessians"](X, U, MU, jnp.float64(2.0))
     monkeypatch.setattr(base, "CPU_NODE_WORK", 30)  # 7 nodes x 6 directions x 3 joints: 4 chunks of 2, 1 padded
-    chunked = dyn._second_order_jit(cover, False).make()(X, U, MU, jnp.float64(2.0))
+    chunked = dyn.node_functions(cover, hessian)["hessians"](X, U, MU, jnp.float64(2.0))
+    # differences divide the rounding of the gradients (which another fusion moves) by the step, 2e-8
+    tol = 1e-14 if hessian == "exact" else 1e-7
     for a, b in zip(whole, chunked, strict=True):
         assert a.shape == b.shape
-        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(a, b, rtol=0, atol=tol * max(1.0, float(np.abs(a).max())))

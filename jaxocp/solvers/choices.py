@@ -89,7 +89,8 @@ class Solver(abc.ABC):
 
 @dataclass(frozen=True)
 class IPOPT(Solver, name="ipopt", options_type=IpoptOptions, inequality_rows=True):
-    """IPOPT with exact sparse JAX derivatives: the reference; the only backend with inequality rows."""
+    """IPOPT with sparse JAX derivatives (exact gradients, the Hessian by their differences or exactly): the
+    reference; the only backend with inequality rows."""
 
     options: IpoptOptions = field(default_factory=IpoptOptions)
 

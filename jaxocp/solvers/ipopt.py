@@ -1,4 +1,5 @@
-"""IPOPT (through cyipopt) on the LGL transcription, with exact sparse first and second derivatives from JAX.
+"""IPOPT (through cyipopt) on the LGL transcription, with sparse first and second derivatives from JAX (exact
+gradients; the node Hessians by their forward differences or exactly, ``IpoptOptions.hessian``).
 
 The reference solver: IPOPT's primal-dual interior point with a filter line search, MUMPS for the sparse KKT
 systems. Jacobian and Lagrangian Hessian come from :mod:`jaxocp.transcription` in triplet form (per-node
