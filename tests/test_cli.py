@@ -57,6 +57,7 @@ def test_overrides_reach_the_problem():
         (("sweep", "r3m2", "--dynamics", "ref", "--random", "-3"), "count must be >= 1"),
         (("solve", "r3m2", "--mesh-tol", "0"), "mesh_tol must be a relative error in [1e-10, 1]"),
         (("solve", "r3m2", "--dynamics", "ref", "--mesh-tol", "1e-3", "--solver", "ipm"), "needs --solver ipopt"),
+        (("solve", "r3m2", "--solver", "al", "--hessian", "exact"), "--hessian needs --solver ipopt or ipm"),
     ],
 )
 def test_bad_input_errors(args, message):

@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from jax.extend.core import jaxpr_as_fun
 
 Array = jax.Array
 TRACE_COUNTS = {"second_order": 0}
@@ -134,7 +135,7 @@ class Dynamics:
                 x0, u0 = jnp.zeros(self.nx), jnp.zeros(self.nu)
                 rhs = lambda x, u, load: self.rhs(x, u, Params(load))  # noqa: E731
                 graph = self._jitted["rhs_graph"] = jax.make_jaxpr(rhs)(x0, u0, jnp.float64(0.0))
-        return jax.core.eval_jaxpr(graph.jaxpr, graph.consts, x, u, jnp.asarray(params.load_kg, jnp.float64))[0]
+        return jaxpr_as_fun(graph)(x, u, jnp.asarray(params.load_kg, jnp.float64))[0]
 
     def _cached_jit(self, key: str | tuple, make: Callable) -> Callable:
         """``jax.jit(make())``, traced once per process and, with a ``cache_key``, kept on disk across processes."""
