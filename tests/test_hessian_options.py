@@ -17,7 +17,8 @@ DIFFERENCES = jaxocp.IPOPT(jaxocp.IpoptOptions(hessian="differences"))
 
 
 def test_node_hessians_agree_with_the_exact_ones():
-    problem = jaxocp.preset("r3m2", nodes=12)
+    # the closed-form R3M2 (the method does not depend on the model; MJX's exact Hessian takes ~30 s to compile)
+    problem = jaxocp.preset("r3m2", nodes=12, dynamics="ref")
     tr = build(problem)
     rng = np.random.default_rng(7)
     X = jnp.asarray(tr.x_center + rng.uniform(-0.8, 0.8, (tr.n, tr.nx)) * tr.x_scale)

@@ -128,7 +128,10 @@ class Dynamics:
         """``rhs`` evaluated from its graph (a jaxpr), traced through the model's Python code once per process:
         the node functions' derivatives are traced from it, not from MuJoCo MJX's stages again (tracing MJX
         through a Jacobian or a Hessian took 2-3x as long as evaluating its graph does). The same operations
-        as ``rhs``."""
+        as ``rhs``. Inside a sharded map (a mesh in context) ``rhs`` is traced itself: a graph's shapes carry the
+        mesh it was traced under."""
+        if not jax.sharding.get_abstract_mesh().empty:
+            return self.rhs(x, u, params)
         with _GRAPH_LOCK:
             graph = self._jitted.get("rhs_graph")
             if graph is None:

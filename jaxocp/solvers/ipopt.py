@@ -50,9 +50,9 @@ class IpoptOptions:
     hessian: str = "differences"
     """How the node Hessians are taken (:data:`~jaxocp.dynamics.base.HESSIANS`): "differences" (forward differences
     of exact gradients: about half the exact Hessian's graph, a third of its compile time) or "exact"
-    (forward-over-reverse). The
-    NLP, its solution and its verification are the same; IPOPT's path to the solution may differ in the last
-    digits. Models without exact derivatives (FMUs) use IPOPT's limited-memory approximation either way."""
+    (forward-over-reverse). The NLP, its solution and its verification are the same; IPOPT's path to the
+    solution may differ in the last digits. Models without exact derivatives (FMUs) use IPOPT's limited-memory
+    approximation either way."""
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
