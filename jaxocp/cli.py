@@ -880,20 +880,12 @@ def _add_output_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _add_solve_parser(sub, presets: dict, solvers: dict) -> None:
     from jaxocp.dynamics.base import HESSIANS
-    from jaxocp.pipeline import SOLVERS
-    from jaxocp.robots import PRESETS
 
-    parser = _Parser(
-        prog="jaxocp",
-        description="Time-optimal robot arm trajectories (LGL pseudospectral collocation over MuJoCo MJX dynamics).",
-    )
-    parser.add_argument("--debug", action="store_true", help="show the Python traceback of any error")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a robot's minimum-time point-to-point problem")
-    _add_model_args(s, PRESETS)
-    s.add_argument("--solver", default="ipopt", choices=list(SOLVERS), help="NLP solver (default ipopt)")
+    _add_model_args(s, presets)
+    s.add_argument("--solver", default="ipopt", choices=list(solvers), help="NLP solver (default ipopt)")
     _add_task_args(s)
     s.add_argument("--json", action="store_true", help="print one JSON object with the result on stdout")
     _add_output_args(s)
@@ -925,8 +917,11 @@ def build_parser() -> argparse.ArgumentParser:
         "qd_bounds, q_bounds, or MJCF fields like body_mass[link3], actuator_gear[j2]",
     )
     s.set_defaults(func=_cmd_solve)
+
+
+def _add_sweep_parser(sub, presets: dict, solvers: dict) -> None:
     w = sub.add_parser("sweep", help="solve several payloads (or random tasks) of one robot in one batched solve")
-    _add_model_args(w, PRESETS)
+    _add_model_args(w, presets)
     w.add_argument("--loads", type=_floats, default=None, help="payload masses in kg, comma-separated")
     w.add_argument("--random", type=int, default=0, help="instead of loads: N seeded random starts, goals and loads")
     w.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
@@ -955,7 +950,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument(
         "--solver",
         default="ipopt",
-        choices=list(SOLVERS),
+        choices=list(solvers),
         help="engine dask: ipopt or al per task, or ipm (each chunk one batched solve, --batch-mode)",
     )
     w.add_argument("--solutions", action="store_true", help="engine dask: also write each task's solution.json")
@@ -963,6 +958,20 @@ def build_parser() -> argparse.ArgumentParser:
     _add_effort_phase_arg(w)
     _add_output_args(w)
     w.set_defaults(func=_cmd_sweep)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from jaxocp.pipeline import SOLVERS
+    from jaxocp.robots import PRESETS
+
+    parser = _Parser(
+        prog="jaxocp",
+        description="Time-optimal robot arm trajectories (LGL pseudospectral collocation over MuJoCo MJX dynamics).",
+    )
+    parser.add_argument("--debug", action="store_true", help="show the Python traceback of any error")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_solve_parser(sub, PRESETS, SOLVERS)
+    _add_sweep_parser(sub, PRESETS, SOLVERS)
     i = sub.add_parser("inspect", help="show what jaxocp reads from an MJCF arm: joints, ranges, actuators, bounds")
     i.add_argument("robot", nargs="?", default=None, help=f"robot preset: {', '.join(sorted(PRESETS))}")
     i.add_argument("--mjcf", "--urdf", dest="mjcf", default=None, help="MJCF (or URDF) file of the arm")

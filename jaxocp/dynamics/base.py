@@ -30,7 +30,15 @@ TRACE_COUNTS = {"second_order": 0}
 HESSIANS = ("differences", "exact")
 """How the node Hessian of mu . f is taken: "differences", forward differences of exact reverse-mode gradients
 (one vmapped vector-Jacobian product per direction: a graph of the size of one gradient), or "exact",
-forward-over-reverse automatic differentiation (a second-order graph about 3x as large to compile)."""
+forward-over-reverse automatic differentiation (a second-order graph about twice as large, 3x as long to compile)."""
+
+
+def check_hessian(method: str, field: str = "hessian") -> None:
+    """Raise :class:`JaxocpInputError` naming ``field`` unless ``method`` is one of :data:`HESSIANS`."""
+    if method not in HESSIANS:
+        raise JaxocpInputError(f"{field} must be one of {list(HESSIANS)}, got {method!r}")
+
+
 DIFFERENCE_STEP = 2e-8
 """Relative step of the "differences" Hessian: h = DIFFERENCE_STEP * max(1, |w|) in w's units (rad, rad/s, control
 units), about sqrt(machine epsilon). Measured at 20 random nodes against the exact Hessian: largest error 8e-8
@@ -137,6 +145,7 @@ class Dynamics:
             if graph is None:
                 x0, u0 = jnp.zeros(self.nx), jnp.zeros(self.nu)
                 rhs = lambda x, u, load: self.rhs(x, u, Params(load))  # noqa: E731
+                # kept beside the jitted node functions: one graph per model and process
                 graph = self._jitted["rhs_graph"] = jax.make_jaxpr(rhs)(x0, u0, jnp.float64(0.0))
         return jaxpr_as_fun(graph)(x, u, jnp.asarray(params.load_kg, jnp.float64))[0]
 
@@ -228,8 +237,7 @@ class Dynamics:
         return self._second_order_jit(cover, True, hessian)(X, U, mu, load_kg)
 
     def _second_order_jit(self, cover: tuple[int, ...] | None, with_jacobian: bool, hessian: str) -> Callable:
-        if hessian not in HESSIANS:
-            raise JaxocpInputError(f"hessian must be one of {list(HESSIANS)}, got {hessian!r}")
+        check_hessian(hessian)
         nx, nw = self.nx, self.nx + self.nu
         cover = tuple(range(nw)) if cover is None else tuple(int(i) for i in cover)
         s_idx = np.asarray(cover, dtype=int)
@@ -268,7 +276,7 @@ class Dynamics:
                 Jw = Jw.at[:, s_idx].set(js.T)
             return fw, Jw[:, :nx], Jw[:, nx:], grad, H
 
-        key = ("second_order", cover, with_jacobian) + (() if exact else (hessian,))
+        key = ("second_order", cover, with_jacobian, hessian)
         if with_jacobian:  # the ipm's pass, traced inside its solver: one vmap (chunking it is unmeasured there)
             return self._cached_jit(key, lambda: jax.vmap(one, (0, 0, 0, None)))
         return self._cached_jit(key, lambda: over_nodes(one, len(cover) * self.nq))

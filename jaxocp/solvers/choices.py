@@ -9,7 +9,7 @@ import abc
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from jaxocp.dynamics.base import HESSIANS
+from jaxocp.dynamics.base import check_hessian
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers import phases
@@ -51,10 +51,8 @@ class Solver(abc.ABC):
                 f"options for solver {self.name!r} must be {self.options_type.__name__}, "
                 f"got {type(self.options).__name__}"
             )
-        hessian = getattr(self.options, "hessian", HESSIANS[0])
-        if hessian not in HESSIANS:
-            name = self.options_type.__name__
-            raise JaxocpInputError(f"{name}.hessian must be one of {list(HESSIANS)}, got {hessian!r}")
+        if hasattr(self.options, "hessian"):  # IPMOptions is a NamedTuple: it cannot check itself
+            check_hessian(self.options.hessian, f"{self.options_type.__name__}.hessian")
 
     def check(self, problem: TimeOptimalProblem) -> None:
         """Refuse what this backend cannot solve (one clear line, before any compile)."""

@@ -12,7 +12,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
-from jaxocp.dynamics.base import HESSIANS
+from jaxocp.dynamics.base import check_hessian
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers.result import RawResult, Status
@@ -56,8 +56,7 @@ class IpoptOptions:
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.hessian not in HESSIANS:
-            raise JaxocpInputError(f"IpoptOptions.hessian must be one of {list(HESSIANS)}, got {self.hessian!r}")
+        check_hessian(self.hessian, "IpoptOptions.hessian")
 
 
 class _Callbacks:
@@ -65,7 +64,7 @@ class _Callbacks:
     only ever called through its node functions (kept on disk by :mod:`jaxocp._cache`), so a warm start
     traces nothing of MJX; the transcription's own small jits trace in milliseconds."""
 
-    def __init__(self, tr: Transcription, task: Task, hessian: str = "exact"):
+    def __init__(self, tr: Transcription, task: Task, hessian: str):
         self.tr, self.task, self.hessian_method = tr, task, hessian
         dyn = tr.problem.dynamics
         # the task is an argument, not a closure: its start, goal and load are not baked into the executables
