@@ -18,10 +18,10 @@ import time
 from pathlib import Path
 
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
-from jaxocp.solvers.ipm import IPMOptions, dense_hessian, make_ipm
+from jaxocp.solvers.ipm import IPMOptions, make_ipm
 from jaxocp.sweep import random_tasks
 from jaxocp.transcription import build, tasks_of
-from jaxocp.transcription.dense import dense_jacobian, jacobian_gram
+from jaxocp.transcription.dense import dense_hessian, dense_jacobian, jacobian_gram
 
 import jax
 import jax.numpy as jnp

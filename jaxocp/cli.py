@@ -345,7 +345,7 @@ def _report_collision(sol) -> None:
     c = (sol.between_nodes or {}).get("collision")
     if not c:
         return
-    for line in c.get("skipped", ()):
+    for line in (*c.get("skipped", ()), *c.get("fitted", ())):
         _log(f"jaxocp: collision: {line}")
     if not c.get("samples"):
         return
@@ -1117,6 +1117,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         print(f"    pair {p['name']:<28} {p['kind']:<6} {how}, {p['distance_m']:.4f} m apart at {col['at']}")
     for line in col["skipped"]:
         print(f"    skipped: {line}")
+    for line in col["fitted"]:
+        print(f"    fitted: {line}")
     return 0
 
 
@@ -1131,14 +1133,20 @@ def _collision_report(dyn) -> dict:
         at = f"keyframe {next(iter(dyn.keyframes))}"
         q = np.asarray(next(iter(dyn.keyframes.values())), dtype=np.float64)
     if scene is None:
-        return {"pairs": [], "skipped": [], "broad_phase_m": BROAD_PHASE_M, "at": at}
+        return {"pairs": [], "skipped": [], "fitted": [], "broad_phase_m": BROAD_PHASE_M, "at": at}
     q = np.asarray(scene.model.qpos0, dtype=np.float64) if q is None else q
     d = scene.distances(q, distmax=10.0) if scene.pairs else []
     pairs = [
         {"name": p.name, "kind": p.kind, "supported": p.supported, "distance_m": float(di)}
         for p, di in zip(scene.pairs, d, strict=True)
     ]
-    return {"pairs": pairs, "skipped": list(scene.skipped), "broad_phase_m": BROAD_PHASE_M, "at": at}
+    return {
+        "pairs": pairs,
+        "skipped": list(scene.skipped),
+        "fitted": list(scene.fitted),
+        "broad_phase_m": BROAD_PHASE_M,
+        "at": at,
+    }
 
 
 class _Parser(argparse.ArgumentParser):

@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass
 
 from jaxocp._cache import stats
-from jaxocp.collision.rounds import avoid
+from jaxocp.collision.rounds import avoid, batch_rounds, batch_starts, share_pairs
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import interpolate
 from jaxocp.problem import TF_BOUNDS, TimeOptimalProblem
@@ -24,6 +24,7 @@ from jaxocp.solvers.ipm_batch import run_ipm_members
 from jaxocp.solvers.phases import EFFORT_PHASES, judged
 from jaxocp.trajectory import NodeTrajectory, sample_states
 from jaxocp.transcription import Transcription, build
+from jaxocp.transcription.layout import make_layout
 from jaxocp.verify import Outcome
 
 import numpy as np
@@ -263,6 +264,8 @@ def solve_batch(
     executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
     ``ipopt_restart``: members that stop at the acceptable level get one warm IPOPT restart on the host
     (:func:`jaxocp.solvers.phases.ipopt_restart`; solver "ipm+ipopt" when it converges).
+    Tasks that avoid collisions start from their best clear candidate path and share one set of kept geom pairs;
+    the members whose dense check fails go on in rounds, batched as well (:mod:`jaxocp.collision.rounds`).
     """
 
     def rescued(raws) -> list[Outcome]:
@@ -276,13 +279,28 @@ def solve_batch(
     for p in problems:
         ipm.check(p)
     members = dict(options=options, devices=devices, batch_mode=batch_mode, slots=slots)
-    firsts = rescued(run_ipm_members(problems, **members))
+    if any(p.collision is not None and p.collision.active for p in problems):
+        problems, starts = batch_starts(problems)
+
+        def solve_members(members_, warm_starts):
+            """One batched solve of ``members_`` (sharing their kept pairs) from ``warm_starts``."""
+            members_ = share_pairs(members_)
+            z0 = np.stack([warm_start_point(make_layout(p), w) for p, w in zip(members_, warm_starts, strict=True)])
+            lam = [w.multipliers for w in warm_starts]
+            lam0 = np.stack(lam) if all(x is not None for x in lam) else None
+            return rescued(run_ipm_members(members_, z0=z0, lam0=lam0, **members))
+
+        firsts = batch_rounds(solve_members(problems, [g for _, g, _ in starts]), starts, solve_members)
+    else:
+        firsts = rescued(run_ipm_members(problems, **members))
     out = list(firsts)
     if _two_phases(effort_phase, ipm, problems[0]):
         reports = [phases.phase1_report(s, effort_tol) for s in firsts]
         go = [i for i, s in enumerate(firsts) if phases.qualifies(s)]
         if go:
             pinned = [phases.pinned(firsts[i], effort_tol) for i in go]
+            if pinned[0].collision is not None and pinned[0].collision.active:  # rounds may have kept more pairs
+                pinned = share_pairs(pinned)
             z0 = np.stack([firsts[i].z for i in go])
             lam0 = np.stack([firsts[i].multipliers for i in go])
             seconds = rescued(run_ipm_members(pinned, z0=z0, lam0=lam0, **members))

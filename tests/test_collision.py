@@ -21,6 +21,7 @@ from jaxocp.trajectory import sample_states, sample_times
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 
@@ -32,6 +33,8 @@ SOLVES = pytest.mark.skipif(
 MODELS = Path(__file__).parent / "models"
 SCENE = MODELS / "arm7_scene.xml"
 ARM = MODELS / "arm7_capsules.xml"
+ARM3 = MODELS / "arm3_scene.xml"
+"""A 3-joint arm and a post its straight motion hits: small enough for the ipm to compile in CI."""
 NODES = 20
 SELF_Q0 = [0.0, -0.17, -1.48, -0.33, -1.95, 2.14, 0.8]
 SELF_QF = [0.0, 0.05, -1.03, -0.37, 2.6, 2.12, 0.8]
@@ -141,6 +144,48 @@ def test_models_without_collision_geoms_are_untouched():
     assert stand.skipped == () and [p.name for p in stand.pairs] == ["link2#1/link4#1"]
 
 
+def test_a_mesh_geom_gets_its_bounding_capsule(tmp_path):
+    """A collision mesh whose vertices load (inline here) is replaced by a capsule around every vertex, so its
+    distances are lower bounds of the mesh's own (C MuJoCo's mesh distance at random poses)."""
+    rng = np.random.default_rng(1)
+    box = np.array([[x, y, z] for x in (0.04, 0.30) for y in (-0.03, 0.03) for z in (-0.025, 0.025)])
+    verts = np.concatenate([box, rng.uniform(box.min(axis=0), box.max(axis=0), (20, 3))])
+    xml = ARM3.read_text().replace(
+        '<geom name="forearm" fromto="0.04 0 0 0.3 0 0" size="0.03"/>', '<geom name="forearm" type="mesh" mesh="m"/>'
+    )
+    text = " ".join(f"{v:.6f}" for v in verts.ravel())
+    path = tmp_path / "arm3_mesh.xml"
+    path.write_text(xml.replace("<worldbody>", f'<asset><mesh name="m" vertex="{text}"/></asset><worldbody>', 1))
+    scene = collision_scene(jaxocp.from_mjcf(path))
+    assert scene.skipped == () and len(scene.fitted) == 1 and "bounding capsule of its 28 vertices" in scene.fitted[0]
+    forearm = next(g for g in scene.geoms if g.name == "forearm")
+    assert forearm.type == "capsule"
+    # the capsule holds every vertex (the forearm body's frame), one of them on its surface
+    m = scene.model
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, m.geom_quat[forearm.id])
+    axis, centre, half = R.reshape(3, 3)[:, 2], m.geom_pos[forearm.id], m.geom_size[forearm.id, 1]
+    t = np.clip((verts - centre) @ axis, -half, half)
+    gap = np.linalg.norm(verts - centre - t[:, None] * axis, axis=1) - forearm.size[0]
+    assert gap.max() <= 1e-9 and gap.max() > -1e-6
+    # lower bounds of the mesh's distances, at random poses, pair by pair (forearm/post and forearm/floor)
+    full = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(full)
+    pairs = tuple(i for i, p in enumerate(scene.pairs) if p.name in ("forearm/post", "forearm/floor"))
+    others = [scene.pairs[i].b.name for i in pairs]
+    ids = [mujoco.mj_name2id(full, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("forearm", *others)]
+    Q = rng.uniform([-1.0, -0.6, -1.5], [1.0, 1.2, 2.0], (200, 3))
+    d_capsule = scene.distances(Q, pairs, distmax=10.0)
+    d_mesh = np.empty_like(d_capsule)
+    for k, q in enumerate(Q):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(full, data)
+        d_mesh[k] = [mujoco.mj_geomDistance(full, data, ids[0], g, 10.0, None) for g in ids[1:]]
+    apart = d_mesh > 1e-4
+    assert apart.mean() > 0.5 and np.all(d_capsule[apart] <= d_mesh[apart] + 1e-9)
+    assert np.median((d_mesh - d_capsule)[apart]) < 0.03  # and not far below them: within 3 cm
+
+
 @pytest.mark.parametrize(
     "change, message",
     [
@@ -160,10 +205,91 @@ def test_bad_collision_input_is_one_clear_line(change, message):
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
-def test_ipm_refuses_clearance_rows():
+def test_al_refuses_clearance_rows():
     problem = TimeOptimalProblem.from_mjcf(SCENE, "key:left", "key:right", nodes=NODES)
-    with pytest.raises(JaxocpInputError, match="collision avoidance .* needs solver 'ipopt'"):
-        jaxocp.solve(problem, solver="ipm")
+    with pytest.raises(JaxocpInputError, match="collision avoidance .* needs solver 'ipopt' or 'ipm', got 'al'"):
+        jaxocp.solve(problem, solver="al")
+
+
+def test_the_traced_rows_equal_ipopts():
+    """The ipm's dense, traced clearance rows (values, Jacobian, Hessian, from the samples in the task) equal the
+    rows IPOPT evaluates on the host, at a point between the guess and a random one, with extra samples."""
+    from jaxocp.solvers.ipm import ipm_task
+    from jaxocp.transcription import build
+    from jaxocp.transcription.slacks import SlackNLP
+
+    problem = TimeOptimalProblem.from_mjcf(ARM3, "key:left", "key:right", nodes=8)
+    problem = problem.replace(collision=problem.collision.replace(extra=((2, 0.1), (5, 0.6))))
+    tr = build(problem)
+    rows, task = tr.clearance, ipm_task(tr, problem)
+    assert rows.m == 32 * len(problem.collision.kept) and int(rows.active.sum()) == 7 * 4 - 1 + 2
+    rng = np.random.default_rng(0)
+    z = 0.7 * tr.initial_guess() + 0.3 * rng.uniform(-1, 1, tr.nz)
+    lam = rng.normal(size=rows.m)
+    g = np.asarray(rows.traced_values(jnp.asarray(z), task))
+    host = np.where(rows.active.repeat(rows.P), rows.values(z, task), 0.0)
+    assert np.max(np.abs(g - host)) < 1e-14 and np.ptp(g) > 0.1
+    G = np.asarray(rows.traced_jacobian(jnp.asarray(z), task, tr.nz))
+    G_host = np.zeros_like(G)
+    np.add.at(G_host, (rows.jac_rows, rows.jac_cols), rows.jacobian_values(z, task))
+    on = rows.active.repeat(rows.P)  # padding rows: no bound on the host, zero when traced
+    assert np.max(np.abs(G[on] - G_host[on])) < 1e-13 and np.abs(G).max() > 0.1 and not G[~on].any()
+    H = np.asarray(rows.traced_hessian(jnp.asarray(z), jnp.asarray(lam), task, tr.nz))
+    low = np.zeros_like(H)
+    np.add.at(low, (rows.hess_rows, rows.hess_cols), rows.hessian_values(z, lam, task))
+    H_host = low + low.T - np.diag(np.diag(low))
+    assert np.max(np.abs(H - H_host)) < 1e-12 * np.abs(H).max() and np.abs(H - H.T).max() < 1e-14 * np.abs(H).max()
+    # the slack form: c = [defects, g - s], its Jacobian [[J_d, 0], [G, -I]]
+    nlp = SlackNLP(tr)
+    y = nlp.extend(jnp.asarray(z), task)
+    assert y.shape == (tr.nz + rows.m,) and nlp.ncon == tr.ncon + rows.m
+    c, J = nlp.first(y, task)
+    assert np.max(np.abs(np.asarray(c)[tr.ncon :])) == 0.0  # the slacks start at the rows' values
+    assert np.array_equal(np.asarray(J)[tr.ncon :, tr.nz :], -np.eye(rows.m))
+    lo, hi = (np.asarray(b)[tr.nz :] for b in nlp.z_bounds(task))
+    assert np.array_equal(lo[on], rows.lower[on]) and np.all(lo[~on] == -1.0) and np.all(hi > lo)
+
+
+@pytest.fixture(scope="module")
+def post_cell():  # noqa: D103
+    """The 3-joint arm's task past the post, solved by IPOPT with and without collision avoidance (12 nodes)."""
+    problem = TimeOptimalProblem.from_mjcf(ARM3, "key:left", "key:right", nodes=12)
+    col = problem.collision
+    post = [i for i, p in enumerate(col.scene.pairs) if p.name == "forearm/post"]
+    assert col.scene.distances(straight_path(problem), tuple(post)).min() < -0.05  # the straight path hits it
+    ref, free = jaxocp.solve(problem, open_loop=False), jaxocp.solve(problem.replace(collision=False), open_loop=False)
+    assert ref.converged and free.converged and ref.tf > free.tf * 1.01  # going around costs time
+    return problem, ref
+
+
+@pytest.mark.slow
+def test_a_batch_of_ipm_solves_goes_around_the_post(post_cell):
+    """solve_batch with clearance rows (slack equalities in the ipm): every member from its best clear start,
+    the rounds batched, each member converged by the ipm itself and clear along its 1 kHz export; the task IPOPT
+    solved gives its t_f to 1e-7 relative."""
+    problem, ref = post_cell
+    tasks = [problem, problem.replace(q0=[1.0, 0.2, 1.0], qf=[-0.8, 0.4, 0.7])]
+    sols = jaxocp.solve_batch(tasks, batch_mode="map")
+    for sol in sols:
+        assert sol.converged and sol.solver == "ipm", sol.status
+        report = sol.between_nodes["collision"]
+        assert report["within"] and report["starts"][0]["rounds"][-1]["status"] == "converged"
+        excess, pair = _dense_clearance(sol)
+        assert excess >= -TOL_M, (excess, pair)
+    assert abs(sols[0].tf - ref.tf) <= 1e-7 * ref.tf, (sols[0].tf, ref.tf)
+    assert len(sols[1].between_nodes["collision"]["starts"][0]["rounds"]) > 1  # a member went on in rounds
+
+
+@pytest.mark.slow
+@SOLVES
+def test_the_ipm_plans_around_the_post_as_ipopt_does(post_cell):
+    """One ipm solve with the clearance rows: the same collision-free plan as IPOPT (t_f to 1e-7 relative)."""
+    problem, ref = post_cell
+    sol = jaxocp.solve(problem, solver="ipm", open_loop=False)
+    assert sol.converged and sol.solver == "ipm" and sol.between_nodes["collision"]["within"]
+    excess, pair = _dense_clearance(sol)
+    assert excess >= -TOL_M, (excess, pair)
+    assert abs(sol.tf - ref.tf) <= 1e-7 * ref.tf, (sol.tf, ref.tf)
 
 
 def test_a_scene_without_its_arm_is_one_clear_line(tmp_path):
@@ -182,7 +308,7 @@ def test_a_scene_without_its_arm_is_one_clear_line(tmp_path):
         (["--margin", "-0.01"], "--margin must be a finite distance >= 0 m, got -0.01"),
         (["--no-collision", "--margin", "0.01"], "--margin and --stand-in set up collision avoidance"),
         (["--stand-in", "link2_c=0.05,0,0"], "--stand-in must be 'NAME=r,x0,y0,z0,x1,y1,z1' items"),
-        (["--solver", "ipm"], "needs solver 'ipopt'"),
+        (["--solver", "al"], "needs solver 'ipopt' or 'ipm'"),
         (["--mesh-tol", "1e-4"], "--mesh-tol refines on multi-segment meshes"),
     ],
 )

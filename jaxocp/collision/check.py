@@ -38,6 +38,7 @@ def clearance_check(traj, rate_hz: float = RATE_HZ) -> dict:
         "pairs": len(scene.pairs),
         "kept": [scene.pairs[i].name for i in (col.kept or ())],
         "skipped": list(scene.skipped),
+        "fitted": list(scene.fitted),
         "extra_samples": len(col.extra),
     }
     if not scene.pairs:

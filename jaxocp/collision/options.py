@@ -112,6 +112,7 @@ class Collision:
             "pairs": [] if scene is None else [p.name for p in scene.pairs],
             "kept": [] if scene is None or not self.kept else [scene.pairs[i].name for i in self.kept],
             "skipped": [] if scene is None else list(scene.skipped),
+            "fitted": [] if scene is None else list(scene.fitted),
             "stand_ins": sorted(self.stand_ins),
             "extra_samples": len(self.extra),
         }

@@ -9,6 +9,9 @@
    pair that came near but had no rows is kept from then on (the broad phase refreshed), a local minimum of a
    kept pair below its margin becomes an extra sample of the rows, and the task is solved again from the last
    point, up to :data:`MAX_ROUNDS` times, until the dense check passes.
+3. **Batches** (the ipm's :func:`jaxocp.solve_batch`): every member starts from its best ranked start, all share
+   one set of kept pairs (:func:`batch_starts`), and the members whose dense check fails go on in rounds solved
+   as batches too (:func:`batch_rounds`; each member with its own extra samples).
 
 The solve itself is the caller's (``solve_once(problem, warm_start) -> Outcome``), so this module sits below the
 pipeline.
@@ -99,29 +102,32 @@ def ranked_starts(problem) -> list[tuple[str, _Start, float]]:
     return [(label, _guess(problem, mid), clear) for label, mid, clear in order]
 
 
-def _rounds(problem, solve_once, warm):
-    """Solve, check densely, add pairs and samples, until the dense check passes (or :data:`MAX_ROUNDS`)."""
+def _rounds(problem, solve_once, warm, first=None):
+    """Solve, check densely, add pairs and samples, until the dense check passes (or :data:`MAX_ROUNDS`); with
+    ``first``, an outcome of ``problem`` solved already (a batch member's), that is round 0."""
     history = []
     out = None
     for r in range(MAX_ROUNDS):
-        out = solve_once(problem, warm)
-        rep = out.between_nodes.get("collision", {})
-        history.append(
-            {"round": r, "status": out.status, "tf": float(out.tf), "iterations": int(out.iterations),
-             "kept": len(problem.collision.kept or ()), "extra_samples": len(problem.collision.extra),
-             "min_clearance_over_margin_m": rep.get("min_clearance_over_margin_m")}
-        )  # fmt: skip
-        if rep.get("within", True) or out.raw.status.value not in ("converged", "acceptable"):
+        out = first if r == 0 and first is not None else solve_once(problem, warm)
+        history.append(_round_entry(r, problem, out))
+        problem = _tightened(out) if _another_round(out) else None
+        if problem is None:
             break
-        near, extra = dips(out.verdict.trajectory, node_intervals(make_layout(problem)))
-        col = problem.collision
-        new_extra = tuple(sorted(set(col.extra) | set(extra)))
-        new_kept = tuple(sorted(set(col.kept) | set(near)))
-        if new_extra == col.extra and new_kept == col.kept:
-            break
-        problem = problem.replace(collision=col.replace(kept=new_kept, extra=new_extra))
         warm = out
     return out, history
+
+
+def _tightened(out):
+    """The problem of ``out`` with the pairs that came near kept and its dips below a margin as extra samples;
+    None when that adds nothing."""
+    problem = out.problem
+    near, extra = dips(out.verdict.trajectory, node_intervals(make_layout(problem)))
+    col = problem.collision
+    new_extra = tuple(sorted(set(col.extra) | set(extra)))
+    new_kept = tuple(sorted(set(col.kept) | set(near)))
+    if new_extra == col.extra and new_kept == col.kept:
+        return None
+    return problem.replace(collision=col.replace(kept=new_kept, extra=new_extra))
 
 
 def avoid(problem, solve_once, warm_start=None):
@@ -145,9 +151,78 @@ def avoid(problem, solve_once, warm_start=None):
                       "tf": float(out.tf), "rounds": history})  # fmt: skip
         if best is None or _better(out, best):
             best = out
-    rep = dict(best.between_nodes.get("collision", {}), starts=tried)
-    verdict = dataclasses.replace(best.verdict, between_nodes={**best.between_nodes, "collision": rep})
-    return dataclasses.replace(best, verdict=verdict)
+    return _with_starts(best, tried)
+
+
+def _with_starts(out, tried: list[dict]):
+    """``out`` with the starts tried (and their rounds) in its collision report."""
+    rep = dict(out.between_nodes.get("collision", {}), starts=tried)
+    verdict = dataclasses.replace(out.verdict, between_nodes={**out.between_nodes, "collision": rep})
+    return dataclasses.replace(out, verdict=verdict)
+
+
+def _round_entry(r: int, problem, out) -> dict:
+    rep = out.between_nodes.get("collision", {})
+    return {"round": r, "status": out.status, "tf": float(out.tf), "iterations": int(out.iterations),
+            "kept": len(problem.collision.kept or ()), "extra_samples": len(problem.collision.extra),
+            "min_clearance_over_margin_m": rep.get("min_clearance_over_margin_m")}  # fmt: skip
+
+
+def _another_round(out) -> bool:
+    """Whether a solve that converged (or nearly) failed its dense check, so that tighter rows may pass it."""
+    within = out.between_nodes.get("collision", {}).get("within", True)
+    return not within and out.raw.status.value in ("converged", "acceptable")
+
+
+def batch_starts(problems) -> tuple[list, list]:
+    """The members of one batched solve with their starts: each member's best ranked start (label, guess,
+    clearance; see :func:`ranked_starts`) and one set of kept pairs for all, the union of the pairs near any
+    member's straight path or start (members of one compiled batch share their rows; a pair kept for one only
+    adds rows that bound nothing near the others). Returns (problems, starts)."""
+    starts = [ranked_starts(p)[0] for p in problems]
+    near = [p.collision.near(guess.q) for p, (_, guess, _) in zip(problems, starts, strict=True)]
+    return share_pairs(problems, near), starts
+
+
+def share_pairs(problems, more=None) -> list:
+    """``problems`` with one set of kept pairs: the union of theirs (and of ``more``, one tuple per problem)."""
+    kept: set[int] = set()
+    for i, p in enumerate(problems):
+        kept |= set(p.collision.kept) | set(() if more is None else more[i])
+    shared = tuple(sorted(kept))
+    return [p.replace(collision=p.collision.replace(kept=shared)) for p in problems]
+
+
+def batch_rounds(outcomes: list, starts: list, solve_members) -> list:
+    """The batch members' outcomes (their first round, from ``starts``, see :func:`batch_starts`) taken through
+    the rounds together: each round, the members whose dense check failed after a converged solve are solved
+    again as one batch (``solve_members(problems, warm_starts) -> outcomes``) on their tightened rows, until
+    none is left or :data:`MAX_ROUNDS`. Each is reported as :func:`avoid` reports its starts."""
+    current = list(outcomes)
+    history = [[_round_entry(0, o.problem, o)] for o in current]
+    for r in range(1, MAX_ROUNDS):
+        tightened = {i: _tightened(o) for i, o in enumerate(current) if _another_round(o)}
+        todo = [i for i, p in tightened.items() if p is not None]
+        if not todo:
+            break
+        for i, out in zip(todo, solve_members([tightened[i] for i in todo], [current[i] for i in todo]), strict=True):
+            current[i] = out
+            history[i].append(_round_entry(r, out.problem, out))
+    return [
+        _with_starts(
+            out,
+            [
+                {
+                    "start": f"{label} (batch)",
+                    "path_clearance_over_margin_m": clearance,
+                    "status": out.status,
+                    "tf": float(out.tf),
+                    "rounds": h,
+                }
+            ],
+        )  # fmt: skip
+        for out, (label, _, clearance), h in zip(current, starts, history, strict=True)
+    ]
 
 
 def _better(a, b) -> bool:

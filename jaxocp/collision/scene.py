@@ -5,7 +5,8 @@ dropped), every geom's margin is made huge and ``mj_collision`` runs once, so co
 <exclude>``, explicit ``<pair>`` elements, geoms of one body and of parent and child bodies (``filterparent``) and
 static-static pairs are filtered exactly as the simulator filters them. Mesh geoms that could collide but are not
 in the compiled model (their files are absent) are reported as skipped, never treated as free space; a capsule
-stand-in (radius and end points in the body's frame, m) replaces one.
+stand-in (radius and end points in the body's frame, m) replaces one. A mesh whose vertices load is replaced by
+its bounding capsule (:mod:`jaxocp.collision.capsules`), and reported as fitted.
 
 Distances are in m. A pair is "self" (two moving bodies) or "scene" (a moving body and a static one).
 """
@@ -16,6 +17,7 @@ import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from jaxocp.collision.capsules import mesh_capsules
 from jaxocp.dynamics.mjcf_model import apply_changes, compile_spec, lock_joints, parse, strip_assets
 from jaxocp.errors import JaxocpInputError
 
@@ -114,6 +116,8 @@ class CollisionScene:
     pairs: tuple[Pair, ...]
     skipped: tuple[str, ...]
     label: str
+    fitted: tuple[str, ...] = ()
+    """A line per mesh geom replaced by its bounding capsule."""
 
     @functools.cached_property
     def _data(self) -> mujoco.MjData:
@@ -139,6 +143,7 @@ class CollisionScene:
         return {
             "pairs": [{"name": p.name, "kind": p.kind, "supported": p.supported} for p in self.pairs],
             "skipped": list(self.skipped),
+            "fitted": list(self.fitted),
         }
 
 
@@ -155,44 +160,58 @@ def _collides(spec_geom) -> bool:
     return bool(spec_geom.contype or spec_geom.conaffinity)
 
 
-def _apply_stand_ins(spec: mujoco.MjSpec, stand_ins: dict[str, StandIn], label: str) -> list[str]:
-    """Replace the named mesh geoms by capsules; returns the skipped lines of the collidable mesh geoms left."""
-    by_name = {}
-    skipped = []
+def _apply_stand_ins(
+    spec: mujoco.MjSpec, stand_ins: dict[str, StandIn], label: str, path: str
+) -> tuple[list[str], list[str]]:
+    """Replace the collidable mesh geoms by capsules: the user's stand-ins, else bounding capsules of the meshes
+    whose vertices can be loaded (:mod:`jaxocp.collision.capsules`). Returns the skipped lines of the mesh geoms
+    left (their files are absent) and a line per fitted capsule."""
+    by_name, where = {}, {}
     for body in spec.bodies:
         for k, g in enumerate(body.geoms):
             if g.type == mujoco.mjtGeom.mjGEOM_MESH and _collides(g):
                 name = g.name or f"{body.name or 'world'}#{k}"
-                by_name[name] = g
+                by_name[name], where[name] = g, (body.name or "world", k)
     unknown = sorted(set(stand_ins) - set(by_name))
     if unknown:
         raise JaxocpInputError(
             f"{label}: stand-ins name geoms that are not collidable mesh geoms: {unknown}; those are "
             f"{sorted(by_name) or 'none'}"
         )
+    todo = {n: w for n, w in where.items() if n not in stand_ins}
+    fits = mesh_capsules(path, todo) if todo else {}
+    skipped, fitted = [], []
     for name, g in by_name.items():
+        if name not in stand_ins and name not in fits:
+            skipped.append(
+                f"geom {name} (mesh {g.meshname!r}) is not checked: its file is absent and jaxocp computes no "
+                "mesh distances; give it a capsule stand-in (CLI --stand-in NAME=r,x0,y0,z0,x1,y1,z1)"
+            )
+            continue
         if name in stand_ins:
             s = stand_ins[name]
-            g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-            g.meshname = ""
-            g.size = [s.radius_m, 0.0, 0.0]
-            g.fromto = [*s.start, *s.end]
-            g.mass, g.density = 0.0, 0.0
-            if not g.name:
-                g.name = name
         else:
-            skipped.append(
-                f"geom {name} (mesh {g.meshname!r}) is not checked: jaxocp computes no mesh distances; give it a "
-                "capsule stand-in (CLI --stand-in NAME=r,x0,y0,z0,x1,y1,z1)"
+            r, a, b, count = fits[name]
+            s = StandIn(r, tuple(float(v) for v in a), tuple(float(v) for v in b))
+            fitted.append(
+                f"geom {name} (mesh {g.meshname!r}): a bounding capsule of its {count} vertices, radius {r:.4g} m, "
+                f"{float(np.linalg.norm(b - a)):.4g} m long (distances to it are lower bounds of the mesh's)"
             )
-    return skipped
+        g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        g.meshname = ""
+        g.size = [s.radius_m, 0.0, 0.0]
+        g.fromto = [*s.start, *s.end]
+        g.mass, g.density = 0.0, 0.0
+        if not g.name:
+            g.name = name
+    return skipped, fitted
 
 
 @functools.lru_cache(maxsize=32)
 def _scene(path: str, lock: tuple[str, ...], changes: tuple, stand_ins: tuple) -> CollisionScene:
     label = path
     spec = parse(path)
-    skipped = _apply_stand_ins(spec, dict(stand_ins), label)
+    skipped, fitted = _apply_stand_ins(spec, dict(stand_ins), label, path)
     strip_assets(spec, Path(path).parent, label)
     model = compile_spec(spec, label)
     if lock:
@@ -228,7 +247,7 @@ def _scene(path: str, lock: tuple[str, ...], changes: tuple, stand_ins: tuple) -
                 f"pair {pair.name} ({ga.type}-{gb.type}) gets no constraint rows (one geom must be a sphere or "
                 "capsule); it is still checked densely"
             )
-    return CollisionScene(model, tuple(geoms), tuple(pairs), tuple(skipped), label)
+    return CollisionScene(model, tuple(geoms), tuple(pairs), tuple(skipped), label, tuple(fitted))
 
 
 def _mujoco_pairs(model: mujoco.MjModel) -> list[tuple[int, int]]:

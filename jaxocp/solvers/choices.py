@@ -27,6 +27,7 @@ class Solver(abc.ABC):
     """A backend with its options. Class attributes state its capabilities:
 
     * ``inequality_rows``: jerk and control-rate limits (path rows) and multi-segment meshes (free durations);
+    * ``clearance_rows``: collision avoidance (the clearance rows of :mod:`jaxocp.transcription.clearance`);
     * ``batched``: many tasks in one compiled call (:func:`jaxocp.solve_batch`);
     * ``effort_phase_auto``: whether ``effort_phase="auto"`` runs phase 2 for arms of six or more joints;
     * ``effort_tol``: the default relative t_f tolerance of phase 2.
@@ -35,6 +36,7 @@ class Solver(abc.ABC):
     name: ClassVar[str] = ""
     options_type: ClassVar[type] = object
     inequality_rows: ClassVar[bool] = False
+    clearance_rows: ClassVar[bool] = False
     batched: ClassVar[bool] = False
     effort_phase_auto: ClassVar[bool] = True
     effort_tol: ClassVar[float] = phases.EFFORT_PHASE_TOL
@@ -64,10 +66,10 @@ class Solver(abc.ABC):
             )
         if problem.mesh is not None and problem.has_path_limits:
             raise JaxocpInputError("jerk_max and udot_max work on one LGL segment: leave out the mesh")
-        if problem.collision is not None and problem.collision.active and not self.inequality_rows:
+        if problem.collision is not None and problem.collision.active and not self.clearance_rows:
             raise JaxocpInputError(
                 f"collision avoidance (clearance rows for {len(problem.collision.kept)} geom pairs) needs solver "
-                f"'ipopt', got {self.name!r}; pass collision=False (CLI --no-collision) to plan without it"
+                f"'ipopt' or 'ipm', got {self.name!r}; pass collision=False (CLI --no-collision) to plan without it"
             )
         if problem.tf_fixed and not self.inequality_rows:
             raise JaxocpInputError(f"a fixed duration (tf_bounds min = max) needs solver 'ipopt', got {self.name!r}")
@@ -86,9 +88,9 @@ class Solver(abc.ABC):
 
 
 @dataclass(frozen=True)
-class IPOPT(Solver, name="ipopt", options_type=IpoptOptions, inequality_rows=True):
+class IPOPT(Solver, name="ipopt", options_type=IpoptOptions, inequality_rows=True, clearance_rows=True):
     """IPOPT with sparse JAX derivatives (exact gradients, the Hessian by their differences or exactly): the
-    reference; the only backend with inequality rows."""
+    reference; the only backend with every kind of inequality row."""
 
     options: IpoptOptions = field(default_factory=IpoptOptions)
 
@@ -103,8 +105,16 @@ class IPOPT(Solver, name="ipopt", options_type=IpoptOptions, inequality_rows=Tru
 
 
 @dataclass(frozen=True)
-class IPM(Solver, name="ipm", options_type=IPMOptions, batched=True, effort_tol=phases.EFFORT_PHASE_TOL_IPM):
-    """The JAX primal-dual interior point: one compiled function per structure, batched by ``solve_batch``."""
+class IPM(
+    Solver,
+    name="ipm",
+    options_type=IPMOptions,
+    clearance_rows=True,
+    batched=True,
+    effort_tol=phases.EFFORT_PHASE_TOL_IPM,
+):
+    """The JAX primal-dual interior point: one compiled function per structure, batched by ``solve_batch``;
+    clearance rows as slack equalities (:mod:`jaxocp.transcription.slacks`)."""
 
     options: IPMOptions = field(default_factory=IPMOptions)
 

@@ -19,10 +19,9 @@ from __future__ import annotations
 
 import time
 
-from jaxocp._cache.keys import structure_key
 from jaxocp._cache.solves import executable
 from jaxocp._cache.traces import register_types
-from jaxocp.solvers.ipm import IPMOptions, IPMResult, IPMState, make_ipm
+from jaxocp.solvers.ipm import IPMOptions, IPMResult, IPMState, ipm_key, make_ipm
 from jaxocp.transcription import Task, Transcription
 
 import jax
@@ -115,7 +114,7 @@ def run_continuous(
     b = min(slots, n)
     tail = default_tail_slots(b) if tail_slots is None else min(tail_slots, b)
     pieces = _pieces(tr, options)
-    base_key = ("ipm-continuous", structure_key(tr.problem), options)
+    base_key = ipm_key("ipm-continuous", tr, options)
     k = jnp.asarray(round_iters, jnp.int32)
 
     def put(x):
@@ -134,8 +133,8 @@ def run_continuous(
     compile_s = time.perf_counter() - t0
 
     out = {
-        "z": np.zeros((n,) + host[1].shape[1:]),
-        "lam": np.zeros((n,) + host[2].shape[1:]),
+        "z": np.zeros((n,) + main.first_state.z.shape[1:]),  # with the slacks of inequality rows
+        "lam": np.zeros((n,) + main.first_state.lam.shape[1:]),
         "iterations": np.zeros(n, np.int32),
         "code": np.zeros(n, np.int32),
         "kkt_error": np.zeros(n),

@@ -2,6 +2,9 @@
 
     min f(z)  s.t.  c(z) = 0,  l <= z <= u        (every variable is boxed in this NLP)
 
+(inequality rows, the clearance rows of collision avoidance, enter as equalities with boxed slacks:
+:mod:`jaxocp.transcription.slacks`)
+
 IPOPT's design, simplified to fixed shapes so that one compiled solve vmaps over tasks:
 * log barrier on the box bounds, bound multipliers zl, zu, monotone (Fiacco-McCormick) barrier updates
   mu <- max(mu_floor, min(kappa mu, mu^theta)) once the barrier problem is solved to kappa_eps mu, with IPOPT's
@@ -35,7 +38,7 @@ from jaxocp._cache.solves import compile_and_run
 from jaxocp._cache.traces import register_types
 from jaxocp.solvers.result import RawResult, Status
 from jaxocp.transcription import Task, Transcription, task_of
-from jaxocp.transcription.dense import dense_jacobian, jacobian_gram
+from jaxocp.transcription.slacks import SlackNLP
 
 import jax
 import jax.numpy as jnp
@@ -59,15 +62,18 @@ _STATUS = {0: Status.SOLVED, 1: Status.MAX_ITERATIONS, 3: Status.FAILED, 4: Stat
 
 
 def raw_result(tr: Transcription, res, i: int | None, wall_s: float, compile_s: float, counters: dict) -> RawResult:
-    """The RawResult of one member (``i``; None for a single solve) of an :class:`IPMResult`."""
+    """The RawResult of one member (``i``; None for a single solve) of an :class:`IPMResult` (z without the
+    slacks; the defects' multipliers, and every row's where there are inequality rows)."""
     pick = (lambda a: a) if i is None else (lambda a: a[i])
     code = int(pick(res.code))
+    lam = np.asarray(pick(res.lam))
     return RawResult(
         transcription=tr,
         problem=tr.problem,
         solver="ipm",
-        z=np.asarray(pick(res.z)),
-        multipliers=np.asarray(pick(res.lam)),
+        z=np.asarray(pick(res.z))[: tr.nz],
+        multipliers=lam[: tr.ncon],
+        row_multipliers=lam if lam.size > tr.ncon else None,
         status=_STATUS[code],
         message="non-finite",
         iterations=int(pick(res.iterations)),
@@ -221,24 +227,18 @@ class IPMFunctions(NamedTuple):
     solve: Callable
 
 
-# ---- the stages of one iteration (pure functions of the transcription, the options and arrays) ----------------
-def dense_hessian(tr: Transcription, vals: Array) -> Array:
-    """The symmetric Lagrangian Hessian (nz, nz) from its lower-triangle values."""
-    low = jnp.zeros((tr.nz, tr.nz)).at[tr.sparsity.hess_rows, tr.sparsity.hess_cols].add(vals)
-    return low + low.T - jnp.diag(jnp.diag(low))
-
-
-def barrier(tr: Transcription, z: Array, mu: Array, task: Task) -> Array:
+# ---- the stages of one iteration (pure functions of the NLP, the options and arrays; z holds the slacks) -------
+def barrier(nlp: SlackNLP, z: Array, mu: Array, task: Task) -> Array:
     """The barrier objective: t_f (+ effort) - mu sum(log(z - lo) + log(hi - z))."""
-    lo, hi = tr.z_bounds(task)
-    return tr.objective(z, task) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
+    lo, hi = nlp.z_bounds(task)
+    return nlp.objective(z, task) - mu * jnp.sum(jnp.log(z - lo) + jnp.log(hi - z))
 
 
-def kkt_error(tr: Transcription, z, lam, zl, zu, c, J, mu, task: Task) -> Array:
+def kkt_error(nlp: SlackNLP, z, lam, zl, zu, c, J, mu, task: Task) -> Array:
     """IPOPT's scaled optimality error of the barrier problem with parameter mu (mu = 0: of the NLP)."""
-    nz, m = tr.nz, tr.ncon
-    lo, hi = tr.z_bounds(task)
-    rd = tr.objective_grad(z, task) + J.T @ lam - zl + zu
+    nz, m = nlp.nz, nlp.ncon
+    lo, hi = nlp.z_bounds(task)
+    rd = nlp.objective_grad(z, task) + J.T @ lam - zl + zu
     sd = jnp.maximum(S_MAX, (jnp.sum(jnp.abs(lam)) + jnp.sum(zl) + jnp.sum(zu)) / (m + 2 * nz)) / S_MAX
     sc = jnp.maximum(S_MAX, (jnp.sum(zl) + jnp.sum(zu)) / (2 * nz)) / S_MAX
     comp = jnp.maximum(jnp.max(jnp.abs((z - lo) * zl - mu)), jnp.max(jnp.abs((hi - z) * zu - mu)))
@@ -367,11 +367,11 @@ class _Search(NamedTuple):
     theta_min: Array
 
 
-def filter_judge(tr: Transcription, o: IPMOptions, s: _Search, task: Task, zt: Array, a: Array):
+def filter_judge(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, zt: Array, a: Array):
     """Whether the trial point zt (step size a) is acceptable to the filter (Waechter & Biegler 2006):
     (accepted, f-type step, its defects, its violation)."""
-    ct = tr.constraints(zt, task)
-    theta_t, phi_t = jnp.sum(jnp.abs(ct)), barrier(tr, zt, s.mu, task)
+    ct = nlp.constraints(zt, task)
+    theta_t, phi_t = jnp.sum(jnp.abs(ct)), barrier(nlp, zt, s.mu, task)
     finite = jnp.isfinite(theta_t) & jnp.isfinite(phi_t)
     in_filter = jnp.any((theta_t >= s.filt[:, 0]) & ~_le(phi_t, s.filt[:, 1], s.filt[:, 1]))
     switching = (s.dphi < 0) & (a * (-s.dphi) ** S_PHI > s.theta0**S_THETA) & (s.theta0 <= s.theta_min)
@@ -381,12 +381,12 @@ def filter_judge(tr: Transcription, o: IPMOptions, s: _Search, task: Task, zt: A
     return ok, switching & armijo, ct, theta_t
 
 
-def filter_line_search(tr, o: IPMOptions, s: _Search, task: Task, ksolve, can_search, a0, k0, tiny):
+def filter_line_search(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, ksolve, can_search, a0, k0, tiny):
     """Backtracking from a0 along dz until the filter accepts a trial (or ``max_backtracks``, or the per-call
     ``batch_trials`` budget), with a second-order correction of a rejected first trial (Maratos effect).
     Returns (a, trials made in the search, accepted, the accepted point, f-type, trial points evaluated)."""
-    nz = tr.nz
-    lo, hi = tr.z_bounds(task)
+    nz = nlp.nz
+    lo, hi = nlp.z_bounds(task)
     trial_cap = o.batch_trials if o.batch_trials > 0 else 1 << 30
 
     def cond(c):
@@ -395,14 +395,14 @@ def filter_line_search(tr, o: IPMOptions, s: _Search, task: Task, ksolve, can_se
     def body(c):
         a, k, _, _, _, n_trials = c
         zt = s.z + a * s.dz
-        ok, f_type, ct, theta_t = filter_judge(tr, o, s, task, zt, a)
+        ok, f_type, ct, theta_t = filter_judge(nlp, o, s, task, zt, a)
 
         # second-order correction on a rejected first trial (Maratos effect); computed only when it can be
         # used (under vmap the cond becomes a select, with lax.map it skips the extra KKT solve)
         def soc(_):
             zs = zt + ksolve(-jnp.concatenate([jnp.zeros(nz), ct]))[:nz]
             inside = jnp.all(zs - lo >= (1 - s.tau) * s.dl) & jnp.all(hi - zs >= (1 - s.tau) * s.du)
-            ok_s, f_type_s, _, _ = filter_judge(tr, o, s, task, zs, a)
+            ok_s, f_type_s, _, _ = filter_judge(nlp, o, s, task, zs, a)
             return zs, inside & ok_s, f_type_s
 
         try_soc = (k == 0) & (~ok) & (theta_t >= s.theta0)
@@ -421,37 +421,37 @@ def filter_line_search(tr, o: IPMOptions, s: _Search, task: Task, ksolve, can_se
     return jax.lax.while_loop(cond, body, (a0, k0, tiny, s.z + a0 * s.dz, tiny, 0))
 
 
-def step(tr: Transcription, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
+def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     """One call: a whole iteration, or (with ``batch_factorizations`` / ``batch_trials`` set) the part of
     one that fits the per-call budget; a member whose inertia correction or line search is not done
     yet keeps it in ``phase`` and resumes at the next call from the same point (same z, so the same
     derivatives), so its iterates, iteration count and result do not depend on the budget."""
     z, lam, zl, zu = state.z, state.lam, state.zl, state.zu
     fresh, resumed_inertia, searching = state.phase == 0, state.phase == 1, state.phase == 2
-    lo, hi = tr.z_bounds(task)
-    d = tr.derivatives(z, lam, task, o.hessian)
-    c, J = d.c, dense_jacobian(tr, d.jac)
-    err0 = kkt_error(tr, z, lam, zl, zu, c, J, 0.0, task)
+    lo, hi = nlp.z_bounds(task)
+    k = nlp.kkt(z, lam, task, o.hessian)
+    c, J = k.c, k.J
+    err0 = kkt_error(nlp, z, lam, zl, zu, c, J, 0.0, task)
     done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)
     cmax0 = jnp.max(jnp.abs(c))
     better = err0 < state.best_err
     improved = cmax0 < STALL_IMPROVEMENT * state.theta_best
 
     # barrier update (possibly several at once, as IPOPT does), at the start of an iteration only
-    mu = barrier_update(o, state.mu, lambda mu_: kkt_error(tr, z, lam, zl, zu, c, J, mu_, task), fresh)
+    mu = barrier_update(o, state.mu, lambda mu_: kkt_error(nlp, z, lam, zl, zu, c, J, mu_, task), fresh)
     mu_changed = mu != state.mu
     filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
 
     dl, du = z - lo, hi - z
     sigma = zl / dl + zu / du
-    W = dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
-    g = tr.objective_grad(z, task)
+    W = k.W
+    g = nlp.objective_grad(z, task)
     rz = g + J.T @ lam - mu / dl + mu / du
     L, ok, d_next, k_att, factorizations = inertia_correction(
         o,
         W,
         sigma,
-        jacobian_gram(tr, d.jac),
+        k.JtJ,
         state.delta_w,
         jnp.where(resumed_inertia, state.delta_try, 0.0),
         jnp.where(resumed_inertia, state.inertia_k, -1),
@@ -472,7 +472,7 @@ def step(tr: Transcription, o: IPMOptions, state: IPMState, task: Task) -> IPMSt
 
     # ---- filter line search (Waechter & Biegler 2006) on (theta = |c|_1, phi = barrier objective) ----
     theta0 = jnp.sum(jnp.abs(c))
-    phi0 = barrier(tr, z, mu, task)
+    phi0 = barrier(nlp, z, mu, task)
     dphi = jnp.dot(g - mu / dl + mu / du, dz)
     theta_max = THETA_MAX_FACT * jnp.maximum(1.0, state.theta_init)
     theta_min = THETA_MIN_FACT * jnp.maximum(1.0, state.theta_init)
@@ -482,7 +482,9 @@ def step(tr: Transcription, o: IPMOptions, state: IPMState, task: Task) -> IPMSt
     tiny = (~searching) & (jnp.max(jnp.abs(dz) / (1.0 + jnp.abs(z))) < TINY_STEP_TOL)
     a0 = jnp.where(searching, state.ls_a, a_max)
     k0 = jnp.where(searching, state.ls_k, jnp.where(tiny, o.max_backtracks, 0))
-    a, k_ls, accepted, z_new, f_type, trials = filter_line_search(tr, o, search, task, ksolve, can_search, a0, k0, tiny)
+    a, k_ls, accepted, z_new, f_type, trials = filter_line_search(
+        nlp, o, search, task, ksolve, can_search, a0, k0, tiny
+    )
     complete = can_search & (accepted | (k_ls >= o.max_backtracks))
     outcome = _Iteration(
         err0=err0,
@@ -510,7 +512,7 @@ def step(tr: Transcription, o: IPMOptions, state: IPMState, task: Task) -> IPMSt
         trials=trials,
         complete=complete,
     )
-    return accept(tr, o, state, task, search, outcome)
+    return accept(nlp, o, state, task, search, outcome)
 
 
 class _Iteration(NamedTuple):
@@ -542,11 +544,11 @@ class _Iteration(NamedTuple):
     complete: Array  # the iteration ended in this call
 
 
-def accept(tr: Transcription, o: IPMOptions, state: IPMState, task: Task, s: _Search, it: _Iteration) -> IPMState:
+def accept(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task, s: _Search, it: _Iteration) -> IPMState:
     """The state after one call of :func:`step`: the new iterate (a complete iteration), the pending one (an
     inertia correction or line search to resume) or the old one (converged, only its status changes)."""
     z, lam, zl, zu, mu = state.z, state.lam, state.zl, state.zu, s.mu
-    lo, hi = tr.z_bounds(task)
+    lo, hi = nlp.z_bounds(task)
     # no acceptable step (IPOPT would enter restoration): take the smallest trial step and go on
     z_new = jnp.where(it.accepted, it.z_new, z + it.a * it.dz)
     # augment the filter after steps that were not f-type
@@ -607,19 +609,20 @@ def accept(tr: Transcription, o: IPMOptions, state: IPMState, task: Task, s: _Se
     return jax.tree.map(lambda x, y, w: jnp.where(it.done, x, jnp.where(it.complete, y, w)), kept, new, pending)
 
 
-def converged(tr: Transcription, o: IPMOptions, state: IPMState, task: Task):
+def converged(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task):
     """(converged at ``tol``, the KKT error, acceptable: the error or the best seen within ``acceptable_tol``)."""
-    c, jac = tr.first_derivatives(state.z, task)
-    J = dense_jacobian(tr, jac)
-    err = kkt_error(tr, state.z, state.lam, state.zl, state.zu, c, J, 0.0, task)
+    c, J = nlp.first(state.z, task)
+    err = kkt_error(nlp, state.z, state.lam, state.zl, state.zu, c, J, 0.0, task)
     cmax = jnp.max(jnp.abs(c))
     acceptable = jnp.minimum(err, state.best_err) <= o.acceptable_tol
     return (err <= o.tol) & (cmax <= o.constr_tol), err, acceptable
 
 
-def init(tr: Transcription, o: IPMOptions, task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMState:
-    """Start point; a warm start passes mu0 < mu_init: smaller bound push, centred bound multipliers."""
-    lo, hi = tr.z_bounds(task)
+def init(nlp: SlackNLP, o: IPMOptions, task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMState:
+    """Start point; a warm start passes mu0 < mu_init: smaller bound push, centred bound multipliers. z0 and
+    lam0 may leave out the slacks and the inequality rows' multipliers (:meth:`SlackNLP.extend`)."""
+    z0, lam0 = nlp.extend(z0, task), nlp.extend_multipliers(lam0)
+    lo, hi = nlp.z_bounds(task)
     width = hi - lo
     warm = mu0 < o.mu_init
     bp = o.bound_push * jnp.minimum(1.0, mu0 / o.mu_init)
@@ -636,7 +639,7 @@ def init(tr: Transcription, o: IPMOptions, task: Task, z0: Array, lam0: Array, m
         it=jnp.asarray(0),
         code=jnp.asarray(-1),
         filt=jnp.full((o.filter_size, 2), jnp.inf),
-        theta_init=jnp.sum(jnp.abs(tr.constraints(z, task))),
+        theta_init=jnp.sum(jnp.abs(nlp.constraints(z, task))),
         best_err=jnp.asarray(jnp.inf),
         best_z=z,
         best_lam=lam0,
@@ -659,9 +662,9 @@ def running(o: IPMOptions, s: IPMState) -> Array:
     return (s.code < 0) & (s.it < o.max_iter)
 
 
-def finish(tr: Transcription, o: IPMOptions, s: IPMState, task: Task) -> IPMResult:
+def finish(nlp: SlackNLP, o: IPMOptions, s: IPMState, task: Task) -> IPMResult:
     """The result of a stopped run; an "acceptable" run returns its best iterate."""
-    done, err, acceptable = converged(tr, o, s, task)
+    done, err, acceptable = converged(nlp, o, s, task)
     code = jnp.where(done, 0, jnp.where(s.code < 0, jnp.where(acceptable, 4, 1), s.code))
     best = (code == 4) & (s.best_err < err)
     return IPMResult(  # in field order: z, lam, iterations, code, kkt_error, mu, factorizations, trials
@@ -680,22 +683,23 @@ def make_ipm(tr: Transcription, options: IPMOptions | None = None) -> IPMFunctio
     """The interior point for ``tr`` as an :class:`IPMFunctions` of pure functions (to jit and vmap).
 
     The effort weight and the t_f bounds come from the (traced) task: the node Hessian values carry the dynamics
-    only and the objective's diagonal is added from the task."""
+    only and the objective's diagonal is added from the task. With clearance rows the task carries their samples
+    (:func:`ipm_task`) and the iterates hold the slacks after z (:class:`SlackNLP`)."""
     o = options or IPMOptions()
-    tr = dataclasses.replace(tr, effort_weight=0.0)
+    nlp = SlackNLP(dataclasses.replace(tr, effort_weight=0.0))
 
     def solve(task: Task, z0: Array, lam0: Array, mu0: Array) -> IPMResult:
         state = jax.lax.while_loop(
-            functools.partial(running, o), lambda s: step(tr, o, s, task), init(tr, o, task, z0, lam0, mu0)
+            functools.partial(running, o), lambda s: step(nlp, o, s, task), init(nlp, o, task, z0, lam0, mu0)
         )
-        return finish(tr, o, state, task)
+        return finish(nlp, o, state, task)
 
     return IPMFunctions(
-        init=functools.partial(init, tr, o),
-        step=functools.partial(step, tr, o),
+        init=functools.partial(init, nlp, o),
+        step=functools.partial(step, nlp, o),
         running=functools.partial(running, o),
-        finish=functools.partial(finish, tr, o),
-        converged=functools.partial(converged, tr, o),
+        finish=functools.partial(finish, nlp, o),
+        converged=functools.partial(converged, nlp, o),
         solve=solve,
     )
 
@@ -712,11 +716,24 @@ def run_ipm(
     ``options.warm_mu``; otherwise at ``options.mu_init``.
     """
     options = options or IPMOptions()
-    task = task_of(tr.problem)
+    task = ipm_task(tr, tr.problem)
     mu0 = jnp.float64(options.mu_init if lam0 is None else options.warm_mu)
     z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)
     lam0 = jnp.zeros(tr.ncon) if lam0 is None else jnp.asarray(lam0)
     res, compile_s, wall_s = compile_and_run(
-        ("ipm", structure_key(tr.problem), options), lambda: make_ipm(tr, options).solve, task, z0, lam0, mu0
+        ipm_key("ipm", tr, options), lambda: make_ipm(tr, options).solve, task, z0, lam0, mu0
     )
     return raw_result(tr, res, None, wall_s, compile_s, {})
+
+
+def ipm_task(tr: Transcription, problem) -> Task:
+    """The traced task of ``problem`` on ``tr``, with the samples of ``tr``'s clearance rows where it has them."""
+    task = task_of(problem)
+    return task if tr.clearance is None else task._replace(clearance=tr.clearance.data())
+
+
+def ipm_key(kind: str, tr: Transcription, options: IPMOptions, *rest) -> tuple:
+    """The key of ``tr``'s compiled ipm of ``kind`` ("ipm", "ipm-batch", ...): its structure, the options,
+    ``rest`` (batch mode and devices) and the clearance rows' signature where it has them."""
+    rows = () if tr.clearance is None else (tr.clearance.signature,)
+    return (kind, structure_key(tr.problem), options, *rest, *rows)

@@ -5,16 +5,16 @@ from __future__ import annotations
 
 import dataclasses
 
-from jaxocp._cache.keys import structure_key
 from jaxocp._cache.solves import compile_and_run
 from jaxocp.dynamics.base import pad_to_multiple
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers import batching
 from jaxocp.solvers.continuous import run_continuous
-from jaxocp.solvers.ipm import IPMOptions, IPMResult, make_ipm, raw_result
+from jaxocp.solvers.ipm import IPMOptions, IPMResult, ipm_key, make_ipm, raw_result
 from jaxocp.solvers.result import RawResult
-from jaxocp.transcription import Task, Transcription, build, tasks_of
+from jaxocp.transcription import Task, Transcription, build, task_of, tasks_of
+from jaxocp.transcription.clearance import build_clearance_rows
 
 import jax
 import jax.numpy as jnp
@@ -24,8 +24,42 @@ Array = jax.Array
 
 
 def same_structure(a: TimeOptimalProblem, b: TimeOptimalProblem) -> bool:
-    """Whether two problems share one compiled solve (same model, nodes and bounds; tasks may differ)."""
-    return a.dynamics is b.dynamics and a.nodes == b.nodes and a.bounds_key == b.bounds_key
+    """Whether two problems share one compiled solve (same model, nodes and bounds, the same kept geom pairs
+    and stand-ins where they avoid collisions; tasks, margins and clearance samples may differ)."""
+    return (
+        a.dynamics is b.dynamics
+        and a.nodes == b.nodes
+        and a.bounds_key == b.bounds_key
+        and _clearance_key(a) == _clearance_key(b)
+    )
+
+
+def _clearance_key(p: TimeOptimalProblem):
+    col = p.collision
+    if col is None or not col.active:
+        return None
+    return col.kept, col.settings()["stand_ins"]
+
+
+def member_tasks(tr: Transcription, problems: list[TimeOptimalProblem]) -> tuple[Transcription, Task]:
+    """The stacked tasks of ``problems`` on ``tr``; with clearance rows each member's own samples, all padded to
+    one sample count (members with the same samples and margins share one build). Returns the transcription
+    with that count and the tasks."""
+    if tr.clearance is None:
+        return tr, tasks_of(problems)
+
+    def sample_key(p):
+        return p.collision.extra, tuple(p.collision.margin_of(p.collision.scene.pairs[i]) for i in p.collision.kept)
+
+    distinct = {sample_key(p): p for p in problems}
+    count = max(len(build_clearance_rows(dataclasses.replace(tr, problem=p)).samples) for p in distinct.values())
+    data = {
+        k: build_clearance_rows(dataclasses.replace(tr, problem=p), samples_at_least=count).data()
+        for k, p in distinct.items()
+    }
+    tr = dataclasses.replace(tr, clearance=build_clearance_rows(tr, samples_at_least=count))
+    tasks = [task_of(p)._replace(clearance=data[sample_key(p)]) for p in problems]
+    return tr, jax.tree.map(lambda *xs: jnp.stack(xs), *tasks)
 
 
 def run_ipm_batch(
@@ -67,7 +101,7 @@ def run_ipm_batch(
         return res, compile_s, wall_s, {"devices": 1, "batch_mode": mode, **info}
     args, size = pad_to_multiple(args, len(devs))
     args = batching.place(args, devs)
-    key = ("ipm-batch", structure_key(tr.problem), options, mode, tuple(d.id for d in devs))
+    key = ipm_key("ipm-batch", tr, options, mode, tuple(d.id for d in devs))
     res, compile_s, wall_s = compile_and_run(
         key, lambda: batching.sharded(batching.batched(make_ipm(tr, options).solve, mode), devs), *args
     )
@@ -96,11 +130,11 @@ def run_ipm_members(
     for i, p in enumerate(problems):
         if not same_structure(first, p):
             raise JaxocpInputError(
-                f"problems[{i}] differs from problems[0] in model, nodes or bounds; a batch "
-                "shares them (only q0, qf, qd0, qdf, load_kg, tf_guess, tf_bounds and effort_weight may vary)"
+                f"problems[{i}] differs from problems[0] in model, nodes, bounds or kept geom pairs; a batch "
+                "shares them (only q0, qf, qd0, qdf, load_kg, tf_guess, tf_bounds, effort_weight and collision "
+                "margins may vary)"
             )
-    tr = build(first)
-    tasks = tasks_of(problems)
+    tr, tasks = member_tasks(build(first), problems)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
     res, compile_s, wall_s, how = run_ipm_batch(tr, tasks, z0, options, devices, batch_mode, lam0, slots)
     res = jax.device_get(res)

@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
+from jaxocp._cache.traces import register_types
 from jaxocp.collision.distance import pair_distance_fn
 from jaxocp.lgl import LGL
 from jaxocp.transcription.layout import Layout, Task
@@ -39,6 +41,37 @@ the margin to its tolerance (1e-6 m)."""
 INACTIVE = -1e20
 """Lower bound of a padding row (IPOPT reads <= -1e19 as no bound)."""
 
+Array = jax.Array
+
+
+class ClearanceData(NamedTuple):
+    """The samples of the clearance rows as arrays, for a solver that traces the rows (the ipm takes them in its
+    :class:`~jaxocp.transcription.layout.Task`, so rounds that add samples within one bucket, and batch members
+    with samples of their own, share one executable). J samples (padding included), P kept pairs, L = 4 nq + 1
+    local values."""
+
+    s: Array
+    """(J,) position of each sample in its node interval, in [0, 1]."""
+    a: Array
+    """(J,) first node of the sample's interval."""
+    b: Array
+    """(J,) second node."""
+    seg: Array
+    """(J,) segment of the interval."""
+    h_factor: Array
+    """(J,) dtau / 2 of the interval: its duration h = T h_factor (s)."""
+    cols: Array
+    """(J, L) column in z of each local value, -1 where it is fixed (a boundary state)."""
+    scales: Array
+    """(J, L) d(local value) / d(z column)."""
+    active: Array
+    """(J,) 1 for a sample, 0 for padding."""
+    lower: Array
+    """(J, P) margin + :data:`SLACK_M` (m) of every row (the margin where padding)."""
+
+
+register_types(ClearanceData)
+
 
 def hermite_basis(s):
     """H00, H01, H10, H11 of the cubic Hermite interpolant at s in [0, 1]."""
@@ -54,8 +87,9 @@ def _local_functions(scene, pairs: tuple[int, ...], nq: int):
     basis, dq/dv = [H00 I, H01 I, h H10 I, h H11 I, H10 qd_k + H11 qd_k+1], and the only second derivatives of q(v)
     are d2q / dh dqd_k = H10 I and d2q / dh dqd_k+1 = H11 I.
     """
-    dist = pair_distance_fn(scene, pairs)
-    eye = jnp.eye(nq)
+    with jax.ensure_compile_time_eval():  # constants, also when first called inside a trace (the ipm's)
+        dist = pair_distance_fn(scene, pairs)
+        eye = jnp.eye(nq)
 
     def q_and_dq(v, s):
         qa, qb, va, vb, h = v[:nq], v[nq : 2 * nq], v[2 * nq : 3 * nq], v[3 * nq : 4 * nq], v[4 * nq]
@@ -171,6 +205,61 @@ class ClearanceRows:
         J = np.asarray(self._fns()[1](jnp.asarray(self.local_values(z, task)), jnp.asarray(self.samples[:, 1])))
         return (J * self.scales[:, None, :])[self.jac_mask]
 
+    # ---- the same rows traced, as dense arrays (the ipm), from the samples in ClearanceData ------------------
+    @property
+    def signature(self) -> tuple:
+        """What the traced rows' executables depend on besides the sample data: the kept pairs (by name), the
+        stand-in capsules and the number of samples."""
+        col = self.tr.problem.collision
+        stand = sorted((k, tuple(v)) for k, v in col.settings()["stand_ins"].items())
+        return ("clearance", tuple(self.scene.pairs[i].name for i in self.pairs), tuple(stand), len(self.samples))
+
+    def data(self) -> ClearanceData:
+        """This transcription's samples as :class:`ClearanceData` (the task field a traced solve takes)."""
+        f64 = jnp.float64
+        return ClearanceData(
+            jnp.asarray(self.samples[:, 1], f64),
+            jnp.asarray(self.a),
+            jnp.asarray(self.b),
+            jnp.asarray(self.seg),
+            jnp.asarray(self.h_factor, f64),
+            jnp.asarray(self.cols),
+            jnp.asarray(self.scales, f64),
+            jnp.asarray(self.active, f64),
+            jnp.asarray(np.where(self.active[:, None], self.lower.reshape(-1, self.P), self.margins[None]), f64),
+        )
+
+    def traced_local_values(self, z: Array, task: Task) -> Array:
+        """:meth:`local_values` in JAX, from ``task.clearance``."""
+        d, nq = task.clearance, self.tr.problem.dynamics.nq
+        _, X, _ = self.tr.unpack(z, task)
+        h = self.tr.durations(z)[d.seg] * d.h_factor
+        return jnp.concatenate([X[d.a, :nq], X[d.b, :nq], X[d.a, nq:], X[d.b, nq:], h[:, None]], axis=1)
+
+    def traced_values(self, z: Array, task: Task) -> Array:
+        """Distances (J P,) in m of the kept pairs at the samples (0 on padding rows)."""
+        d = task.clearance
+        return (self._fns()[0](self.traced_local_values(z, task), d.s) * d.active[:, None]).ravel()
+
+    def traced_jacobian(self, z: Array, task: Task, nz: int) -> Array:
+        """The rows' Jacobian as a dense (J P, nz) array."""
+        d = task.clearance
+        J = self._fns()[1](self.traced_local_values(z, task), d.s)  # (J, P, L)
+        mask = (d.cols >= 0) * d.active[:, None]
+        vals = J * (d.scales * mask)[:, None, :]
+        rows = jnp.arange(J.shape[0] * J.shape[1]).reshape(J.shape[0], J.shape[1], 1)
+        cols = jnp.where(d.cols >= 0, d.cols, 0)[:, None, :]
+        return jnp.zeros((rows.size, nz)).at[rows, cols].add(vals)
+
+    def traced_hessian(self, z: Array, lam: Array, task: Task, nz: int) -> Array:
+        """sum_i lam_i times the Hessian of row i, as a dense symmetric (nz, nz) array (lam (J P,))."""
+        d = task.clearance
+        lam = lam.reshape(-1, self.P) * d.active[:, None]
+        H = self._fns()[2](self.traced_local_values(z, task), d.s, lam)  # (J, L, L)
+        w = d.scales * (d.cols >= 0)
+        cols = jnp.where(d.cols >= 0, d.cols, 0)
+        return jnp.zeros((nz, nz)).at[cols[:, :, None], cols[:, None, :]].add(H * w[:, :, None] * w[:, None, :])
+
     def hessian_values(self, z: np.ndarray, lam: np.ndarray, task: Task) -> np.ndarray:
         lam = np.asarray(lam, dtype=np.float64).reshape(-1, self.P) * self.active[:, None]
         H = np.asarray(
@@ -181,9 +270,10 @@ class ClearanceRows:
         return np.bincount(self.hess_map[keep], weights=H[keep], minlength=self.hess_rows.size)
 
 
-def build_clearance_rows(tr: Layout, extra=()) -> ClearanceRows | None:
+def build_clearance_rows(tr: Layout, extra=(), samples_at_least: int = 0) -> ClearanceRows | None:
     """The clearance rows of ``tr``'s problem (its kept pairs at the standard samples and the ``extra`` (interval,
-    s) samples), or None when the problem keeps no pair."""
+    s) samples, padded to a multiple of :data:`SAMPLE_BUCKET` and to at least ``samples_at_least``, as batch
+    members that share one executable need), or None when the problem keeps no pair."""
     col = getattr(tr.problem, "collision", None)
     if col is None or not col.kept:
         return None
@@ -193,7 +283,7 @@ def build_clearance_rows(tr: Layout, extra=()) -> ClearanceRows | None:
     intervals = node_intervals(tr)
     samples = sorted(set(base_samples(tr)) | {(int(k), float(s)) for k, s in (*col.extra, *extra)})
     count = len(samples)
-    total = -(-count // SAMPLE_BUCKET) * SAMPLE_BUCKET
+    total = -(-max(count, samples_at_least) // SAMPLE_BUCKET) * SAMPLE_BUCKET
     samples = np.array(samples + [samples[-1]] * (total - count), dtype=np.float64)
     active = np.arange(total) < count
     k = samples[:, 0].astype(int)

@@ -1,5 +1,6 @@
-"""Dense forms of the defect Jacobian for dense KKT solvers (the JAX interior point): J = A + N with A, D's
-off-diagonal part, constant, and N the t_f column and the node blocks; J^T J from that structure."""
+"""Dense forms of the defect Jacobian and the Lagrangian Hessian for dense KKT solvers (the JAX interior point):
+J = A + N with A, D's off-diagonal part, constant, and N the t_f column and the node blocks; J^T J from that
+structure; the Hessian scattered from its lower triangle."""
 
 from __future__ import annotations
 
@@ -82,3 +83,9 @@ def jacobian_gram(tr: Transcription, b: JacobianBlocks) -> Array:
     G = G.at[lay["xx_at"]].add(jnp.einsum("ija,ijb->iab", b.x_blocks, b.x_blocks))
     G = G.at[lay["xu_at"]].add(xu).at[lay["xu_at"][::-1]].add(xu)
     return G.at[lay["uu_at"]].add(jnp.einsum("kja,kjb->kab", b.u_blocks, b.u_blocks))
+
+
+def dense_hessian(tr: Transcription, vals: Array) -> Array:
+    """The symmetric Lagrangian Hessian (nz, nz) from its lower-triangle values at (hess_rows, hess_cols)."""
+    low = jnp.zeros((tr.nz, tr.nz)).at[tr.sparsity.hess_rows, tr.sparsity.hess_cols].add(vals)
+    return low + low.T - jnp.diag(jnp.diag(low))

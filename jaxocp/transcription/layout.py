@@ -35,13 +35,16 @@ TF_SCALE = 0.1
 class Task(NamedTuple):
     """Traced task data: start and goal states (nx,) in rad, rad/s, the payload mass (kg), the t_f bounds (2,)
     in s and the effort weight (s). Compiled solves take these as arguments, so tasks that differ only in them
-    share one executable."""
+    share one executable. ``clearance``: the clearance rows' samples
+    (:class:`~jaxocp.transcription.clearance.ClearanceData`) where a solver traces those rows (the ipm), else
+    None (no leaves)."""
 
     x0: Array
     xf: Array
     load_kg: Array
     tf_bounds: Array
     effort_weight: Array
+    clearance: object = None
 
 
 register_types(Task)
