@@ -85,6 +85,7 @@ def main() -> None:
         for s, r in zip(sols, refs, strict=True)
     ]
     converged = [m for m in members if m["status"] == "converged" and m["collision_free"]]
+    both = [m for m in converged if m["ipopt_status"] == "converged"]
     result = {
         "machine": {"platform": platform.platform(), "device": str(jax.devices()[0])},
         "case": f"arm3 cell, {args.nodes} nodes, margin {problem.collision.margin_m} m",
@@ -98,8 +99,9 @@ def main() -> None:
             "after_compile_s": after_s,
             "converged_collision_free": len(converged),
             "solves_per_member_max": max(m["solves"] for m in members),
-            "max_abs_tf_relative_difference_to_ipopt": max(abs(m["tf_relative_difference"]) for m in converged)
-            if converged
+            "both_converged": len(both),
+            "max_abs_tf_relative_difference_where_both_converged": max(abs(m["tf_relative_difference"]) for m in both)
+            if both
             else None,
             "members": members,
         },

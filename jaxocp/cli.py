@@ -129,11 +129,6 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             raise JaxocpInputError(f"--mesh-tol needs --solver ipopt (free segment durations), got {args.solver!r}")
         if args.sensitivity:
             raise JaxocpInputError("--sensitivity works on one LGL segment: leave out --mesh-tol")
-        if problem.collision is not None and problem.collision.active:
-            raise JaxocpInputError(
-                "--mesh-tol refines on multi-segment meshes, and collision avoidance works on one segment per leg: "
-                "give more --nodes, or --no-collision"
-            )
     servos = [a for a in problem.dynamics.actuators if a.replaced]
     if servos:
         listed = ", ".join(f"{a.name} [{a.u_bounds[0]:g}, {a.u_bounds[1]:g}]" for a in servos)

@@ -34,15 +34,20 @@ __all__ = ["SOLVERS", "replan", "solve", "solve_batch", "solve_outcome", "warm_s
 
 def warm_start_point(tr: Transcription, previous) -> np.ndarray:
     """z for ``tr`` from an earlier solution (or judged result): its t_f, and its q, qd, u interpolated to the
-    new LGL nodes.
+    new LGL nodes (on the same multi-segment mesh: its nodes and segment durations as they are).
 
     The boundary states always come from ``tr``'s problem, so a solution of a nearby task also serves.
     """
+    durations = None
     if previous.problem.node_mesh.segments == 1:
         tau_old = 2.0 * previous.t / previous.tf - 1.0
         x_old = np.concatenate([previous.q, previous.qd], axis=1)
         X = interpolate(tau_old, x_old, tr.mesh.tau)
         U = interpolate(tau_old, previous.u, tr.mesh.tau)
+    elif previous.problem.node_mesh.points == tr.mesh.points:  # the same mesh: its nodes and durations as they are
+        X, U = np.concatenate([previous.q, previous.qd], axis=1), np.array(previous.u)
+        slices = tr.mesh.slices()
+        durations = np.array([previous.t[sl.stop - 1] - previous.t[sl.start] for sl in slices])
     else:  # the earlier mesh's polynomials at the new nodes, placed by the new mesh's fractions
         v = previous.interpolate(0.5 * (tr.mesh.tau + 1.0) * previous.tf)
         X, U = np.concatenate([v["q"], v["qd"]], axis=1), v["u"]
@@ -50,7 +55,7 @@ def warm_start_point(tr: Transcription, previous) -> np.ndarray:
     X = np.clip(X, prob.x_lower, prob.x_upper)
     U = np.clip(U, prob.u_lower, prob.u_upper)
     X[0], X[-1] = prob.x0, prob.xf
-    return tr.pack(float(np.clip(previous.tf, *prob.tf_bounds)), X, U)
+    return tr.pack(float(np.clip(previous.tf, *prob.tf_bounds)), X, U, durations)
 
 
 def solve(

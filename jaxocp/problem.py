@@ -320,16 +320,6 @@ class TimeOptimalProblem:
 
         col = resolve(self.collision, self)
         object.__setattr__(self, "collision", col)
-        if col is not None and col.active:
-            if self.has_path_limits:
-                raise JaxocpInputError(
-                    "collision avoidance holds the Hermite export apart from obstacles: leave jerk_max and udot_max "
-                    "out (or collision=False)"
-                )
-            if self.mesh is not None and not self.via:
-                raise JaxocpInputError(
-                    "collision avoidance works on one LGL segment per leg: leave the mesh out (or collision=False)"
-                )
 
     def _check_via(self) -> None:
         """Validate the waypoints and give the task its legs' mesh (one segment of ``nodes`` points per leg)."""

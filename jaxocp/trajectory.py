@@ -86,6 +86,13 @@ def hermite(t_nodes: np.ndarray, q: np.ndarray, qd: np.ndarray, t: np.ndarray) -
     return pos, vel
 
 
+def default_interp(problem: TimeOptimalProblem) -> str:
+    """The interpolation a plan of ``problem`` exports with by default (see :func:`export_interp`)."""
+    if problem.has_path_limits:
+        return "lgl"
+    return "hermite" if problem.mesh is None or problem.via else "lgl_clamped"
+
+
 def export_interp(sol, interp: str = "auto") -> str:
     """The interpolation an export uses: "auto" is the smooth LGL polynomial for a jerk- or rate-limited plan
     (the limits hold on it between the nodes, see :mod:`jaxocp.transcription.paths`), the segments' polynomials
@@ -93,9 +100,7 @@ def export_interp(sol, interp: str = "auto") -> str:
     polynomials are smooth and accurate between the nodes) and "hermite" otherwise (a task with waypoints too: its
     legs export as single moves do)."""
     if interp == "auto":
-        if sol.problem.has_path_limits:
-            return "lgl"
-        return "hermite" if sol.problem.mesh is None or sol.problem.via else "lgl_clamped"
+        return default_interp(sol.problem)
     if interp not in INTERPOLATIONS:
         raise JaxocpInputError(f"interp must be one of {['auto', *INTERPOLATIONS]}, got {interp!r}")
     return interp

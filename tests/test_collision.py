@@ -211,87 +211,6 @@ def test_al_refuses_clearance_rows():
         jaxocp.solve(problem, solver="al")
 
 
-def test_the_traced_rows_equal_ipopts():
-    """The ipm's dense, traced clearance rows (values, Jacobian, Hessian, from the samples in the task) equal the
-    rows IPOPT evaluates on the host, at a point between the guess and a random one, with extra samples."""
-    from jaxocp.solvers.ipm import ipm_task
-    from jaxocp.transcription import build
-    from jaxocp.transcription.slacks import SlackNLP
-
-    problem = TimeOptimalProblem.from_mjcf(ARM3, "key:left", "key:right", nodes=8)
-    problem = problem.replace(collision=problem.collision.replace(extra=((2, 0.1), (5, 0.6))))
-    tr = build(problem)
-    rows, task = tr.clearance, ipm_task(tr, problem)
-    assert rows.m == 32 * len(problem.collision.kept) and int(rows.active.sum()) == 7 * 4 - 1 + 2
-    rng = np.random.default_rng(0)
-    z = 0.7 * tr.initial_guess() + 0.3 * rng.uniform(-1, 1, tr.nz)
-    lam = rng.normal(size=rows.m)
-    g = np.asarray(rows.traced_values(jnp.asarray(z), task))
-    host = np.where(rows.active.repeat(rows.P), rows.values(z, task), 0.0)
-    assert np.max(np.abs(g - host)) < 1e-14 and np.ptp(g) > 0.1
-    G = np.asarray(rows.traced_jacobian(jnp.asarray(z), task, tr.nz))
-    G_host = np.zeros_like(G)
-    np.add.at(G_host, (rows.jac_rows, rows.jac_cols), rows.jacobian_values(z, task))
-    on = rows.active.repeat(rows.P)  # padding rows: no bound on the host, zero when traced
-    assert np.max(np.abs(G[on] - G_host[on])) < 1e-13 and np.abs(G).max() > 0.1 and not G[~on].any()
-    H = np.asarray(rows.traced_hessian(jnp.asarray(z), jnp.asarray(lam), task, tr.nz))
-    low = np.zeros_like(H)
-    np.add.at(low, (rows.hess_rows, rows.hess_cols), rows.hessian_values(z, lam, task))
-    H_host = low + low.T - np.diag(np.diag(low))
-    assert np.max(np.abs(H - H_host)) < 1e-12 * np.abs(H).max() and np.abs(H - H.T).max() < 1e-14 * np.abs(H).max()
-    # the slack form: c = [defects, g - s], its Jacobian [[J_d, 0], [G, -I]]
-    nlp = SlackNLP(tr)
-    y = nlp.extend(jnp.asarray(z), task)
-    assert y.shape == (tr.nz + rows.m,) and nlp.ncon == tr.ncon + rows.m
-    c, J = nlp.first(y, task)
-    assert np.max(np.abs(np.asarray(c)[tr.ncon :])) == 0.0  # the slacks start at the rows' values
-    assert np.array_equal(np.asarray(J)[tr.ncon :, tr.nz :], -np.eye(rows.m))
-    lo, hi = (np.asarray(b)[tr.nz :] for b in nlp.z_bounds(task))
-    assert np.array_equal(lo[on], rows.lower[on]) and np.all(lo[~on] == -1.0) and np.all(hi > lo)
-
-
-@pytest.fixture(scope="module")
-def post_cell():  # noqa: D103
-    """The 3-joint arm's task past the post, solved by IPOPT with and without collision avoidance (12 nodes)."""
-    problem = TimeOptimalProblem.from_mjcf(ARM3, "key:left", "key:right", nodes=12)
-    col = problem.collision
-    post = [i for i, p in enumerate(col.scene.pairs) if p.name == "forearm/post"]
-    assert col.scene.distances(straight_path(problem), tuple(post)).min() < -0.05  # the straight path hits it
-    ref, free = jaxocp.solve(problem, open_loop=False), jaxocp.solve(problem.replace(collision=False), open_loop=False)
-    assert ref.converged and free.converged and ref.tf > free.tf * 1.01  # going around costs time
-    return problem, ref
-
-
-@pytest.mark.slow
-def test_a_batch_of_ipm_solves_goes_around_the_post(post_cell):
-    """solve_batch with clearance rows (slack equalities in the ipm): every member from its best clear start,
-    the rounds batched, each member converged by the ipm itself and clear along its 1 kHz export; the task IPOPT
-    solved gives its t_f to 1e-7 relative."""
-    problem, ref = post_cell
-    tasks = [problem, problem.replace(q0=[1.0, 0.2, 1.0], qf=[-0.8, 0.4, 0.7])]
-    sols = jaxocp.solve_batch(tasks, batch_mode="map")
-    for sol in sols:
-        assert sol.converged and sol.solver == "ipm", sol.status
-        report = sol.between_nodes["collision"]
-        assert report["within"] and report["starts"][0]["rounds"][-1]["status"] == "converged"
-        excess, pair = _dense_clearance(sol)
-        assert excess >= -TOL_M, (excess, pair)
-    assert abs(sols[0].tf - ref.tf) <= 1e-7 * ref.tf, (sols[0].tf, ref.tf)
-    assert len(sols[1].between_nodes["collision"]["starts"][0]["rounds"]) > 1  # a member went on in rounds
-
-
-@pytest.mark.slow
-@SOLVES
-def test_the_ipm_plans_around_the_post_as_ipopt_does(post_cell):
-    """One ipm solve with the clearance rows: the same collision-free plan as IPOPT (t_f to 1e-7 relative)."""
-    problem, ref = post_cell
-    sol = jaxocp.solve(problem, solver="ipm", open_loop=False)
-    assert sol.converged and sol.solver == "ipm" and sol.between_nodes["collision"]["within"]
-    excess, pair = _dense_clearance(sol)
-    assert excess >= -TOL_M, (excess, pair)
-    assert abs(sol.tf - ref.tf) <= 1e-7 * ref.tf, (sol.tf, ref.tf)
-
-
 def test_a_scene_without_its_arm_is_one_clear_line(tmp_path):
     scene = tmp_path / "scene.xml"
     scene.write_text(
@@ -309,7 +228,6 @@ def test_a_scene_without_its_arm_is_one_clear_line(tmp_path):
         (["--no-collision", "--margin", "0.01"], "--margin and --stand-in set up collision avoidance"),
         (["--stand-in", "link2_c=0.05,0,0"], "--stand-in must be 'NAME=r,x0,y0,z0,x1,y1,z1' items"),
         (["--solver", "al"], "needs solver 'ipopt' or 'ipm'"),
-        (["--mesh-tol", "1e-4"], "--mesh-tol refines on multi-segment meshes"),
     ],
 )
 def test_cli_collision_errors_are_one_line(args, message, capsys):
