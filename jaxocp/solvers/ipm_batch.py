@@ -14,7 +14,7 @@ from jaxocp.solvers.continuous import run_continuous
 from jaxocp.solvers.ipm import IPMOptions, IPMResult, ipm_key, make_ipm, raw_result
 from jaxocp.solvers.result import RawResult
 from jaxocp.transcription import Task, Transcription, build, task_of, tasks_of
-from jaxocp.transcription.clearance import build_clearance_rows
+from jaxocp.transcription.clearance import build_clearance_rows, sample_list
 
 import jax
 import jax.numpy as jnp
@@ -52,7 +52,7 @@ def member_tasks(tr: Transcription, problems: list[TimeOptimalProblem]) -> tuple
         return p.collision.extra, tuple(p.collision.margin_of(p.collision.scene.pairs[i]) for i in p.collision.kept)
 
     distinct = {sample_key(p): p for p in problems}
-    count = max(len(build_clearance_rows(dataclasses.replace(tr, problem=p)).samples) for p in distinct.values())
+    count = max(len(sample_list(dataclasses.replace(tr, problem=p))) for p in distinct.values())
     data = {
         k: build_clearance_rows(dataclasses.replace(tr, problem=p), samples_at_least=count).data()
         for k, p in distinct.items()

@@ -293,6 +293,13 @@ class ClearanceRows:
         return np.bincount(self.hess_map[keep], weights=H[keep], minlength=self.hess_rows.size)
 
 
+def sample_list(tr: Layout, extra=()) -> list[tuple[int, float]]:
+    """(interval, s) of every sample of ``tr``'s problem before padding: the standard ones, its collision's extra
+    samples and ``extra``."""
+    col = tr.problem.collision
+    return sorted(set(base_samples(tr)) | {(int(k), float(s)) for k, s in (*col.extra, *extra)})
+
+
 def build_clearance_rows(tr: Layout, extra=(), samples_at_least: int = 0) -> ClearanceRows | None:
     """The clearance rows of ``tr``'s problem (its kept pairs at the standard samples and the ``extra`` (interval,
     s) samples, padded to a multiple of :data:`SAMPLE_BUCKET` and to at least ``samples_at_least``, as batch
@@ -303,7 +310,7 @@ def build_clearance_rows(tr: Layout, extra=(), samples_at_least: int = 0) -> Cle
     pairs = tuple(col.kept)
     margins = np.array([col.margin_of(col.scene.pairs[i]) for i in pairs])
     intervals = node_intervals(tr)
-    samples = sorted(set(base_samples(tr)) | {(int(k), float(s)) for k, s in (*col.extra, *extra)})
+    samples = sample_list(tr, extra)
     count = len(samples)
     total = -(-max(count, samples_at_least) // SAMPLE_BUCKET) * SAMPLE_BUCKET
     samples = np.array(samples + [samples[-1]] * (total - count), dtype=np.float64)

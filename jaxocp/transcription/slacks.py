@@ -113,18 +113,12 @@ class SlackNLP:
             return lam0
         return jnp.concatenate([lam0, jnp.zeros(self.m)])
 
-    def _with_rows(self, z: Array, s: Array, lam: Array | None, task: Task, c, J, JtJ, W) -> DenseKKT:
-        rows, nz0, m = self.rows, self.tr.nz, self.m
-        G = rows.traced_jacobian(z, task, nz0)
-        eye = jnp.eye(m)
+    def _stacked(self, z: Array, s: Array, task: Task, c: Array, J: Array) -> tuple[Array, Array, Array]:
+        """The defects' c and J with the slack rows below them, and the rows' own Jacobian G (J P, nz)."""
+        rows, m = self.rows, self.m
+        G = rows.traced_jacobian(z, task, self.tr.nz)
         c = jnp.concatenate([c, rows.traced_values(z, task) - s])
-        J = jnp.block([[J, jnp.zeros((J.shape[0], m))], [G, -eye]])
-        if JtJ is None:
-            return DenseKKT(c, J, None, None)
-        JtJ = jnp.block([[JtJ + G.T @ G, -G.T], [-G, eye]])
-        W = W + rows.traced_hessian(z, lam[self.tr.ncon :], task, nz0)
-        W = jnp.block([[W, jnp.zeros((nz0, m))], [jnp.zeros((m, nz0)), jnp.zeros((m, m))]])
-        return DenseKKT(c, J, JtJ, W)
+        return c, jnp.block([[J, jnp.zeros((J.shape[0], m))], [G, -jnp.eye(m)]]), G
 
     def kkt(self, y: Array, lam: Array, task: Task, hessian: str) -> DenseKKT:
         """Constraints, Jacobian, J^T J and the Lagrangian Hessian (with the objective's diagonal) at (y, lam);
@@ -137,7 +131,12 @@ class SlackNLP:
         W = dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
         if s is None:
             return DenseKKT(d.c, J, JtJ, W)
-        return self._with_rows(z, s, lam, task, d.c, J, JtJ, W)
+        nz0, m = tr.nz, self.m
+        c, J, G = self._stacked(z, s, task, d.c, J)
+        JtJ = jnp.block([[JtJ + G.T @ G, -G.T], [-G, jnp.eye(m)]])
+        W = W + self.rows.traced_hessian(z, lam[tr.ncon :], task, nz0)
+        W = jnp.block([[W, jnp.zeros((nz0, m))], [jnp.zeros((m, nz0)), jnp.zeros((m, m))]])
+        return DenseKKT(c, J, JtJ, W)
 
     def first(self, y: Array, task: Task) -> tuple[Array, Array]:
         """Constraints and their dense Jacobian at y."""
@@ -147,5 +146,4 @@ class SlackNLP:
         J = dense_jacobian(tr, jac)
         if s is None:
             return c, J
-        k = self._with_rows(z, s, None, task, c, J, None, None)
-        return k.c, k.J
+        return self._stacked(z, s, task, c, J)[:2]
