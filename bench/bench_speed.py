@@ -8,8 +8,10 @@
   split into derivative evaluations and IPOPT's own work;
 * ``hlo``: StableHLO lines of the lowered node functions at 20 nodes (f, the node Jacobians, the node Hessian).
 
-Usage: python bench/bench_speed.py [--hessian differences exact] [--cold r3m2 r3m1 arm7] [--out FILE]
-``--hessian default`` passes no method (for code that has no ``hessian`` option: run this file with
+Usage: python bench/bench_speed.py [--hessian differences differences:forward exact] [--cold r3m2 r3m1 arm7]
+[--out FILE]. A method is a node-Hessian method, optionally with ``:`` and a node-Jacobian method (IpoptOptions
+``jacobian``: auto, forward, reverse; default auto). ``--hessian default`` passes no method (for code that has
+no ``hessian`` option: run this file with
 ``PYTHONPATH`` and ``--root`` set to that checkout to measure it).
 """
 
@@ -40,13 +42,17 @@ SPLIT = ("import_s", "model_load_s", "build_s", "traced_s", "compiled_s", "solve
          "verification_s", "total_s")  # fmt: skip
 
 
-def solver_for(hessian: str):
-    return "ipopt" if hessian == "default" else jaxocp.IPOPT(jaxocp.IpoptOptions(hessian=hessian))
+def solver_for(method: str):
+    if method == "default":
+        return "ipopt"
+    hessian, _, jacobian = method.partition(":")
+    return jaxocp.IPOPT(jaxocp.IpoptOptions(hessian=hessian, jacobian=jacobian or "auto"))
 
 
-def cold_run(case: str, hessian: str, root: Path) -> dict:
+def cold_run(case: str, method: str, root: Path) -> dict:
     """One ``jaxocp solve`` process with an empty cache folder (the JAX compile cache lives inside it)."""
-    flags = [] if hessian == "default" else ["--hessian", hessian]
+    hessian, _, jacobian = method.partition(":")
+    flags = [] if method == "default" else ["--hessian", hessian] + (["--jacobian", jacobian] if jacobian else [])
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "JAXOCP_CACHE_DIR": str(Path(tmp) / "cache"), "PYTHONPATH": str(root)}
         cmd = [sys.executable, "-m", "jaxocp.cli", "solve", *COLD[case], *flags, "--json"]
@@ -57,7 +63,13 @@ def cold_run(case: str, hessian: str, root: Path) -> dict:
         return {"wall_s": wall, "error": res.stderr.strip().splitlines()[-1:]}
     sol = json.loads(res.stdout)
     timings = sol.get("timings", {})
-    return {"wall_s": wall, "status": sol["status"], "tf": sol["tf"], "iterations": sol["iterations"]} | {
+    return {
+        "wall_s": wall,
+        "status": sol["status"],
+        "tf": sol["tf"],
+        "iterations": sol["iterations"],
+        "jacobian": timings.get("jacobian"),
+    } | {  # fmt: skip
         k: timings[k] for k in SPLIT if k in timings
     }
 
@@ -140,7 +152,7 @@ def main() -> None:
             continue
         row["after_compile"] = after_compile(hessian, args.peer_nodes, args.repeats, peers)
         if not args.no_hlo and hessian != "default":
-            row["hlo"] = {robot: hlo_lines(robot, hessian) for robot in ("r3m2", "r3m1")}
+            row["hlo"] = {robot: hlo_lines(robot, hessian.partition(":")[0]) for robot in ("r3m2", "r3m1")}
             print(hessian, "hlo", json.dumps(row["hlo"]), flush=True)
         out.write_text(json.dumps(result, indent=1))
     print("wrote", out)

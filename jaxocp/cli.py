@@ -838,10 +838,15 @@ def _with_task(args: argparse.Namespace, problem):
 
 
 def _solver(args: argparse.Namespace):
-    """The solver object of ``--solver``, with ``--hessian`` in its options when given."""
+    """The solver object of ``--solver``, with ``--hessian`` and ``--jacobian`` in its options when given."""
     from jaxocp.solvers.choices import as_solver
 
     solver = as_solver(args.solver)
+    jacobian = getattr(args, "jacobian", None)
+    if jacobian is not None:
+        if args.solver != "ipopt":
+            raise JaxocpInputError(f"--jacobian needs --solver ipopt, got {args.solver!r}")
+        solver = type(solver)(dataclasses.replace(solver.options, jacobian=jacobian))
     if getattr(args, "hessian", None) is None:
         return solver
     if not hasattr(solver.options, "hessian"):
@@ -876,7 +881,7 @@ def _add_output_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_solve_parser(sub, presets: dict, solvers: dict) -> None:
-    from jaxocp.dynamics.base import HESSIANS
+    from jaxocp.dynamics.base import HESSIANS, JACOBIANS
 
     s = sub.add_parser("solve", help="solve a robot's minimum-time point-to-point problem")
     _add_model_args(s, presets)
@@ -891,6 +896,14 @@ def _add_solve_parser(sub, presets: dict, solvers: dict) -> None:
         choices=HESSIANS,
         help="how ipopt and ipm take the node Hessians: differences (default: forward differences of exact "
         "gradients, about a third of the graph to compile) or exact (forward-over-reverse differentiation); the "
+        "same solution either way",
+    )
+    s.add_argument(
+        "--jacobian",
+        default=None,
+        choices=JACOBIANS,
+        help="how ipopt takes the node Jacobians: auto (default: reverse-mode rows from the differences Hessian's "
+        "executable on a model's first cold solve, one compile less; forward mode after), forward or reverse; the "
         "same solution either way",
     )
     s.add_argument("--warm-start", default=None, help="a solution.json to start from (any node count)")

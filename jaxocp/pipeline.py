@@ -153,6 +153,7 @@ def solve_outcome(
     effort_tol = chosen.effort_tol if effort_tol is None else effort_tol
     _check_effort_args(effort_phase, effort_tol)
     chosen.check(problem)
+    chosen = chosen.for_problem(problem)
     if problem.collision is not None and problem.collision.active:  # phase 1 in rounds, from clear starts
         first = avoid(problem, lambda p, warm: _phase1(p, chosen, warm), warm_start)
         return _keep_starts(first, _effort_phase(first, chosen, effort_phase, effort_tol))
@@ -224,7 +225,7 @@ def _attempt(problem: TimeOptimalProblem, solver: Solver, warm_start) -> Outcome
     before = stats.snapshot()
     t0 = time.perf_counter()
     solver.prepare(problem)
-    tr = build(problem)
+    tr = build(problem, jacobian=solver.probe_jacobian)
     build_s = time.perf_counter() - t0
     z0, lam0 = None, None
     if warm_start is not None:

@@ -48,6 +48,8 @@ def test_warm_process_traces_nothing_and_agrees_bit_for_bit(tmp_path, solver):
     assert warm["traces"]["second_order"] == 0  # the node Hessian pass was not traced again
     assert warm["stats"]["trace_s"] == 0.0
     assert warm["tf"] == cold["tf"] and warm["z"] == cold["z"] and warm["status"] == "converged"
+    if solver == "ipopt":  # nothing stored the forward-mode Jacobians: both took them from the Hessian's lanes
+        assert cold["timings"]["jacobian"] == warm["timings"]["jacobian"] == "reverse"
     for key in ("build_s", "solve_s", "verification_s", "traced_s", "compiled_s", "executables_loaded"):
         assert key in warm["timings"]
 

@@ -1,19 +1,22 @@
-"""The node Hessian by differences of exact gradients (IPOPT's default) against the forward-over-reverse one:
-the same node Hessians to the differences' accuracy, the same optimum as the stored exact-Hessian results
-(``tests/data/golden/``, solved with ``hessian="exact"``), the same verification, and a clear error for an
-unknown method."""
+"""IPOPT's derivative options against the reference ones: the node Hessian by differences of exact gradients
+(the default) against the forward-over-reverse one, and the node Jacobians by reverse-mode rows (from the
+differences Hessian's lanes executable) against forward mode: the same node derivatives to their accuracy, the
+same optimum as the stored exact-Hessian results (``tests/data/golden/``, solved with ``hessian="exact"``), the
+same verification, the "auto" Jacobian's rule, and clear errors for unknown methods."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import jaxocp
+from jaxocp.solvers.ipopt import choose_jacobian
 from jaxocp.transcription import build
+from jaxocp.transcription.sparsity import probe_patterns
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from golden_cases import stored
-
-DIFFERENCES = jaxocp.IPOPT(jaxocp.IpoptOptions(hessian="differences"))
 
 
 def test_node_hessians_agree_with_the_exact_ones():
@@ -35,18 +38,60 @@ def test_node_hessians_agree_with_the_exact_ones():
     np.testing.assert_allclose(h_diff, np.swapaxes(h_diff, 1, 2), rtol=0, atol=1e-14 * np.abs(h_diff).max())
 
 
-def test_table1_optimum_is_the_exact_hessians():
-    sol = jaxocp.solve(jaxocp.preset("r3m2", nodes=20), solver=DIFFERENCES)
+def _differences(jacobian: str) -> jaxocp.IPOPT:
+    return jaxocp.IPOPT(jaxocp.IpoptOptions(hessian="differences", jacobian=jacobian))
+
+
+def test_reverse_node_jacobians_equal_forward_ones_and_probe_the_same_pattern():
+    problem = jaxocp.preset("r3m2", nodes=20)  # MJX, at the node count the solves below compile
+    tr, dyn = build(problem), problem.dynamics
+    rng = np.random.default_rng(11)
+    X = jnp.asarray(tr.x_center + rng.uniform(-0.8, 0.8, (tr.n, tr.nx)) * tr.x_scale)
+    U = jnp.asarray(tr.u_center + rng.uniform(-0.8, 0.8, (tr.n, tr.nu)) * tr.u_scale)
+    forward = [np.asarray(a) for a in tr.node_jacobians(X, U, 3.0, "forward")]
+    reverse = [np.asarray(a) for a in tr.node_jacobians(X, U, 3.0, "reverse")]
+    for a, b in zip(forward, reverse, strict=True):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * np.abs(a).max())
+    assert np.abs(forward[1]).max() > 1.0  # a real Jacobian, not zeros
+    # the sparsity probe finds the same pattern and cover either way (probed afresh: no stored pattern)
+    fresh = dataclasses.replace(dyn, cache_key=None)
+    args = (fresh, problem.node_batch, tr.x_center, tr.x_scale, tr.u_center, tr.u_scale)
+    by_forward, by_reverse = probe_patterns(*args, "forward"), probe_patterns(*args, "reverse")
+    for a, b in zip(by_forward[:3], by_reverse[:3], strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert by_forward[3] == by_reverse[3] == tuple(range(tr.nx))
+
+
+def test_auto_jacobian_is_reverse_for_a_cold_first_solve_then_forward():
+    problem = jaxocp.preset("r3m2", nodes=20)
+    fresh = problem.replace(dynamics=dataclasses.replace(problem.dynamics, cache_key=None, _jitted={}))
+    auto = jaxocp.IpoptOptions()
+    assert auto.jacobian == "auto"
+    assert choose_jacobian(fresh, auto).jacobian == "reverse"  # nothing compiled or stored: one executable less
+    assert choose_jacobian(fresh, auto).jacobian == "forward"  # every later solve of the model
+    other = problem.replace(dynamics=dataclasses.replace(problem.dynamics, cache_key=None, _jitted={}))
+    assert choose_jacobian(other, jaxocp.IpoptOptions(hessian="exact")).jacobian == "forward"
+    assert choose_jacobian(other, jaxocp.IpoptOptions(jacobian="reverse")).jacobian == "reverse"
+    with pytest.raises(jaxocp.JaxocpInputError, match=r"IpoptOptions.jacobian must be one of \['auto', 'forward'"):
+        jaxocp.IpoptOptions(jacobian="central")
+
+
+@pytest.mark.parametrize("jacobian", ["forward", "reverse"])
+def test_table1_optimum_is_the_exact_hessians(jacobian):
+    sol = jaxocp.solve(jaxocp.preset("r3m2", nodes=20), solver=_differences(jacobian))
     exact = stored("r3m2_20_ipopt")
     assert sol.status == "converged" and sol.options["hessian"] == "differences"
+    assert sol.options["jacobian"] == sol.timings["jacobian"] == jacobian
     assert abs(sol.tf - exact["tf"]) <= 1e-9 * exact["tf"], (sol.tf, exact["tf"])
     assert sol.max_defect <= 1e-8 and sol.max_bound_violation <= 1e-9
     np.testing.assert_allclose(sol.z, exact["z"], rtol=0, atol=1e-7)  # the same solution, not only its t_f
 
 
-def test_r3m1_7kg_optimum_is_the_exact_hessians():
+@pytest.mark.parametrize("jacobian", ["forward", "reverse"])
+def test_r3m1_7kg_optimum_is_the_exact_hessians(jacobian):
     problem = jaxocp.preset("r3m1", nodes=20, load_kg=7.0)
-    sol = jaxocp.solve(problem, solver=DIFFERENCES)
+    sol = jaxocp.solve(problem, solver=_differences(jacobian))
     exact = stored("r3m1_7kg_ipopt")
     assert sol.status == exact["status"] == "converged"
     assert abs(sol.tf - exact["tf"]) <= 1e-7 * exact["tf"], (sol.tf, exact["tf"])

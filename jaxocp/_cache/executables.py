@@ -96,6 +96,15 @@ def _read(path: Path):
         return None
 
 
+def stored(digest: str) -> bool:
+    """Whether an executable is stored (or being prefetched) under ``digest``."""
+    with _LOCK:
+        if digest in _PREFETCH:
+            return True
+    path = _path(digest)
+    return path is not None and path.is_file()
+
+
 def load(digest: str):
     """The stored executable for ``digest`` (waiting for its prefetch if one runs), or None."""
     with _LOCK:

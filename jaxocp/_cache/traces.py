@@ -74,17 +74,30 @@ class CachedFunction:
             return out
         return call(*args)
 
-    def warm(self, *args) -> None:
+    def warm(self, *args, traced: threading.Event | None = None) -> None:
         """Compile (or load) the executable for these arguments without running it, e.g. in a background thread
-        ahead of the first call (which then waits for it rather than compiling it twice)."""
-        if self.key is not None:
-            self._executable(args, _signature(args))
+        ahead of the first call (which then waits for it rather than compiling it twice). ``traced`` is set as
+        soon as the trace is done (before the compile), or the executable is ready."""
+        try:
+            if self.key is not None:
+                self._executable(args, _signature(args), traced)
+        finally:
+            if traced is not None:
+                traced.set()
 
-    def _executable(self, args, sig: tuple) -> Callable:
+    def ready(self, *args) -> bool:
+        """Whether a call with these arguments runs without a compile: compiled in this process, or its
+        executable stored (nothing is loaded here)."""
+        sig = _signature(args)
+        if sig in self._calls:
+            return True
+        return self.key is not None and executables.stored(digest(jax.default_backend(), self.key, sig))
+
+    def _executable(self, args, sig: tuple, traced: threading.Event | None = None) -> Callable:
         with self._lock:
             call = self._calls.get(sig)
             if call is None:
-                call = self._calls[sig] = self._compiled(args, sig)
+                call = self._calls[sig] = self._compiled(args, sig, traced)
         return call
 
     def compile(self, *args) -> Callable:
@@ -94,13 +107,16 @@ class CachedFunction:
         STATS["compile_s"] += time.perf_counter() - t0
         return exe
 
-    def _compiled(self, args, sig: tuple):
+    def _compiled(self, args, sig: tuple, traced: threading.Event | None = None):
         """The executable: from the store (prefetched by the CLI, or read now), else compiled from the stored
-        (or a new) trace and stored."""
+        (or a new) trace and stored (``traced`` set between the two)."""
         key = digest(jax.default_backend(), self.key, sig)
         exe = executables.load(key)
         if exe is None:
-            exe = executables.compile_and_save(key, self._exported(args, key).call, args)
+            exported = self._exported(args, key)
+            if traced is not None:
+                traced.set()
+            exe = executables.compile_and_save(key, exported.call, args)
         return exe
 
     def _exported(self, args, key: str):

@@ -15,6 +15,8 @@ from pathlib import Path
 from typing import NamedTuple
 
 from jaxocp._cache.traces import CachedFunction
+from jaxocp.dynamics import lanes as lanes_of
+from jaxocp.dynamics.lanes import DIFFERENCE_STEP
 from jaxocp.dynamics.mjcf_model import apply_changes, load_mjmodel, set_payload
 from jaxocp.errors import JaxocpInputError
 
@@ -33,16 +35,18 @@ HESSIANS = ("differences", "exact")
 forward-over-reverse automatic differentiation (a second-order graph about twice as large, 3x as long to compile)."""
 
 
+JACOBIANS = ("auto", "forward", "reverse")
+"""How IPOPT's node Jacobians are taken: "forward" (``jacfwd``, an executable of its own: the fastest to run),
+"reverse" (rows of vector-Jacobian products from the lanes executable that also gives the "differences" Hessian,
+:mod:`jaxocp.dynamics.lanes`: no executable of its own to compile, slower to run), or "auto": reverse for a
+process's first solve of a model whose forward executable is neither compiled nor stored, forward from then on
+(with the "differences" Hessian only; the exact Hessian takes forward Jacobians)."""
+
+
 def check_hessian(method: str, field: str = "hessian") -> None:
     """Raise :class:`JaxocpInputError` naming ``field`` unless ``method`` is one of :data:`HESSIANS`."""
     if method not in HESSIANS:
         raise JaxocpInputError(f"{field} must be one of {list(HESSIANS)}, got {method!r}")
-
-
-DIFFERENCE_STEP = 2e-8
-"""Relative step of the "differences" Hessian: h = DIFFERENCE_STEP * max(1, |w|) in w's units (rad, rad/s, control
-units), about sqrt(machine epsilon). Measured at 20 random nodes against the exact Hessian: largest error 8e-8
-(R3M2) and 5e-8 (R3M1) of the largest entry."""
 
 
 class Params(NamedTuple):
@@ -164,19 +168,71 @@ class Dynamics:
         return self._cached_jit("node_rhs", make)
 
     def warm_ups(self, n: int, cover: tuple[int, ...], hessian: str) -> list[Callable]:
-        """Calls that compile (or load) IPOPT's node functions for ``n`` nodes without running them: f and, with
-        exact derivatives, the node Hessian along ``cover`` (:meth:`node_hessians`); each may run in its own
-        thread ahead of the first call."""
+        """Calls that compile (or load) IPOPT's node functions for ``n`` nodes without running them, the longest
+        first: with exact derivatives the node Hessian along ``cover`` (:meth:`node_hessians`; with
+        "differences" the lanes executable, which also serves reverse-mode Jacobians), then f and the joint
+        torques (the verification's). Each takes ``traced``, an optional :class:`threading.Event` set when its
+        trace is done: tracing holds Python's lock, so a caller may start the next call's trace only then and
+        let it overlap the compile."""
         X, U, load = jnp.zeros((n, self.nx)), jnp.zeros((n, self.nu)), jnp.float64(0.0)
-        calls = [lambda: self._node_rhs_jit().warm(X, U, load)]
-        if self.exact_hessian:
-            calls.append(lambda: self._second_order_jit(cover, False, hessian).warm(X, U, X, load))
+        calls = []
+        if self.exact_hessian and hessian == "differences":
+            W, C, _ = lanes_of.difference_lanes(X, U, X, cover, self.lane_count(cover))
+            calls.append(lambda traced=None: self._node_lanes_jit(W.shape[1]).warm(W, C, load, traced=traced))
+        elif self.exact_hessian:
+            hess = self._second_order_jit(cover, False, hessian)
+            calls.append(lambda traced=None: hess.warm(X, U, X, load, traced=traced))
+        calls.append(lambda traced=None: self._node_rhs_jit().warm(X, U, load, traced=traced))
+        torques = self._cached_jit("node_torques", self._node_torques_make)
+        calls.append(lambda traced=None: torques.warm(X, U, load, traced=traced))
         return calls
+
+    def lane_count(self, cover: tuple[int, ...] | None = None) -> int:
+        """Lanes per node of the lanes executable (:func:`~jaxocp.dynamics.lanes.lane_count`; default cover:
+        the states, a rigid arm's)."""
+        return lanes_of.lane_count(self.nx, tuple(range(self.nx)) if cover is None else tuple(cover))
+
+    def node_lanes(self, W: Array, C: Array, load_kg: Array) -> tuple[Array, Array]:
+        """f (n, L, nx) and c . df/dw (n, L, nw) at every lane: points W (n, L, nw), cotangents C (n, L, nx)
+        (:mod:`jaxocp.dynamics.lanes`; jit-compiled once per shape, on the CPU in chunks of nodes)."""
+        return self._node_lanes_jit(W.shape[1])(W, C, load_kg)
+
+    def _node_lanes_jit(self, lanes: int) -> Callable:
+        nx = self.nx
+
+        def one(W, C, load):
+            TRACE_COUNTS["second_order"] += 1  # at trace time only: what a warm start must not do
+            p = Params(load)
+
+            def lane(w, c):
+                fw, pull = jax.vjp(lambda w: self.rhs_graph(w[:nx], w[nx:], p), w)
+                return fw, pull(c)[0]
+
+            return jax.vmap(lane)(W, C)
+
+        return self._cached_jit("node_lanes", lambda: over_nodes(one, lanes * self.nq))
+
+    def node_jacobians_reverse(
+        self, X: Array, U: Array, load_kg: Array, lanes: int | None = None
+    ) -> tuple[Array, Array, Array]:
+        """:meth:`node_jacobians` by rows of reverse-mode products, from the lanes executable with ``lanes``
+        lanes per node (default :meth:`lane_count`: the shape the differences Hessian along the states uses)."""
+        W, C = lanes_of.jacobian_lanes(X, U, lanes or self.lane_count())
+        F, G = self.node_lanes(W, C, load_kg)
+        return lanes_of.jacobian_from_lanes(F, G, self.nx)
+
+    def forward_jacobians_ready(self, n: int) -> bool:
+        """Whether the forward-mode node Jacobians for ``n`` nodes run without a compile (compiled in this
+        process, or stored)."""
+        X, U = jnp.zeros((n, self.nx)), jnp.zeros((n, self.nu))
+        return self._node_jacobians_jit().ready(X, U, jnp.float64(0.0))
 
     def node_torques(self, X: Array, U: Array, load_kg: Array) -> Array:
         """Joint torques (n, nq) in N m at n nodes."""
-        make = lambda: jax.vmap(lambda x, u, load: self.joint_torque(x, u, Params(load)), in_axes=(0, 0, None))  # noqa: E731
-        return self._cached_jit("node_torques", make)(X, U, load_kg)
+        return self._cached_jit("node_torques", self._node_torques_make)(X, U, load_kg)
+
+    def _node_torques_make(self) -> Callable:
+        return jax.vmap(lambda x, u, load: self.joint_torque(x, u, Params(load)), in_axes=(0, 0, None))
 
     def node_jacobians(self, X: Array, U: Array, load_kg: Array) -> tuple[Array, Array, Array]:
         """f (n, nx), df/dx (n, nx, nx) and df/du (n, nx, nu) at n nodes (jit-compiled once per shape)."""
@@ -196,12 +252,20 @@ class Dynamics:
     def node_functions(self, cover: tuple[int, ...] | None = None, hessian: str = "exact") -> dict[str, Callable]:
         """IPOPT's node functions before jit, by name ("rhs", "jacobians", "hessians"; arguments as
         :meth:`node_rhs`, :meth:`node_jacobians`, :meth:`node_hessians` less ``cover`` and ``hessian``): what
-        their graphs measure (``jax.jit(fn).lower(...)``)."""
-        return {
-            "rhs": self._node_rhs_jit().make(),
-            "jacobians": self._node_jacobians_jit().make(),
-            "hessians": self._second_order_jit(cover, False, hessian).make(),
-        }
+        their graphs measure (``jax.jit(fn).lower(...)``). The "differences" Hessian is the lanes executable
+        with its bookkeeping (:mod:`jaxocp.dynamics.lanes`)."""
+        fns = {"rhs": self._node_rhs_jit().make(), "jacobians": self._node_jacobians_jit().make()}
+        if hessian != "differences":
+            return fns | {"hessians": self._second_order_jit(cover, False, hessian).make()}
+        cover = tuple(range(self.nx + self.nu)) if cover is None else tuple(int(i) for i in cover)
+        count = self.lane_count(cover)
+        lanes = self._node_lanes_jit(count).make()
+
+        def hessians(X, U, mu, load):
+            W, C, h = lanes_of.difference_lanes(X, U, mu, cover, count)
+            return lanes_of.difference_hessian(lanes(W, C, load)[1], h, cover)
+
+        return fns | {"hessians": hessians}
 
     def node_hessians(
         self,
@@ -217,8 +281,14 @@ class Dynamics:
         ``cover``: the directions (indices into w) along which the Hessian's columns are taken; the other
         columns follow by symmetry, so every structural nonzero H[a, b] needs a or b in it (the transcription
         probes one: ``Sparsity.hess_cover`` of :mod:`jaxocp.transcription.sparsity`). Default: all directions.
-        ``hessian``: one of :data:`HESSIANS`; the gradient is exact either way.
+        ``hessian``: one of :data:`HESSIANS`; the gradient is exact either way. "differences" runs on the lanes
+        executable (:mod:`jaxocp.dynamics.lanes`).
         """
+        if hessian == "differences":
+            cover = tuple(range(self.nx + self.nu)) if cover is None else tuple(int(i) for i in cover)
+            W, C, h = lanes_of.difference_lanes(X, U, mu, cover, self.lane_count(cover))
+            _, G = self.node_lanes(W, C, load_kg)
+            return lanes_of.difference_hessian(G, h, cover)
         return self._second_order_jit(cover, False, hessian)(X, U, mu, load_kg)
 
     def node_derivatives(

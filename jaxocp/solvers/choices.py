@@ -6,6 +6,7 @@ one place, before anything is compiled."""
 from __future__ import annotations
 
 import abc
+import dataclasses
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -15,7 +16,7 @@ from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers import phases
 from jaxocp.solvers.al import ALOptions, run_al
 from jaxocp.solvers.ipm import IPMOptions, run_ipm
-from jaxocp.solvers.ipopt import IpoptOptions, compile_ahead, run_ipopt
+from jaxocp.solvers.ipopt import IpoptOptions, choose_jacobian, compile_ahead, run_ipopt
 from jaxocp.transcription import Transcription
 from jaxocp.verify import Outcome
 
@@ -78,6 +79,16 @@ class Solver(abc.ABC):
         """Start what can be compiled before the problem's transcription is built (nothing by default)."""
         return None
 
+    def for_problem(self, problem: TimeOptimalProblem) -> Solver:
+        """This backend with the choices its options leave to the problem made (itself by default): what one
+        solve call uses for every run it makes."""
+        return self
+
+    @property
+    def probe_jacobian(self) -> str:
+        """The node Jacobians the transcription's sparsity probe takes (those this backend compiles anyway)."""
+        return "forward"
+
     @abc.abstractmethod
     def run(self, tr: Transcription, z0: np.ndarray | None, lam0: np.ndarray | None):
         """One backend run from z0 (and the defect multipliers lam0 where it takes them): a RawResult."""
@@ -96,6 +107,13 @@ class IPOPT(Solver, name="ipopt", options_type=IpoptOptions, inequality_rows=Tru
 
     def prepare(self, problem):
         compile_ahead(problem, self.options)
+
+    def for_problem(self, problem):
+        return dataclasses.replace(self, options=choose_jacobian(problem, self.options))
+
+    @property
+    def probe_jacobian(self) -> str:
+        return "reverse" if self.options.jacobian == "reverse" else "forward"
 
     def run(self, tr, z0, lam0):
         return run_ipopt(tr, z0=z0, options=self.options, lam0=lam0)

@@ -8,11 +8,12 @@ blocks by vmap, constant D part, t_f column), so no dense NLP Jacobian is ever b
 
 from __future__ import annotations
 
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
-from jaxocp.dynamics.base import check_hessian
+from jaxocp.dynamics.base import JACOBIANS, check_hessian
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers.result import RawResult, Status
@@ -53,10 +54,43 @@ class IpoptOptions:
     (forward-over-reverse). The NLP, its solution and its verification are the same; IPOPT's path to the
     solution may differ in the last digits. Models without exact derivatives (FMUs) use IPOPT's limited-memory
     approximation either way."""
+    jacobian: str = "auto"
+    """How the node Jacobians are taken (:data:`~jaxocp.dynamics.base.JACOBIANS`): "forward", "reverse" (from
+    the differences Hessian's own executable: one compile less, slower iterations), or "auto": reverse for a
+    process's first solve of a model whose forward executable is neither compiled nor stored, forward after
+    (:func:`choose_jacobian`; the result's options name the one taken). The NLP, its solution and its
+    verification are the same either way; the iterates may differ in the last digits."""
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         check_hessian(self.hessian, "IpoptOptions.hessian")
+        if self.jacobian not in JACOBIANS:
+            raise JaxocpInputError(f"IpoptOptions.jacobian must be one of {list(JACOBIANS)}, got {self.jacobian!r}")
+
+
+_REVERSE_FIRST: set[str] = set()
+"""Models (by cache key, or object id) whose first solve in this process took reverse-mode Jacobians."""
+
+
+def choose_jacobian(problem: TimeOptimalProblem, options: IpoptOptions) -> IpoptOptions:
+    """``options`` with its "auto" Jacobian decided for ``problem``: "reverse" for the first solve of a model in
+    this process when its forward-mode node Jacobians are neither compiled nor stored (a cold start then
+    compiles one derivative executable, not two), "forward" otherwise and for every later solve (which
+    compiles them once, as the first would have); "forward" with the exact Hessian or without exact
+    derivatives. The choice depends only on the store and on the solves before, never on timing."""
+    if options.jacobian != "auto":
+        return options
+    dyn = problem.dynamics
+    model = dyn.cache_key or str(id(dyn))
+    reverse = (
+        options.hessian == "differences"
+        and dyn.exact_hessian
+        and model not in _REVERSE_FIRST
+        and not dyn.forward_jacobians_ready(problem.node_batch)
+    )
+    if reverse:
+        _REVERSE_FIRST.add(model)
+    return replace(options, jacobian="reverse" if reverse else "forward")
 
 
 class _Callbacks:
@@ -64,9 +98,8 @@ class _Callbacks:
     only ever called through its node functions (kept on disk by :mod:`jaxocp._cache`), so a warm start
     traces nothing of MJX; the transcription's own small jits trace in milliseconds."""
 
-    def __init__(self, tr: Transcription, task: Task, hessian: str):
+    def __init__(self, tr: Transcription, task: Task, hessian: str, jacobian: str):
         self.tr, self.task, self.hessian_method = tr, task, hessian
-        dyn = tr.problem.dynamics
         # the task is an argument, not a closure: its start, goal and load are not baked into the executables
         self._unpack = jax.jit(tr.unpack)
         self._stages = jax.jit(tr.stage_durations)
@@ -74,11 +107,10 @@ class _Callbacks:
         self._jac = jax.jit(tr.jacobian_from_nodes)
         self._hess = jax.jit(tr.hessian_from_nodes)
         self._mu = jax.jit(tr.multipliers_raw)
-        # the node functions (build() compiled the Jacobians to probe the sparsity; the Hessian along the cover
-        # compiles in the warm-up below, beside the others)
-        self._node_rhs, self._node_jac, self._node_hess = dyn.node_rhs, dyn.node_jacobians, dyn.node_hessians
-        if tr.problem.node_batch != tr.n:  # a mesh: the node arrays padded to the shared batch size
-            self._node_rhs, self._node_jac, self._node_hess = tr.node_rhs, tr.node_jacobians, tr.node_hessians
+        # the node functions, over the problem's node batches (build() compiled the Jacobians to probe the
+        # sparsity; the Hessian along the cover compiles in the warm-up below, beside the others)
+        self._node_rhs, self._node_hess = tr.node_rhs, tr.node_hessians
+        self._node_jac = lambda X, U, load: tr.node_jacobians(X, U, load, jacobian)
         # on a mesh one more row: the segment durations add up to t_f, within the t_f bounds
         self.sum_row = tr.segments > 1
         self.eval_s = 0.0
@@ -188,16 +220,26 @@ _AHEAD = ThreadPoolExecutor(2, thread_name_prefix="jaxocp-compile")
 
 
 def compile_ahead(problem: TimeOptimalProblem, options: IpoptOptions) -> None:
-    """Start compiling (or loading) IPOPT's node functions in background threads: f and the node Hessian along
-    the states (the cover :mod:`jaxocp.transcription.sparsity` finds for a rigid arm, whose controls enter
-    linearly), while :func:`~jaxocp.transcription.build` compiles the node Jacobians to probe the sparsity. The
-    compiles then overlap; a first call waits for its function's compile. A model whose probed cover differs
-    compiles its own Hessian at the first call, as without this."""
+    """Start compiling (or loading) IPOPT's node functions in background threads, while
+    :func:`~jaxocp.transcription.build` probes the sparsity: the node Hessian along the states (the cover
+    :mod:`jaxocp.transcription.sparsity` finds for a rigid arm, whose controls enter linearly; with
+    "differences" the lanes executable that the probe's reverse-mode Jacobians share) in one thread, and once
+    it is traced (traces hold Python's lock; compiles do not) f and then the joint torques in the other, so the
+    longest compile starts first. A first call waits for its function's compile. A model whose probed cover
+    differs compiles its own Hessian at the first call, as without this."""
     dyn = problem.dynamics
     if dyn.cache_key is None:
         return
-    for call in dyn.warm_ups(problem.node_batch, tuple(range(dyn.nx)), options.hessian):
-        _AHEAD.submit(call)
+    first, *rest = dyn.warm_ups(problem.node_batch, tuple(range(dyn.nx)), options.hessian)
+    traced = threading.Event()
+    _AHEAD.submit(first, traced)
+
+    def after_first():
+        traced.wait()
+        for call in rest:
+            call()
+
+    _AHEAD.submit(after_first)
 
 
 def run_ipopt(
@@ -216,13 +258,13 @@ def run_ipopt(
         import cyipopt
     except ImportError as exc:  # pragma: no cover - dependency is declared
         raise JaxocpInputError("IPOPT needs the 'cyipopt' module (pip install cyipopt-wheels)") from exc
-    options = options or IpoptOptions()
+    options = choose_jacobian(tr.problem, options or IpoptOptions())
     task = task_of(tr.problem)
     z0 = tr.initial_guess() if z0 is None else np.asarray(z0, dtype=np.float64)
     if z0.shape != (tr.nz,) or not np.all(np.isfinite(z0)):
         raise JaxocpInputError(f"initial guess z0 must be a finite vector of length {tr.nz}")
     z0 = np.clip(z0, tr.z_lower, tr.z_upper)
-    cb = _Callbacks(tr, task, options.hessian)
+    cb = _Callbacks(tr, task, options.hessian, options.jacobian)
 
     exact = tr.problem.dynamics.exact_hessian
     t0 = time.perf_counter()  # compile (or load from the persistent cache) every callback once, side by side:
@@ -282,5 +324,6 @@ def run_ipopt(
             "ipopt_internal_s": wall_s - cb.eval_s,
             "ipopt_status": code,
             "ipopt_message": message,
+            "jacobian": options.jacobian,
         },
     )

@@ -79,8 +79,15 @@ class Transcription(Layout):
         """f at the nodes (n, nx)."""
         return self.at_nodes(self.problem.dynamics.node_rhs, X, U, load_kg)
 
-    def node_jacobians(self, X: Array, U: Array, load_kg: Array):
-        return self.at_nodes(self.problem.dynamics.node_jacobians, X, U, load_kg)
+    def node_jacobians(self, X: Array, U: Array, load_kg: Array, jacobian: str = "forward"):
+        """f, df/dx and df/du at the nodes, by forward mode or by reverse-mode rows from the lanes executable that
+        also gives the differences Hessian along the probed cover (``jacobian``, see
+        :data:`~jaxocp.dynamics.base.JACOBIANS`)."""
+        dyn = self.problem.dynamics
+        if jacobian == "reverse":
+            lanes = dyn.lane_count(self.sparsity.hess_cover)
+            return self.at_nodes(lambda X, U, load: dyn.node_jacobians_reverse(X, U, load, lanes), X, U, load_kg)
+        return self.at_nodes(dyn.node_jacobians, X, U, load_kg)
 
     def node_hessians(
         self,
@@ -241,9 +248,10 @@ class Transcription(Layout):
         return self.hessian_from_nodes(self.stage_durations(z), G, H)
 
 
-def build(problem: TimeOptimalProblem, tf_scale: float = TF_SCALE) -> Transcription:
-    """The NLP of ``problem`` (probes the RHS sparsity once; no large compile), built in one constructor call:
-    its layout, the derivatives' sparsity, the path rows and the clearance rows."""
+def build(problem: TimeOptimalProblem, tf_scale: float = TF_SCALE, jacobian: str = "forward") -> Transcription:
+    """The NLP of ``problem`` (probes the RHS sparsity once, with the node Jacobians ``jacobian`` names, see
+    :data:`~jaxocp.dynamics.base.JACOBIANS`: the ones the solver will compile anyway), built in one constructor
+    call: its layout, the derivatives' sparsity, the path rows and the clearance rows."""
     from jaxocp.transcription.clearance import build_clearance_rows
     from jaxocp.transcription.paths import build_path_rows
 
@@ -251,7 +259,7 @@ def build(problem: TimeOptimalProblem, tf_scale: float = TF_SCALE) -> Transcript
     fields = {f: getattr(layout, f) for f in Layout.__dataclass_fields__}
     return Transcription(
         **fields,
-        sparsity=make_sparsity(layout, problem.effort_weight),
+        sparsity=make_sparsity(layout, problem.effort_weight, jacobian),
         effort_weight=float(problem.effort_weight),
         paths=build_path_rows(layout),
         clearance=build_clearance_rows(layout),

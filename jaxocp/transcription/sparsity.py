@@ -36,11 +36,12 @@ class Sparsity(NamedTuple):
     two nodes share a state); None when none repeat."""
 
 
-def probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale):
+def probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale, jacobian: str = "forward"):
     """Structural nonzeros of df/dx (nx, nx), df/du (nx, nu) and of the Hessian of mu . f over w = (x, u), and
     the Hessian's cover (the directions its node executable pushes through the model).
 
-    Probed at n random nodes with the compiled node Jacobians alone (no second-order executable is compiled
+    Probed at n random nodes with the compiled node Jacobians alone, forward mode or reverse-mode rows from the
+    lanes executable (``jacobian``; the two give the same pattern; no other second-order executable is compiled
     for it: the ipm and al never use IPOPT's node Hessian): an entry of df/dw is kept if it is nonzero at any
     node, and H[a, b] if df/dw_a changes (bitwise) when w_b moves, or df/dw_b when w_a moves; a pair whose
     second derivative vanishes leaves the other's tangent computed from unchanged values. The cover is every
@@ -59,8 +60,10 @@ def probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale):
         return stored["jx"], stored["ju"], stored["h"], tuple(int(i) for i in stored["cover"])
     X, U, load = jnp.asarray(X), jnp.asarray(U), jnp.float64(load)
 
+    node_jacobians = dyn.node_jacobians_reverse if jacobian == "reverse" else dyn.node_jacobians
+
     def jacobian(X, U):
-        _, JX, JU = dyn.node_jacobians(X, U, load)
+        _, JX, JU = node_jacobians(X, U, load)
         return np.concatenate([np.asarray(JX), np.asarray(JU)], axis=2)  # (n, nx, nx + nu)
 
     J = jacobian(X, U)
@@ -80,14 +83,15 @@ def probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale):
     return px, pu, ph, cover
 
 
-def make_sparsity(layout: Layout, effort_weight: float) -> Sparsity:
-    """The patterns of ``layout``'s NLP (probes the model once; the effort term adds the control diagonal)."""
+def make_sparsity(layout: Layout, effort_weight: float, jacobian: str = "forward") -> Sparsity:
+    """The patterns of ``layout``'s NLP (probes the model once, with the node Jacobians ``jacobian`` names; the
+    effort term adds the control diagonal)."""
     tr = layout
     problem, mesh, dyn = layout.problem, layout.mesh, layout.problem.dynamics
     n, nx, nu = mesh.n, dyn.nx, dyn.nu
     seg = mesh.segment_of_node
     px, pu, ph, cover = probe_patterns(
-        dyn, problem.node_batch, layout.x_center, layout.x_scale, layout.u_center, layout.u_scale
+        dyn, problem.node_batch, layout.x_center, layout.x_scale, layout.u_center, layout.u_scale, jacobian
     )
     px |= np.eye(nx, dtype=bool)  # the D diagonal lands on the node block
 
