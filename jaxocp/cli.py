@@ -844,9 +844,12 @@ def _solver(args: argparse.Namespace):
     solver = as_solver(args.solver)
     jacobian = getattr(args, "jacobian", None)
     if jacobian is not None:
-        if args.solver != "ipopt":
-            raise JaxocpInputError(f"--jacobian needs --solver ipopt, got {args.solver!r}")
-        solver = type(solver)(dataclasses.replace(solver.options, jacobian=jacobian))
+        if args.solver not in ("ipopt", "ipm"):
+            raise JaxocpInputError(f"--jacobian needs --solver ipopt or ipm, got {args.solver!r}")
+        if isinstance(solver.options, tuple):  # a NamedTuple (IPMOptions): forward or reverse
+            solver = type(solver)(solver.options._replace(jacobian=jacobian))
+        else:
+            solver = type(solver)(dataclasses.replace(solver.options, jacobian=jacobian))
     if getattr(args, "hessian", None) is None:
         return solver
     if not hasattr(solver.options, "hessian"):
@@ -903,8 +906,8 @@ def _add_solve_parser(sub, presets: dict, solvers: dict) -> None:
         default=None,
         choices=JACOBIANS,
         help="how ipopt takes the node Jacobians: auto (default: reverse-mode rows from the differences Hessian's "
-        "executable on a model's first cold solve, one compile less; forward mode after), forward or reverse; the "
-        "same solution either way",
+        "executable on a model's first cold solve, one compile less; forward mode after), forward or reverse; ipm: "
+        "forward (default) or reverse (a smaller compile, slower iterations on a CPU); the same solution either way",
     )
     s.add_argument("--warm-start", default=None, help="a solution.json to start from (any node count)")
     s.add_argument("--tasks", default=None, help="CSV or JSON-lines file of tasks (q0, qf, load, ...): one JSON each")

@@ -58,6 +58,8 @@ def test_overrides_reach_the_problem():
         (("solve", "r3m2", "--mesh-tol", "0"), "mesh_tol must be a relative error in [1e-10, 1]"),
         (("solve", "r3m2", "--dynamics", "ref", "--mesh-tol", "1e-3", "--solver", "ipm"), "needs --solver ipopt"),
         (("solve", "r3m2", "--solver", "al", "--hessian", "exact"), "--hessian needs --solver ipopt or ipm"),
+        (("solve", "r3m2", "--solver", "al", "--jacobian", "reverse"), "--jacobian needs --solver ipopt or ipm"),
+        (("solve", "r3m2", "--solver", "ipm", "--jacobian", "auto"), "IPMOptions.jacobian must be 'forward' or"),
     ],
 )
 def test_bad_input_errors(args, message):

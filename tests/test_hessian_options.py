@@ -102,3 +102,21 @@ def test_unknown_hessian_is_refused_before_any_compile():
         jaxocp.IpoptOptions(hessian="bfgs")
     with pytest.raises(jaxocp.JaxocpInputError, match=r"IPMOptions.hessian must be one of"):
         jaxocp.IPM(jaxocp.IPMOptions(hessian="bfgs"))
+
+
+def test_ipm_reverse_jacobian_rows_reach_the_same_optimum():
+    # the closed-form R3M2 (the pass does not depend on the model): the Jacobian's rows as more lanes of the
+    # Hessian's reverse pass give the same iterates to rounding
+    problem = jaxocp.preset("r3m2", nodes=9, dynamics="ref")
+    sols = {
+        j: jaxocp.solve(problem, solver=jaxocp.IPM(jaxocp.IPMOptions(jacobian=j)), open_loop=False)
+        for j in ("forward", "reverse")
+    }
+    forward, reverse = sols["forward"], sols["reverse"]
+    assert forward.status == reverse.status == "converged" and reverse.options["jacobian"] == "reverse"
+    assert abs(reverse.tf - forward.tf) <= 1e-9 * forward.tf, (reverse.tf, forward.tf)
+    assert reverse.max_defect <= 1e-8 and reverse.max_bound_violation <= 1e-9
+    with pytest.raises(jaxocp.JaxocpInputError, match="IPMOptions.jacobian 'reverse' needs hessian 'differences'"):
+        jaxocp.IPM(jaxocp.IPMOptions(hessian="exact", jacobian="reverse"))
+    with pytest.raises(jaxocp.JaxocpInputError, match="IPMOptions.jacobian must be 'forward' or 'reverse'"):
+        jaxocp.IPM(jaxocp.IPMOptions(jacobian="auto"))

@@ -299,14 +299,18 @@ class Dynamics:
         load_kg: Array,
         cover: tuple[int, ...] | None = None,
         hessian: str = "exact",
+        jacobian: str = "forward",
     ) -> tuple[Array, Array, Array, Array, Array]:
         """f (n, nx), df/dx (n, nx, nx), df/du (n, nx, nu) and the gradient and Hessian of mu_k . f_k over
         w_k = (x_k, u_k) in one pass (the primal is evaluated once). ``cover`` and ``hessian`` as in
         :meth:`node_hessians`; the Jacobian columns outside the cover (all of them with "differences") cost one
-        forward tangent each."""
-        return self._second_order_jit(cover, True, hessian)(X, U, mu, load_kg)
+        forward tangent each, or, with "differences" and ``jacobian="reverse"``, the Jacobian's rows are nx more
+        lanes of the Hessian's vmapped reverse pass (one kind of graph: a smaller compile)."""
+        return self._second_order_jit(cover, True, hessian, jacobian == "reverse")(X, U, mu, load_kg)
 
-    def _second_order_jit(self, cover: tuple[int, ...] | None, with_jacobian: bool, hessian: str) -> Callable:
+    def _second_order_jit(
+        self, cover: tuple[int, ...] | None, with_jacobian: bool, hessian: str, reverse_rows: bool = False
+    ) -> Callable:
         check_hessian(hessian)
         nx, nw = self.nx, self.nx + self.nu
         cover = tuple(range(nw)) if cover is None else tuple(int(i) for i in cover)
@@ -327,6 +331,18 @@ class Dynamics:
                 return fw, pull(m)[0]
 
             w = jnp.concatenate([x, u])
+            if reverse_rows and not exact:  # gradients at w and w + h e_s (cotangent m), then rows (cotangents e_i)
+                h = DIFFERENCE_STEP * jnp.maximum(1.0, jnp.abs(w[s_idx]))
+                steps = jnp.asarray(basis[s_idx]) * h[:, None]
+                points = jnp.concatenate([w[None], w[None] + steps, jnp.broadcast_to(w, (nx, nw))])
+                cots = jnp.concatenate([jnp.broadcast_to(m, (1 + s_idx.size, nx)), jnp.eye(nx)])
+                fws, grads = jax.vmap(lambda w, c: (lambda fw, pull: (fw, pull(c)[0]))(*jax.vjp(f, w)))(points, cots)
+                fw, grad = fws[0], grads[0]
+                hs = (grads[1 : 1 + s_idx.size] - grad) / h[:, None]
+                hs = hs.at[:, s_idx].set(0.5 * (hs[:, s_idx] + hs[:, s_idx].T))
+                H = jnp.zeros((nw, nw)).at[s_idx].set(hs).at[:, s_idx].set(hs.T)
+                Jw = grads[1 + s_idx.size :]
+                return fw, Jw[:, :nx], Jw[:, nx:], grad, H
             if exact:  # forward over reverse: J[:, S]^T (|S|, nx) and H[S, :] (|S|, nw) from one linearisation
                 (fw, grad), lin = jax.linearize(f_and_grad, w)
                 js, hs = jax.vmap(lin)(jnp.asarray(basis[s_idx]))
@@ -346,7 +362,7 @@ class Dynamics:
                 Jw = Jw.at[:, s_idx].set(js.T)
             return fw, Jw[:, :nx], Jw[:, nx:], grad, H
 
-        key = ("second_order", cover, with_jacobian, hessian)
+        key = ("second_order", cover, with_jacobian, hessian) + (("reverse",) if reverse_rows else ())
         if with_jacobian:  # the ipm's pass, traced inside its solver: one vmap (chunking it is unmeasured there)
             return self._cached_jit(key, lambda: jax.vmap(one, (0, 0, 0, None)))
         return self._cached_jit(key, lambda: over_nodes(one, len(cover) * self.nq))

@@ -56,6 +56,11 @@ class Solver(abc.ABC):
             )
         if hasattr(self.options, "hessian"):  # IPMOptions is a NamedTuple: it cannot check itself
             check_hessian(self.options.hessian, f"{self.options_type.__name__}.hessian")
+        if isinstance(self.options, IPMOptions) and self.options.jacobian not in ("forward", "reverse"):
+            raise JaxocpInputError(f"IPMOptions.jacobian must be 'forward' or 'reverse', got {self.options.jacobian!r}")
+        ipm = isinstance(self.options, IPMOptions)
+        if ipm and self.options.jacobian == "reverse" and self.options.hessian != "differences":
+            raise JaxocpInputError("IPMOptions.jacobian 'reverse' needs hessian 'differences' (its lanes)")
 
     def check(self, problem: TimeOptimalProblem) -> None:
         """Refuse what this backend cannot solve (one clear line, before any compile)."""

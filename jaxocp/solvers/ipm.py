@@ -123,6 +123,9 @@ class IPMOptions(NamedTuple):
     # gradients: R3M2's ipm compiled in 112 s instead of 182 s on 2 cores, the same t_f and iterations) or "exact"
     # (forward-over-reverse)
     hessian: str = "differences"
+    # how the node Jacobians are taken: "forward" (forward-mode tangents beside the Hessian's reverse pass) or
+    # "reverse" (with "differences" only: their rows as more lanes of that reverse pass, one kind of graph)
+    jacobian: str = "forward"
 
 
 # ---- constants of IPOPT's algorithm, named after the IPOPT options (or the paper's symbols) they mirror ---------
@@ -429,7 +432,7 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     z, lam, zl, zu = state.z, state.lam, state.zl, state.zu
     fresh, resumed_inertia, searching = state.phase == 0, state.phase == 1, state.phase == 2
     lo, hi = nlp.z_bounds(task)
-    k = nlp.kkt(z, lam, task, o.hessian)
+    k = nlp.kkt(z, lam, task, o.hessian, o.jacobian)
     c, J = k.c, k.J
     err0 = kkt_error(nlp, z, lam, zl, zu, c, J, 0.0, task)
     done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)
@@ -611,7 +614,7 @@ def accept(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task, s: _Search
 
 def converged(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task):
     """(converged at ``tol``, the KKT error, acceptable: the error or the best seen within ``acceptable_tol``)."""
-    c, J = nlp.first(state.z, task)
+    c, J = nlp.first(state.z, task, o.jacobian)
     err = kkt_error(nlp, state.z, state.lam, state.zl, state.zu, c, J, 0.0, task)
     cmax = jnp.max(jnp.abs(c))
     acceptable = jnp.minimum(err, state.best_err) <= o.acceptable_tol

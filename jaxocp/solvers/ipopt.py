@@ -8,11 +8,14 @@ blocks by vmap, constant D part, t_f column), so no dense NLP Jacobian is ever b
 
 from __future__ import annotations
 
+import hashlib
 import threading
 import time
+from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
+from jaxocp.dynamics import lanes as lanes_of
 from jaxocp.dynamics.base import JACOBIANS, check_hessian
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
@@ -93,24 +96,97 @@ def choose_jacobian(problem: TimeOptimalProblem, options: IpoptOptions) -> Ipopt
     return replace(options, jacobian="reverse" if reverse else "forward")
 
 
+_HOST_STEPS: OrderedDict[str, dict] = OrderedDict()
+"""The small jits of recent transcriptions, by :func:`_host_key`: a new solve of the same structure (another task,
+load or start) reuses them instead of tracing and loading them again (about 0.3 s a solve on 2 cores)."""
+_HOST_STEPS_KEPT = 16
+
+
+def _host_key(tr: Transcription, hessian: str, jacobian: str) -> str:
+    """A digest of everything the callbacks' small jits read from ``tr``: sizes, mesh, scales, sparsity, effort
+    weight and the derivative methods (the task is their argument; the model is never called inside them)."""
+    sp, mesh = tr.sparsity, tr.mesh
+    arrays = [mesh.D, mesh.segment_of_node, mesh.state_of_node, tr.x_center, tr.x_scale, tr.u_center, tr.u_scale]
+    arrays += [sp.jac_rows, sp.jac_cols, sp.hess_rows, sp.hess_cols, np.asarray(sp.hess_cover)]
+    arrays += [
+        *sp.jac_index.values(),
+        *sp.hess_index.values(),
+        np.asarray([] if sp.hess_merge is None else sp.hess_merge),
+    ]
+    h = hashlib.sha256(repr((tr.nx, tr.nu, mesh.points, tr.tf_scale, tr.effort_weight, hessian, jacobian)).encode())
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.shape}{a.dtype}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _host_steps(tr: Transcription, hessian: str, jacobian: str) -> dict:
+    """The jitted steps before and after the node executables (``into_*`` from z and the multipliers to the node
+    arrays, ``out_*`` from the node results to the values IPOPT reads), shared by transcriptions of one
+    structure (:func:`_host_key`)."""
+    key = _host_key(tr, hessian, jacobian)
+    if key in _HOST_STEPS:
+        _HOST_STEPS.move_to_end(key)
+        return _HOST_STEPS[key]
+    nx, ncon, cover = tr.nx, tr.ncon, tr.sparsity.hess_cover
+    lanes = tr.problem.dynamics.lane_count(cover)
+
+    def node_inputs(z, lam, task):
+        _, X, U = tr.unpack(z, task)
+        return X, U, tr.multipliers_raw(lam[:ncon])
+
+    steps = {
+        "into_nodes": jax.jit(lambda z, task: tr.unpack(z, task)[1:]),
+        "out_c": jax.jit(lambda z, X, F: tr.scaled_defects(tr.stage_durations(z), X, F)),
+        "out_j": jax.jit(lambda z, F, JX, JU: tr.jacobian_from_nodes(tr.stage_durations(z), F, JX, JU)),
+    }
+    if jacobian == "reverse":  # rows from the lanes executable the differences Hessian uses
+        steps["into_j"] = jax.jit(lambda z, task: lanes_of.jacobian_lanes(*tr.unpack(z, task)[1:], lanes))
+        steps["out_j"] = jax.jit(
+            lambda z, F, G: tr.jacobian_from_nodes(tr.stage_durations(z), *lanes_of.jacobian_from_lanes(F, G, nx))
+        )
+    if hessian == "differences":  # gradients at w and w + h e_s, their differences assembled after
+        steps["into_h"] = jax.jit(
+            lambda z, lam, task: lanes_of.difference_lanes(*node_inputs(z, lam, task), cover, lanes)
+        )
+        steps["out_h"] = jax.jit(
+            lambda z, F, G, h, obj: tr.hessian_from_nodes(
+                tr.stage_durations(z), *lanes_of.difference_hessian(G, h, cover), obj
+            )
+        )
+    else:
+        steps["into_h"] = jax.jit(node_inputs)
+        steps["out_h"] = jax.jit(lambda z, G, H, obj: tr.hessian_from_nodes(tr.stage_durations(z), G, H, obj))
+    _HOST_STEPS[key] = steps
+    while len(_HOST_STEPS) > _HOST_STEPS_KEPT:
+        _HOST_STEPS.popitem(last=False)
+    return steps
+
+
 class _Callbacks:
     """The cyipopt problem object: numpy in, numpy out, jitted JAX inside, with time accounting. The model is
     only ever called through its node functions (kept on disk by :mod:`jaxocp._cache`), so a warm start
     traces nothing of MJX; the transcription's own small jits trace in milliseconds."""
 
     def __init__(self, tr: Transcription, task: Task, hessian: str, jacobian: str):
-        self.tr, self.task, self.hessian_method = tr, task, hessian
-        # the task is an argument, not a closure: its start, goal and load are not baked into the executables
-        self._unpack = jax.jit(tr.unpack)
-        self._stages = jax.jit(tr.stage_durations)
-        self._defects = jax.jit(tr.scaled_defects)
-        self._jac = jax.jit(tr.jacobian_from_nodes)
-        self._hess = jax.jit(tr.hessian_from_nodes)
-        self._mu = jax.jit(tr.multipliers_raw)
-        # the node functions, over the problem's node batches (build() compiled the Jacobians to probe the
-        # sparsity; the Hessian along the cover compiles in the warm-up below, beside the others)
-        self._node_rhs, self._node_hess = tr.node_rhs, tr.node_hessians
-        self._node_jac = lambda X, U, load: tr.node_jacobians(X, U, load, jacobian)
+        self.tr, self.task = tr, task
+        dyn, cover = tr.problem.dynamics, tr.sparsity.hess_cover
+        # Each callback is three calls: a small jit from z (and the multipliers) to the node arrays, the model's
+        # node executable over the problem's node batches (build() compiled the Jacobians to probe the sparsity;
+        # the Hessian along the cover compiles in the warm-up below, beside the others), and a small jit to the
+        # values IPOPT reads. The task is an argument, not a closure: its start, goal and load are not baked in.
+        steps = _host_steps(tr, hessian, jacobian)
+        self._c = (steps["into_nodes"], lambda X, U, load: (X, tr.node_rhs(X, U, load)), steps["out_c"])
+        if jacobian == "reverse":
+            self._j = (steps["into_j"], lambda W, C, load: tr.at_nodes(dyn.node_lanes, W, C, load), steps["out_j"])
+        else:
+            self._j = (steps["into_nodes"], tr.node_jacobians, steps["out_j"])
+        if hessian == "differences":
+            node_h = lambda W, C, h, load: (*tr.at_nodes(dyn.node_lanes, W, C, load), h)  # noqa: E731
+        else:
+            node_h = lambda X, U, mu, load: tr.node_hessians(X, U, mu, load, cover, hessian)  # noqa: E731
+        self._h = (steps["into_h"], node_h, steps["out_h"])
         # on a mesh one more row: the segment durations add up to t_f, within the t_f bounds
         self.sum_row = tr.segments > 1
         self.eval_s = 0.0
@@ -146,10 +222,15 @@ class _Callbacks:
     def gradient(self, z):
         return self.tr.objective_grad(z)
 
+    def _defect_part(self, steps, z, into_args=(), out_args=()):
+        """The defect rows' part of a callback: node arrays from z (and ``into_args``), the node executable, the
+        values (with ``out_args``)."""
+        into, node, out = steps
+        return np.asarray(out(z, *node(*into(z, *into_args, self.task), self.task.load_kg), *out_args))
+
     def constraints(self, z):
         t0 = time.perf_counter()
-        _, X, U = self._unpack(jnp.asarray(z), self.task)
-        out = np.asarray(self._defects(self._stages(jnp.asarray(z)), X, self._node_rhs(X, U, self.task.load_kg)))
+        out = self._defect_part(self._c, z)
         if self.path is not None:
             out = np.concatenate([out, np.asarray(self._path_values(jnp.asarray(z), self.task))])
         if self.clear is not None:
@@ -174,9 +255,7 @@ class _Callbacks:
 
     def jacobian(self, z):
         t0 = time.perf_counter()
-        _, X, U = self._unpack(jnp.asarray(z), self.task)
-        F, JX, JU = self._node_jac(X, U, self.task.load_kg)
-        out = np.asarray(self._jac(self._stages(jnp.asarray(z)), F, JX, JU))
+        out = self._defect_part(self._j, z)
         if self.path is not None:
             out = np.concatenate([out, np.asarray(self._path_jac(jnp.asarray(z), self.task))])
         if self.clear is not None:
@@ -198,13 +277,9 @@ class _Callbacks:
 
     def hessian(self, z, lagrange, obj_factor):
         t0 = time.perf_counter()
-        _, X, U = self._unpack(jnp.asarray(z), self.task)
-        lam = jnp.asarray(lagrange)
-        mu, cover = self._mu(lam[: self.tr.ncon]), self.tr.sparsity.hess_cover
-        G, H = self._node_hess(X, U, mu, self.task.load_kg, cover, self.hessian_method)
-        out = np.asarray(self._hess(self._stages(jnp.asarray(z)), G, H, obj_factor))
+        out = self._defect_part(self._h, z, (lagrange,), (obj_factor,))
         if self.path is not None:
-            out = np.append(out, float(self._path_hess(jnp.asarray(z), lam[self.tr.ncon :])))
+            out = np.append(out, float(self._path_hess(jnp.asarray(z), jnp.asarray(lagrange[self.tr.ncon :]))))
         if self.clear is not None:
             rows = np.asarray(lagrange)[self._clear_at : self._clear_at + self.clear.m]
             out = np.concatenate([out, self.clear.hessian_values(z, rows, self.task)])

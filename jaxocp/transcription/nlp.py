@@ -195,14 +195,17 @@ class Transcription(Layout):
         v_u = b.u_blocks[:, idx["u_j"], idx["u_l"]].ravel()
         return jnp.concatenate([b.tf_col, jnp.asarray(idx["d_vals"]), v_x, v_u])
 
-    def derivatives(self, z: Array, lam: Array, task: Task, hessian: str = "exact") -> Derivatives:
+    def derivatives(
+        self, z: Array, lam: Array, task: Task, hessian: str = "exact", jacobian: str = "forward"
+    ) -> Derivatives:
         """Defects, Jacobian blocks and Lagrangian Hessian values at (z, lam) in one pass over the nodes (see
-        :meth:`Dynamics.node_derivatives`; ``hessian`` one of :data:`~jaxocp.dynamics.base.HESSIANS`)."""
+        :meth:`Dynamics.node_derivatives`; ``hessian`` one of :data:`~jaxocp.dynamics.base.HESSIANS`, ``jacobian``
+        "forward" or "reverse")."""
         _, X, U = self.unpack(z, task)
         T = self.stage_durations(z)
         mu = self.multipliers_raw(lam)
         cover = self.sparsity.hess_cover
-        F, JX, JU, G, H = self.problem.dynamics.node_derivatives(X, U, mu, task.load_kg, cover, hessian)
+        F, JX, JU, G, H = self.problem.dynamics.node_derivatives(X, U, mu, task.load_kg, cover, hessian, jacobian)
         c = self.scaled_defects(T, X, F)
         return Derivatives(c, self.jacobian_blocks(T, F, JX, JU), self.hessian_from_nodes(T, G, H))
 
@@ -210,11 +213,11 @@ class Transcription(Layout):
         """Values of the constraint Jacobian at (jac_rows, jac_cols)."""
         return self._sparse_values(self.first_derivatives(z, task)[1])
 
-    def first_derivatives(self, z: Array, task: Task) -> tuple[Array, JacobianBlocks]:
-        """Scaled defects (n nx,) and the Jacobian blocks at z."""
+    def first_derivatives(self, z: Array, task: Task, jacobian: str = "forward") -> tuple[Array, JacobianBlocks]:
+        """Scaled defects (n nx,) and the Jacobian blocks at z (node Jacobians as ``jacobian`` says)."""
         _, X, U = self.unpack(z, task)
         T = self.stage_durations(z)
-        F, JX, JU = self.node_jacobians(X, U, task.load_kg)
+        F, JX, JU = self.node_jacobians(X, U, task.load_kg, jacobian)
         return self.scaled_defects(T, X, F), self.jacobian_blocks(T, F, JX, JU)
 
     def multipliers_raw(self, lam: Array) -> Array:

@@ -120,12 +120,12 @@ class SlackNLP:
         c = jnp.concatenate([c, rows.traced_values(z, task) - s])
         return c, jnp.block([[J, jnp.zeros((J.shape[0], m))], [G, -jnp.eye(m)]]), G
 
-    def kkt(self, y: Array, lam: Array, task: Task, hessian: str) -> DenseKKT:
+    def kkt(self, y: Array, lam: Array, task: Task, hessian: str, jacobian: str = "forward") -> DenseKKT:
         """Constraints, Jacobian, J^T J and the Lagrangian Hessian (with the objective's diagonal) at (y, lam);
-        ``hessian`` as :meth:`Transcription.derivatives` takes it."""
+        ``hessian`` and ``jacobian`` as :meth:`Transcription.derivatives` takes them."""
         tr = self.tr
         z, s = self.split(y)
-        d = tr.derivatives(z, lam if s is None else lam[: tr.ncon], task, hessian)
+        d = tr.derivatives(z, lam if s is None else lam[: tr.ncon], task, hessian, jacobian)
         J = dense_jacobian(tr, d.jac)
         JtJ = jacobian_gram(tr, d.jac)
         W = dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
@@ -138,11 +138,11 @@ class SlackNLP:
         W = jnp.block([[W, jnp.zeros((nz0, m))], [jnp.zeros((m, nz0)), jnp.zeros((m, m))]])
         return DenseKKT(c, J, JtJ, W)
 
-    def first(self, y: Array, task: Task) -> tuple[Array, Array]:
-        """Constraints and their dense Jacobian at y."""
+    def first(self, y: Array, task: Task, jacobian: str = "forward") -> tuple[Array, Array]:
+        """Constraints and their dense Jacobian at y (node Jacobians as ``jacobian`` says)."""
         tr = self.tr
         z, s = self.split(y)
-        c, jac = tr.first_derivatives(z, task)
+        c, jac = tr.first_derivatives(z, task, jacobian)
         J = dense_jacobian(tr, jac)
         if s is None:
             return c, J
