@@ -5,7 +5,8 @@
   trace and compile figures are summed over the threads that overlap them);
 * ``after_compile``: the solver's wall time once compiled (best of ``--repeats``), R3M2 beside the CasADi +
   IPOPT peer of ``bench/bench_peer_casadi.py`` built in the same process (the same NLP), and R3M1 at 100 nodes
-  split into derivative evaluations and IPOPT's own work;
+  split into derivative evaluations and IPOPT's own work (phase 1 only: there the effort phase ends "acceptable"
+  after ~200 iterations, ~280 s);
 * ``hlo``: StableHLO lines of the lowered node functions at 20 nodes (f, the node Jacobians, the node Hessian).
 
 Usage: python bench/bench_speed.py [--hessian differences differences:forward exact] [--cold r3m2 r3m1 arm7]
@@ -91,9 +92,10 @@ def after_compile(hessian: str, peer_nodes: list[int], repeats: int, peers: dict
             "ratio_over_peer": sol.wall_s / peers[nodes]["solve_s"],
         }
         print(hessian, f"r3m2 {nodes}:", json.dumps(out[f"r3m2_{nodes}"]), flush=True)
-    problem = jaxocp.preset("r3m1", nodes=100, load_kg=7.0)
-    jaxocp.solve(problem, solver=solver, open_loop=False)
-    _, sol = best_of(lambda: jaxocp.solve(problem, solver=solver, open_loop=False), max(1, repeats - 1))
+    problem = jaxocp.preset("r3m1", nodes=100, load_kg=7.0)  # phase 1 only: at 100 nodes its effort phase stalls
+    once = lambda: jaxocp.solve(problem, solver=solver, open_loop=False, effort_phase="off")  # noqa: E731
+    once()
+    _, sol = best_of(once, max(1, repeats - 1))
     out["r3m1_7kg_100"] = _solve_row(sol)
     print(hessian, "r3m1 100:", json.dumps(out["r3m1_7kg_100"]), flush=True)
     return out

@@ -298,15 +298,18 @@ def compile_ahead(problem: TimeOptimalProblem, options: IpoptOptions) -> None:
     """Start compiling (or loading) IPOPT's node functions in background threads, while
     :func:`~jaxocp.transcription.build` probes the sparsity: the node Hessian along the states (the cover
     :mod:`jaxocp.transcription.sparsity` finds for a rigid arm, whose controls enter linearly; with
-    "differences" the lanes executable that the probe's reverse-mode Jacobians share) in one thread, and once
-    it is traced (traces hold Python's lock; compiles do not) f and then the joint torques in the other, so the
-    longest compile starts first. A first call waits for its function's compile. A model whose probed cover
-    differs compiles its own Hessian at the first call, as without this."""
+    "differences" the lanes executable that the probe's reverse-mode Jacobians share) in one thread, f and then
+    the joint torques in the other. With reverse-mode Jacobians the probe waits for the lanes executable, so f's
+    trace starts once the lanes are traced (traces hold Python's lock; compiles do not) and the longest compile
+    starts first; with forward ones the probe compiles them meanwhile and f starts at once. A first call waits for
+    its function's compile. A model whose probed cover differs compiles its own Hessian at the first call."""
     dyn = problem.dynamics
     if dyn.cache_key is None:
         return
     first, *rest = dyn.warm_ups(problem.node_batch, tuple(range(dyn.nx)), options.hessian)
     traced = threading.Event()
+    if options.jacobian != "reverse":  # build traces the forward Jacobians meanwhile: f need not wait
+        traced.set()
     _AHEAD.submit(first, traced)
 
     def after_first():
