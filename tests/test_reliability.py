@@ -14,7 +14,10 @@ import pytest
 @pytest.fixture(scope="module")
 def r3m1_phases():
     p = jaxocp.preset("r3m1", nodes=20, load_kg=7.0)
-    return p, jaxocp.solve(p, effort_phase="off", open_loop=False), jaxocp.solve(p, open_loop=False)
+    off = jaxocp.solve(p, effort_phase="off", open_loop=False)
+    # the same node Jacobians as the first solve ("auto" may take reverse rows there and forward mode after)
+    same = jaxocp.IPOPT(jaxocp.IpoptOptions(jacobian=off.options["jacobian"]))
+    return p, off, jaxocp.solve(p, solver=same, open_loop=False)
 
 
 def test_effort_phase_keeps_tf_and_lowers_the_effort(r3m1_phases):

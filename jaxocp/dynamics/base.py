@@ -210,7 +210,7 @@ class Dynamics:
 
             return jax.vmap(lane)(W, C)
 
-        return self._cached_jit("node_lanes", lambda: over_nodes(one, lanes * self.nq))
+        return self._cached_jit(("node_lanes", lanes), lambda: over_nodes(one, lanes * self.nq))
 
     def node_jacobians_reverse(
         self, X: Array, U: Array, load_kg: Array, lanes: int | None = None
