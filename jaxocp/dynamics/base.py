@@ -330,32 +330,32 @@ class Dynamics:
                 fw, pull = jax.vjp(f, w)
                 return fw, pull(m)[0]
 
+            def f_and_vjp(w, c):
+                fw, pull = jax.vjp(f, w)
+                return fw, pull(c)[0]
+
             w = jnp.concatenate([x, u])
-            if reverse_rows and not exact:  # gradients at w and w + h e_s (cotangent m), then rows (cotangents e_i)
-                h = DIFFERENCE_STEP * jnp.maximum(1.0, jnp.abs(w[s_idx]))
-                steps = jnp.asarray(basis[s_idx]) * h[:, None]
-                points = jnp.concatenate([w[None], w[None] + steps, jnp.broadcast_to(w, (nx, nw))])
-                cots = jnp.concatenate([jnp.broadcast_to(m, (1 + s_idx.size, nx)), jnp.eye(nx)])
-                fws, grads = jax.vmap(lambda w, c: (lambda fw, pull: (fw, pull(c)[0]))(*jax.vjp(f, w)))(points, cots)
-                fw, grad = fws[0], grads[0]
-                hs = (grads[1 : 1 + s_idx.size] - grad) / h[:, None]
-                hs = hs.at[:, s_idx].set(0.5 * (hs[:, s_idx] + hs[:, s_idx].T))
-                H = jnp.zeros((nw, nw)).at[s_idx].set(hs).at[:, s_idx].set(hs.T)
-                Jw = grads[1 + s_idx.size :]
-                return fw, Jw[:, :nx], Jw[:, nx:], grad, H
             if exact:  # forward over reverse: J[:, S]^T (|S|, nx) and H[S, :] (|S|, nw) from one linearisation
                 (fw, grad), lin = jax.linearize(f_and_grad, w)
                 js, hs = jax.vmap(lin)(jnp.asarray(basis[s_idx]))
             else:  # exact gradients at w and at w + h e_s, one vmapped reverse pass
                 h = DIFFERENCE_STEP * jnp.maximum(1.0, jnp.abs(w[s_idx]))
                 points = jnp.concatenate([w[None], w[None] + jnp.asarray(basis[s_idx]) * h[:, None]])
-                fws, grads = jax.vmap(f_and_grad)(points)
+                if reverse_rows:  # and the Jacobian's rows: nx more lanes at w, cotangents e_i
+                    points = jnp.concatenate([points, jnp.broadcast_to(w, (nx, nw))])
+                    cots = jnp.concatenate([jnp.broadcast_to(m, (1 + s_idx.size, nx)), jnp.eye(nx)])
+                    fws, grads = jax.vmap(f_and_vjp)(points, cots)
+                else:
+                    fws, grads = jax.vmap(f_and_grad)(points)
                 fw, grad = fws[0], grads[0]
-                hs = (grads[1:] - grad) / h[:, None]
+                hs = (grads[1 : 1 + s_idx.size] - grad) / h[:, None]
                 hs = hs.at[:, s_idx].set(0.5 * (hs[:, s_idx] + hs[:, s_idx].T))  # the S x S block symmetric
             H = jnp.zeros((nw, nw)).at[s_idx].set(hs).at[:, s_idx].set(hs.T)
             if not with_jacobian:
                 return grad, H
+            if reverse_rows and not exact:
+                Jw = grads[1 + s_idx.size :]
+                return fw, Jw[:, :nx], Jw[:, nx:], grad, H
             jt = jax.vmap(lambda v: jax.jvp(f, (w,), (v,))[1])(jnp.asarray(basis[t_idx]))
             Jw = jnp.zeros((nx, nw)).at[:, t_idx].set(jt.T)
             if exact:
