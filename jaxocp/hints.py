@@ -25,11 +25,14 @@ def speed_limit_time(problem) -> tuple[float, int]:
 def holding_controls(problem) -> np.ndarray:
     """Controls (2, nu) that hold the start and the goal state with zero acceleration (least squares).
 
-    Evaluated on the problem's own node count, so the model's compiled node Jacobians are reused.
+    Evaluated on the problem's own node count, so the model's compiled node Jacobians are reused (forward mode
+    where compiled or stored, else the reverse rows of the lanes executable a cold solve compiled).
     """
     dyn, n, nq = problem.dynamics, problem.node_batch, problem.dynamics.nq
     X = np.repeat(np.stack([problem.x0, problem.xf]), [n // 2, n - n // 2], axis=0)
-    F, _, JU = (np.asarray(a) for a in dyn.node_jacobians(jnp.asarray(X), jnp.zeros((n, dyn.nu)), problem.load_kg))
+    forward = not dyn.exact_hessian or dyn.forward_jacobians_ready(n)
+    jacobians = dyn.node_jacobians if forward else dyn.node_jacobians_reverse
+    F, _, JU = (np.asarray(a) for a in jacobians(jnp.asarray(X), jnp.zeros((n, dyn.nu)), jnp.float64(problem.load_kg)))
     rows = (0, n - 1)
     return np.stack([np.linalg.lstsq(JU[k, nq:], -F[k, nq:], rcond=None)[0] for k in rows])
 
