@@ -116,10 +116,12 @@ def main() -> None:
     ap.add_argument("--batch-factorizations", type=int, default=0, help="IPMOptions.batch_factorizations")
     ap.add_argument("--batch-trials", type=int, default=0, help="IPMOptions.batch_trials")
     ap.add_argument("--hessian", default="exact", choices=("exact", "differences"), help="IPMOptions.hessian")
+    ap.add_argument("--jacobian", default="forward", choices=("forward", "reverse"), help="IPMOptions.jacobian")
     ap.add_argument("--out", default="bench/results/ipm_batch.json")
     args = ap.parse_args()
     options = IPMOptions(
         hessian=args.hessian,
+        jacobian=args.jacobian,
         acceptable_iter=args.acceptable_iter,
         batch_factorizations=args.batch_factorizations,
         batch_trials=args.batch_trials,

@@ -11,7 +11,8 @@
 # default 0; its value is added to the file name when set), BATCH_F and BATCH_T (IPMOptions.batch_factorizations and
 # batch_trials, default 0 = no limit; added to the file name when set) and EFFORT (the tasks' effort weights in s,
 # solved in turn after one compile, e.g. "0 1e-3"; default 0 = pure minimum time; added to the file name when set)
-# and HESSIAN (IPMOptions.hessian, default exact; added to the file name when set) may be set in the environment.
+# and HESSIAN (IPMOptions.hessian, default exact) and JACOBIAN (IPMOptions.jacobian, default forward; each added to
+# the file name when set) may be set in the environment.
 set -uo pipefail
 out=${OUT:-bench/results}
 mode=$1; slots=$2; runs=$3; shift 3
@@ -33,8 +34,9 @@ for robot in ${ROBOTS:-r3m2 r3m1}; do
   [ "${BATCH_F:-0}${BATCH_T:-0}" != 00 ] && tag=${tag}_f${BATCH_F:-0}t${BATCH_T:-0}
   [ "${EFFORT:-0}" != 0 ] && { effort=${EFFORT// /_}; tag=${tag}_effort${effort//-/}; }
   [ "${HESSIAN:-exact}" != exact ] && tag=${tag}_hess${HESSIAN}
+  [ "${JACOBIAN:-forward}" != forward ] && tag=${tag}_jac${JACOBIAN}
   timeout "${LIMIT:-280}" python bench/bench_ipm_batch.py --robot "$robot" --sizes $sizes --batch-mode "$mode" \
     --slots "${slots/#0/64}" --runs "$runs" --acceptable-iter "${ACC_ITER:-0}" \
-    --batch-factorizations "${BATCH_F:-0}" --batch-trials "${BATCH_T:-0}" --effort-weight ${EFFORT:-0} --hessian "${HESSIAN:-exact}" \
+    --batch-factorizations "${BATCH_F:-0}" --batch-trials "${BATCH_T:-0}" --effort-weight ${EFFORT:-0} --hessian "${HESSIAN:-exact}" --jacobian "${JACOBIAN:-forward}" \
     --out "$out/ipm_batch_${robot}_gpu_${card:-gpu}_${tag}_${sizes// /_}.json" 2>&1 | quiet
 done
