@@ -9,7 +9,11 @@ those of a single LGL segment over its own duration T_s (s),
 
 and the durations are NLP variables with sum T_s = t_f: the breakpoints move to where the solution needs them
 (the switching times), which a fixed mesh can only approach by bisection. ``fractions`` are the durations'
-initial split of t_f. A one-segment mesh is the paper's single LGL segment; a plain ``nodes=N`` problem has it.
+initial split of t_f. With ``free_durations=False`` the split stays at the fractions (T_s = fraction_s t_f,
+linear rows of IPOPT's): a fixed mesh, whose only free time is t_f. A cold solve of a fixed mesh takes fewer
+iterations, since free breakpoints slide along a flat valley of t_f (measured, R3M2 Table 1 on 5 x 20 points:
+56 iterations fixed, t_f 0.495393 s; 131 free, ending at a local optimum of 0.497607 s). :func:`jaxocp.refine`
+keeps them free. A one-segment mesh is the paper's single LGL segment; a plain ``nodes=N`` problem has it.
 Times are in s; ``tau`` is the normalised time 2 t / t_f - 1 in [-1, 1].
 """
 
@@ -32,10 +36,12 @@ mesh of a refinement runs on the compiled node functions of a 20-node single seg
 
 @dataclass(frozen=True)
 class Mesh:
-    """LGL points per segment (each >= 3) and the initial split of t_f among the segments (fractions, sum 1)."""
+    """LGL points per segment (each >= 3), the initial split of t_f among the segments (fractions, sum 1) and
+    whether the split is free (NLP variables) or fixed at the fractions."""
 
     points: tuple[int, ...]
     fractions: tuple[float, ...]
+    free_durations: bool = True
 
     def __post_init__(self) -> None:
         try:
@@ -52,6 +58,9 @@ class Mesh:
             )
         if fr.size != len(pts) or not np.all(np.isfinite(fr)) or np.any(fr <= 0):
             raise JaxocpInputError(f"mesh fractions must be {len(pts)} finite numbers > 0, got {self.fractions}")
+        if not isinstance(self.free_durations, bool | np.bool_):
+            raise JaxocpInputError(f"mesh free_durations must be True or False, got {self.free_durations!r}")
+        object.__setattr__(self, "free_durations", bool(self.free_durations))
         object.__setattr__(self, "points", pts)
         object.__setattr__(self, "fractions", tuple(float(f) for f in fr / fr.sum()))
 
@@ -60,9 +69,9 @@ class Mesh:
         return cls((int(n),), (1.0,))
 
     @classmethod
-    def uniform(cls, segments: int, points: int) -> Mesh:
-        """``segments`` equal segments of ``points`` LGL points each."""
-        return cls((int(points),) * int(segments), (1.0,) * int(segments))
+    def uniform(cls, segments: int, points: int, free_durations: bool = True) -> Mesh:
+        """``segments`` equal segments of ``points`` LGL points each (durations free, or fixed at t_f / S)."""
+        return cls((int(points),) * int(segments), (1.0,) * int(segments), free_durations)
 
     @property
     def segments(self) -> int:
@@ -133,8 +142,14 @@ class Mesh:
         t[self.starts[1:] - 1] = t0[1:]
         return t
 
+    @property
+    def fixed_durations(self) -> bool:
+        """Whether the segment durations are tied to t_f by the fractions (several segments, not free)."""
+        return self.segments > 1 and not self.free_durations
+
     def to_dict(self) -> dict:
-        return {"points": list(self.points), "fractions": list(self.fractions)}
+        out = {"points": list(self.points), "fractions": list(self.fractions)}
+        return out if self.free_durations else {**out, "free_durations": False}
 
 
 def segment_bounds(t_nodes: np.ndarray, mesh: Mesh) -> np.ndarray:

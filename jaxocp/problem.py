@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import InitVar, dataclass
+from functools import cached_property
 from pathlib import Path
 
 from jaxocp.dynamics.base import Dynamics
@@ -430,9 +431,10 @@ class TimeOptimalProblem:
         """Whether the plan has jerk or control-rate limits (inequality rows on the LGL polynomial)."""
         return self.jerk_max is not None or self.udot_max is not None
 
-    @property
+    @cached_property
     def node_mesh(self) -> Mesh:
-        """The LGL mesh: ``mesh``, or one segment of ``nodes`` points."""
+        """The LGL mesh: ``mesh``, or one segment of ``nodes`` points (made once: the solvers' callbacks ask for
+        it at every evaluation)."""
         return self.mesh if self.mesh is not None else Mesh.single(self.nodes)
 
     @property
@@ -505,8 +507,8 @@ def _speed_time(dq: np.ndarray, qd_bounds: np.ndarray) -> float:
 
 
 def _mesh_from(value) -> Mesh:
-    if isinstance(value, dict) and set(value) == {"points", "fractions"}:
-        return Mesh(tuple(value["points"]), tuple(value["fractions"]))
+    if isinstance(value, dict) and {"points", "fractions"} <= set(value) <= {"points", "fractions", "free_durations"}:
+        return Mesh(tuple(value["points"]), tuple(value["fractions"]), value.get("free_durations", True))
     raise JaxocpInputError(f"mesh must be a jaxocp.mesh.Mesh or {{'points': [...], 'fractions': [...]}}, got {value!r}")
 
 

@@ -136,3 +136,43 @@ def test_refined_table1_meets_issue_17_targets():
     assert rows[0]["segments"] == 1 and sum(r["returned"] for r in rows) == 1
     assert [r["variables"] for r in rows if r["returned"]] == [build(sol.problem).nz]
     assert min(r["tf"] for r in rows if r["met"]) == sol.tf
+
+
+def test_fixed_durations_keep_the_split_and_round_trip(tmp_path):
+    """A fixed mesh: the durations stay at their fractions of t_f, the plan verifies, and t_f is no lower than the
+    free mesh's from the same start (a fixed split is one point of the free one's feasible set)."""
+    fixed = preset("r3m2", nodes=20).replace(mesh=Mesh((4, 6, 5), (0.3, 0.5, 0.2), free_durations=False))
+    sol = jaxocp.solve(fixed)
+    assert sol.converged and sol.max_defect < 1e-8 and sol.max_bound_violation == 0
+    junctions = sol.t[[3, 9]]
+    np.testing.assert_allclose(junctions, np.array([0.3, 0.8]) * sol.tf, rtol=1e-10)
+    free = jaxocp.solve(fixed.replace(mesh=Mesh((4, 6, 5), (0.3, 0.5, 0.2))))
+    assert free.converged and np.abs(free.t[[3, 9]] / free.tf - [0.3, 0.8]).max() > 1e-3  # they moved
+    assert sol.tf >= free.tf - 1e-9
+    path = sol.save(tmp_path / "fixed.json")
+    again = jaxocp.load_solution(path)
+    assert again.problem.mesh == fixed.mesh and not again.problem.mesh.free_durations
+    assert json.loads(path.read_text())["problem"]["mesh"]["free_durations"] is False
+    with pytest.raises(JaxocpInputError, match="free_durations"):
+        Mesh((4, 4), (0.5, 0.5), free_durations="no")
+
+
+@pytest.mark.parametrize(
+    "problem",
+    [
+        preset("r3m2", nodes=10).replace(mesh=Mesh((4, 5, 3), (0.2, 0.5, 0.3))),
+        preset("r3m2", nodes=9, jerk_max=100.0, udot_max=50.0),
+    ],
+    ids=["mesh-bounds", "jerk-rate"],
+)
+def test_path_row_jacobian_equals_forward_mode_over_all_of_z(problem):
+    """The path rows' Jacobian (constant part + the durations' columns) against jacfwd over every z entry."""
+    tr = build(problem)
+    rows, task = tr.paths, task_of(problem)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        z = jnp.asarray(rng.uniform(-0.9, 0.9, tr.nz)).at[: tr.segments].set(rng.uniform(0.2, 2.0, tr.segments))
+        full = np.asarray(jax.jacfwd(rows.values)(z, task))
+        np.testing.assert_allclose(
+            _dense(rows.jac_rows, rows.jac_cols, rows.jacobian_values(z, task), full.shape), full, atol=1e-14
+        )

@@ -187,8 +187,11 @@ class _Callbacks:
         else:
             node_h = lambda X, U, mu, load: tr.node_hessians(X, U, mu, load, cover, hessian)  # noqa: E731
         self._h = (steps["into_h"], node_h, steps["out_h"])
-        # on a mesh one more row: the segment durations add up to t_f, within the t_f bounds
+        # on a mesh one more row: the segment durations add up to t_f, within the t_f bounds; on a mesh of fixed
+        # durations S - 1 rows more, T_s - fraction_s sum(T) = 0 (linear: a constant Jacobian, no Hessian)
         self.sum_row = tr.segments > 1
+        fr = np.asarray(tr.mesh.fractions)
+        self.tie = np.eye(tr.segments)[:-1] - fr[:-1, None] if tr.mesh.fixed_durations else np.zeros((0, 0))
         self.eval_s = 0.0
         self.iterations = 0
         self.path = tr.paths  # the path rows after the defects (None without)
@@ -201,7 +204,7 @@ class _Callbacks:
 
     @property
     def m(self) -> int:
-        return self._clear_at + (0 if self.clear is None else self.clear.m) + int(self.sum_row)
+        return self._clear_at + (0 if self.clear is None else self.clear.m) + int(self.sum_row) + len(self.tie)
 
     def constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = [np.zeros(self.tr.ncon)], [np.zeros(self.tr.ncon)]
@@ -214,6 +217,8 @@ class _Callbacks:
         if self.sum_row:
             lo.append(np.array([self.tr.problem.tf_bounds[0] / self.tr.tf_scale]))
             hi.append(np.array([self.tr.problem.tf_bounds[1] / self.tr.tf_scale]))
+        lo.append(np.zeros(len(self.tie)))
+        hi.append(np.zeros(len(self.tie)))
         return np.concatenate(lo), np.concatenate(hi)
 
     def objective(self, z):
@@ -237,6 +242,8 @@ class _Callbacks:
             out = np.concatenate([out, self.clear.values(z, self.task)])
         if self.sum_row:
             out = np.append(out, np.sum(z[: self.tr.segments]))
+        if len(self.tie):
+            out = np.concatenate([out, self.tie @ z[: self.tr.segments]])
         self.eval_s += time.perf_counter() - t0
         return out
 
@@ -249,8 +256,12 @@ class _Callbacks:
             rows.append(self._clear_at + self.clear.jac_rows)
             cols.append(self.clear.jac_cols)
         if self.sum_row:
-            rows.append(np.full(self.tr.segments, self.m - 1))
+            rows.append(np.full(self.tr.segments, self.m - len(self.tie) - 1))
             cols.append(np.arange(self.tr.segments))
+        if len(self.tie):
+            tie_rows, tie_cols = np.nonzero(np.ones_like(self.tie))
+            rows.append(self.m - len(self.tie) + tie_rows)
+            cols.append(tie_cols)
         return np.concatenate(rows), np.concatenate(cols)
 
     def jacobian(self, z):
@@ -262,6 +273,8 @@ class _Callbacks:
             out = np.concatenate([out, self.clear.jacobian_values(z, self.task)])
         if self.sum_row:
             out = np.concatenate([out, np.ones(self.tr.segments)])
+        if len(self.tie):
+            out = np.concatenate([out, self.tie.ravel()])
         self.eval_s += time.perf_counter() - t0
         return out
 

@@ -75,6 +75,9 @@ class PathRows:
     jac_cols: np.ndarray
     quadratic_rows: np.ndarray
     """Rows with a -t_f^2/4 term (jerk): the only second derivatives."""
+    jac_constant: np.ndarray | None = None
+    """The Jacobian values at (jac_rows, jac_cols) that do not depend on z: every column past the durations (the
+    rows are affine in the node values); the durations' columns (t_f on one segment) hold 0 here."""
 
     @property
     def m(self) -> int:
@@ -100,8 +103,12 @@ class PathRows:
         return jnp.concatenate(rows)
 
     def jacobian_values(self, z: Array, task: Task) -> Array:
-        J = jax.jacfwd(self.values)(z, task)
-        return J[self.jac_rows, self.jac_cols]
+        """Jacobian values at (jac_rows, jac_cols): the constant part plus the durations' columns, by forward mode
+        along those S directions alone (all nz directions took ~100 ms a call on a 5 x 20 mesh)."""
+        S = self.tr.segments
+        head = jax.jacfwd(lambda d: self.values(z.at[:S].set(d), task))(z[:S])
+        at = self.jac_cols < S
+        return jnp.asarray(self.jac_constant).at[at].set(head[self.jac_rows[at], self.jac_cols[at]])
 
     def hessian_tf(self, z: Array, lam: Array) -> Array:
         """d^2 (lam . values) / dz_0^2: -tf_scale^2 / 2 times the sum of the jerk rows' multipliers."""
@@ -153,8 +160,9 @@ def build_path_rows(tr: Layout, per_interval: int | None = None) -> PathRows | N
     z = jnp.asarray(rng.uniform(-0.5, 0.5, tr.nz)).at[0].set(1.0 + rng.uniform())
     J = np.asarray(jax.jacfwd(lim.values)(z, task_of(prob)))
     rows, cols = np.nonzero(J)
+    constant = np.where(cols < tr.segments, 0.0, J[rows, cols])
     return PathRows(
-        tr, P_all, P_in, lim.lower, lim.upper, rows.astype(int), cols.astype(int), np.asarray(quad, dtype=int)
+        tr, P_all, P_in, lim.lower, lim.upper, rows.astype(int), cols.astype(int), np.asarray(quad, dtype=int), constant
     )
 
 
