@@ -90,15 +90,16 @@ def default_interp(problem: TimeOptimalProblem) -> str:
     """The interpolation a plan of ``problem`` exports with by default (see :func:`export_interp`)."""
     if problem.has_path_limits:
         return "lgl"
-    return "hermite" if problem.mesh is None or problem.via else "lgl_clamped"
+    free_mesh = problem.mesh is not None and not problem.via and problem.mesh.free_durations
+    return "lgl_clamped" if free_mesh else "hermite"
 
 
 def export_interp(sol, interp: str = "auto") -> str:
     """The interpolation an export uses: "auto" is the smooth LGL polynomial for a jerk- or rate-limited plan
     (the limits hold on it between the nodes, see :mod:`jaxocp.transcription.paths`), the segments' polynomials
-    clamped to the bounds on a multi-segment mesh ("lgl_clamped": its breakpoints sit at the switches, so the
+    clamped to the bounds on a mesh of free durations ("lgl_clamped": its breakpoints sit at the switches, so the
     polynomials are smooth and accurate between the nodes) and "hermite" otherwise (a task with waypoints too: its
-    legs export as single moves do)."""
+    legs, and a fixed mesh's segments, export as single moves do)."""
     if interp == "auto":
         return default_interp(sol.problem)
     if interp not in INTERPOLATIONS:

@@ -146,6 +146,10 @@ def test_fixed_durations_keep_the_split_and_round_trip(tmp_path):
     assert sol.converged and sol.max_defect < 1e-8 and sol.max_bound_violation == 0
     junctions = sol.t[[3, 9]]
     np.testing.assert_allclose(junctions, np.array([0.3, 0.8]) * sol.tf, rtol=1e-10)
+    assert build(fixed).paths is None  # no polynomial rows: the junctions stay put, the export is Hermite's
+    dense = sol.sample(np.linspace(0, sol.tf, 2001))
+    for key, b in (("q", fixed.q_bounds), ("qd", fixed.qd_bounds), ("u", fixed.u_bounds)):
+        assert np.all(dense[key] >= b[:, 0] - 1e-12) and np.all(dense[key] <= b[:, 1] + 1e-12)
     free = jaxocp.solve(fixed.replace(mesh=Mesh((4, 6, 5), (0.3, 0.5, 0.2))))
     assert free.converged and np.abs(free.t[[3, 9]] / free.tf - [0.3, 0.8]).max() > 1e-3  # they moved
     assert sol.tf >= free.tf - 1e-9

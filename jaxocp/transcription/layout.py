@@ -207,6 +207,9 @@ def make_layout(problem: TimeOptimalProblem, tf_scale: float = TF_SCALE) -> Layo
         hi[:S] = problem.tf_bounds[1] / tf_scale
         dwell = np.asarray(problem.leg_kinds()) == "dwell"
         hi[:S][dwell] = lo[:S][dwell]  # a dwell lasts exactly its time
+    elif mesh.fixed_durations:  # T_s = fraction_s t_f (IPOPT's rows): t_f's bounds split the same way
+        lo[:S] = problem.tf_bounds[0] * np.asarray(mesh.fractions) / tf_scale
+        hi[:S] = problem.tf_bounds[1] * np.asarray(mesh.fractions) / tf_scale
     else:
         guess = problem.tf_initial * np.asarray(mesh.fractions)
         lo[:S] = guess / SEGMENT_RANGE / tf_scale
