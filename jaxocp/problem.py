@@ -431,6 +431,12 @@ class TimeOptimalProblem:
         """Whether the plan has jerk or control-rate limits (inequality rows on the LGL polynomial)."""
         return self.jerk_max is not None or self.udot_max is not None
 
+    @property
+    def free_breakpoints(self) -> bool:
+        """Whether the NLP moves segment junctions: a mesh of free durations, not the legs of a waypoint task. Its
+        segments' polynomials then get bound rows and export clamped (:mod:`jaxocp.transcription.paths`)."""
+        return self.mesh is not None and not self.via and self.mesh.free_durations
+
     @cached_property
     def node_mesh(self) -> Mesh:
         """The LGL mesh: ``mesh``, or one segment of ``nodes`` points (made once: the solvers' callbacks ask for

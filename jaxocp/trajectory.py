@@ -90,8 +90,7 @@ def default_interp(problem: TimeOptimalProblem) -> str:
     """The interpolation a plan of ``problem`` exports with by default (see :func:`export_interp`)."""
     if problem.has_path_limits:
         return "lgl"
-    free_mesh = problem.mesh is not None and not problem.via and problem.mesh.free_durations
-    return "lgl_clamped" if free_mesh else "hermite"
+    return "lgl_clamped" if problem.free_breakpoints else "hermite"
 
 
 def export_interp(sol, interp: str = "auto") -> str:

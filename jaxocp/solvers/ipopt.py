@@ -190,8 +190,8 @@ class _Callbacks:
         # on a mesh one more row: the segment durations add up to t_f, within the t_f bounds; on a mesh of fixed
         # durations S - 1 rows more, T_s - fraction_s sum(T) = 0 (linear: a constant Jacobian, no Hessian)
         self.sum_row = tr.segments > 1
-        fr = np.asarray(tr.mesh.fractions)
-        self.tie = np.eye(tr.segments)[:-1] - fr[:-1, None] if tr.mesh.fixed_durations else np.zeros((0, 0))
+        fr = np.asarray(tr.mesh.fractions)[:-1, None]
+        self.tie = np.eye(tr.segments)[:-1] - fr if tr.mesh.fixed_durations else np.zeros((0, tr.segments))
         self.eval_s = 0.0
         self.iterations = 0
         self.path = tr.paths  # the path rows after the defects (None without)
@@ -259,9 +259,9 @@ class _Callbacks:
             rows.append(np.full(self.tr.segments, self.m - len(self.tie) - 1))
             cols.append(np.arange(self.tr.segments))
         if len(self.tie):
-            tie_rows, tie_cols = np.nonzero(np.ones_like(self.tie))
-            rows.append(self.m - len(self.tie) + tie_rows)
-            cols.append(tie_cols)
+            tie_rows, tie_cols = np.indices(self.tie.shape)  # a dense block, row-major as tie.ravel()
+            rows.append(self.m - len(self.tie) + tie_rows.ravel())
+            cols.append(tie_cols.ravel())
         return np.concatenate(rows), np.concatenate(cols)
 
     def jacobian(self, z):

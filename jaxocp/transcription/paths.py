@@ -55,7 +55,7 @@ def has_path_rows(problem) -> bool:
     The legs of a task with waypoints and the segments of a fixed mesh have none: their junctions do not move, and
     they export as single moves do (measured, R3M1 7 kg on 5 x 20 fixed points: 56 iterations, 6.2 s without
     the rows against 67 iterations, 36 s with them)."""
-    return problem.has_path_limits or (problem.mesh is not None and not problem.via and problem.mesh.free_durations)
+    return problem.has_path_limits or problem.free_breakpoints
 
 
 def _interior_taus(tau: np.ndarray, per_interval: int) -> np.ndarray:
