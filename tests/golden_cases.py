@@ -1,9 +1,14 @@
 """Reference solves whose results are stored in ``tests/data/golden/`` and compared to the last digit.
 
-The stored files were written by this script from the code before the package's structure was reorganised
-(``python tests/golden_cases.py --write``); ``tests/test_golden.py`` solves the same cases with today's code and
-compares t_f, z, the multipliers, the node trajectories and every verification figure exactly. Only figures
-that measure time (wall, compile, per-stage timings) are left out: they are not results.
+``python tests/golden_cases.py --write`` solves the cases with the default solvers and stores every result with
+the environment it was solved in (``environment.json``: library versions and the CPU, which XLA compiles for);
+``tests/test_golden.py`` solves them again and compares t_f, z, the multipliers, the node trajectories and every
+verification figure. In the stored environment the comparison is exact; on another CPU or library version, whose
+executables round differently, floats must agree to :data:`RTOL` relative plus :data:`ATOL`, and every count,
+status and name still exactly. Only figures that measure time (wall, compile, per-stage timings) are left out.
+
+``tests/data/exact_hessian/`` keeps two results solved with the forward-over-reverse node Hessian, before the
+package was reorganised: the optimum the default Hessian (differences of exact gradients) must reach.
 
 Usage: python tests/golden_cases.py --write [CASE ...]
 """
@@ -21,6 +26,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent
 GOLDEN = ROOT / "data" / "golden"
+EXACT_HESSIAN = ROOT / "data" / "exact_hessian"
+RTOL, ATOL = 1e-8, 1e-9
+"""Float tolerance away from the stored environment: the solutions here moved by at most 6e-11 relative between
+CPUs (the noise-level figures such as a max defect of 1e-13 by more, hence the absolute part)."""
+LIBRARIES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "cyipopt-wheels")
 ARM7 = ROOT / "models" / "arm7_menagerie_style.xml"
 
 TIME_KEYS = frozenset({"timings", "wall_s", "compile_s", "solve_s_phase2", "options"})
@@ -45,22 +55,18 @@ def _problem(name: str) -> jaxocp.TimeOptimalProblem:
     raise KeyError(name)
 
 
-EXACT_IPOPT = jaxocp.IPOPT(jaxocp.IpoptOptions(hessian="exact"))
-EXACT_IPM = jaxocp.IPM(jaxocp.IPMOptions(hessian="exact"))
-"""The solvers with the forward-over-reverse node Hessian the stored results were solved with (their defaults
-take it by differences of exact gradients since: the same solutions, other last digits)."""
-
 CASES = {
-    "r3m2_20_ipopt": ("r3m2_20", EXACT_IPOPT),
-    "r3m2_20_ipm": ("r3m2_20", EXACT_IPM),
-    "r3m2_100_ipopt": ("r3m2_100", EXACT_IPOPT),
-    "r3m2_100_ipm": ("r3m2_100", EXACT_IPM),
-    "r3m1_7kg_ipopt": ("r3m1_7kg", EXACT_IPOPT),
-    "arm7_ipopt": ("arm7", EXACT_IPOPT),
-    "r3m2_mesh2_ipopt": ("r3m2_mesh2", EXACT_IPOPT),
+    "r3m2_20_ipopt": ("r3m2_20", "ipopt"),
+    "r3m2_20_ipm": ("r3m2_20", "ipm"),
+    "r3m2_100_ipopt": ("r3m2_100", "ipopt"),
+    "r3m2_100_ipm": ("r3m2_100", "ipm"),
+    "r3m1_7kg_ipopt": ("r3m1_7kg", "ipopt"),
+    "arm7_ipopt": ("arm7", "ipopt"),
+    "r3m2_mesh2_ipopt": ("r3m2_mesh2", "ipopt"),
 }
-"""Case name -> (problem, solver): Table 1 at 20 and 100 nodes with IPOPT and the ipm, R3M1 at 7 kg (two
-phases), the 7-joint test arm and a 2-segment mesh."""
+"""Case name -> (problem, solver with its default options): Table 1 at 20 and 100 nodes with IPOPT and the ipm,
+R3M1 at 7 kg (two phases), the 7-joint test arm and a 2-segment mesh. The default options compile the executables
+the rest of the suite uses, so the cases cost little more than their solves."""
 
 
 def _plain(value):
@@ -87,30 +93,62 @@ def record(case: str) -> dict:
     return out
 
 
-def differences(new, old, path="") -> list[str]:
-    """Where ``new`` differs from the stored ``old``, exactly; entries ``old`` lacks are not compared."""
+def environment() -> dict:
+    """What the last digits depend on: the numerical libraries' versions, the machine and the CPU's model and
+    vector extensions (XLA compiles for the host CPU)."""
+    import platform
+    from importlib.metadata import version
+
+    cpu, flags = platform.processor(), set()
+    info = Path("/proc/cpuinfo")
+    if info.is_file():
+        lines = info.read_text().splitlines()
+        cpu = next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), cpu)
+        flags = set(next((ln.split(":", 1)[1].split() for ln in lines if ln.startswith("flags")), []))
+    vector = sorted(f for f in flags if f.startswith(("avx", "fma", "sse4", "amx")))
+    return {
+        "libraries": {name: version(name) for name in LIBRARIES},
+        "machine": platform.machine(),
+        "cpu": cpu,
+        "vector_extensions": vector,
+    }
+
+
+def same_environment() -> bool:
+    """Whether this process runs where the stored results were solved (then they must match to the last digit)."""
+    path = GOLDEN / "environment.json"
+    return path.is_file() and json.loads(path.read_text()) == environment()
+
+
+def differences(new, old, path="", exact: bool = True) -> list[str]:
+    """Where ``new`` differs from the stored ``old``: exactly, or (``exact=False``) floats beyond RTOL relative plus
+    ATOL; entries ``old`` lacks are not compared."""
     if isinstance(old, dict) and isinstance(new, dict):
         out = [f"{path}.{k}: missing" for k in old if k not in new]
         for k in old:
             if k in new:
-                out += differences(new[k], old[k], f"{path}.{k}")
+                out += differences(new[k], old[k], f"{path}.{k}", exact)
         return out
     if isinstance(old, list) and isinstance(new, list):
         if len(old) != len(new):
             return [f"{path}: length {len(new)} != {len(old)}"]
         out = []
         for i, (a, b) in enumerate(zip(new, old, strict=True)):
-            out += differences(a, b, f"{path}[{i}]")
+            out += differences(a, b, f"{path}[{i}]", exact)
         return out
-    if isinstance(old, float) and isinstance(new, float) and (math.isnan(old) and math.isnan(new)):
-        return []
+    if isinstance(old, float) and isinstance(new, float):
+        if (math.isnan(old) and math.isnan(new)) or new == old:
+            return []
+        if not exact and abs(new - old) <= RTOL * abs(old) + ATOL:
+            return []
+        return [f"{path}: {new!r} != stored {old!r}"]
     if type(new) is not type(old) or new != old:
         return [f"{path}: {new!r} != stored {old!r}"]
     return []
 
 
-def stored(case: str) -> dict:
-    return json.loads((GOLDEN / f"{case}.json").read_text())
+def stored(case: str, folder: Path = GOLDEN) -> dict:
+    return json.loads((folder / f"{case}.json").read_text())
 
 
 def main() -> None:
@@ -121,6 +159,7 @@ def main() -> None:
     if not args.write:
         ap.error("nothing to do: pass --write")
     GOLDEN.mkdir(parents=True, exist_ok=True)
+    (GOLDEN / "environment.json").write_text(json.dumps(environment(), indent=1) + "\n")
     for case in args.cases:
         out = record(case)
         (GOLDEN / f"{case}.json").write_text(json.dumps(out, indent=1) + "\n")

@@ -1,6 +1,7 @@
 """Collision avoidance with the JAX interior point and on LGL polynomials: the ipm's traced clearance rows against
-IPOPT's, a batch of solves past a post (the ipm, batched rounds), a single ipm solve, and the rows on a
-multi-segment mesh's polynomials.
+IPOPT's and the rows on a multi-segment mesh's polynomials; with ``JAXOCP_COLLISION_SOLVES=1`` also a batch of
+solves past a post (the ipm, batched rounds: about 11 minutes on 2 cores with a cold cache), a single ipm solve and
+a mesh plan past the post.
 
 The cell (tests/models/arm3_scene.xml): a 3-joint arm with capsule geoms and a post that its straight joint-space
 motion between the keyframes "left" and "right" hits; small enough for the ipm to compile in CI.
@@ -73,6 +74,7 @@ def post_cell():  # noqa: D103
 
 
 @pytest.mark.slow
+@SOLVES
 def test_a_batch_of_ipm_solves_goes_around_the_post(post_cell):
     """solve_batch with clearance rows (slack equalities in the ipm): every member from its best clear start,
     the rounds batched, each member converged by the ipm itself and clear along its 1 kHz export; the task IPOPT

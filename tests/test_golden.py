@@ -1,9 +1,10 @@
-"""Results equal, to the last digit, those stored before the package was reorganised (``tests/golden_cases.py``).
+"""Results equal the stored ones (``tests/golden_cases.py``): to the last digit in the environment they were solved
+in, to RTOL/ATOL on another CPU or library version.
 
 Every float of every case (t_f, z, the multipliers, the node trajectories, the defect and bound figures, the
-checks between the nodes, the open-loop run, the effort-phase report) is compared exactly; only time
-measurements are left out, and entries that later features add to a result are not compared. A difference names
-the first entry that moved.
+checks between the nodes, the open-loop run, the effort-phase report) is compared; only time measurements are
+left out, and entries that later features add to a result are not compared. A difference names the first entry
+that moved.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from golden_cases import CASES, GOLDEN, differences, record, stored
+from golden_cases import ATOL, CASES, GOLDEN, RTOL, differences, record, same_environment, stored
 
 LARGE = ("r3m2_100_ipopt", "r3m2_100_ipm")
 """The 100-node cases: in ``tests/test_golden_100.py``, so that two test workers share the work."""
@@ -24,7 +25,7 @@ def test_result_equals_the_stored_one(case):
 
 def check(case: str) -> None:
     assert (GOLDEN / f"{case}.json").is_file(), f"no stored result for {case}"
-    diff = differences(record(case), stored(case))
+    diff = differences(record(case), stored(case), exact=same_environment())
     assert not diff, f"{case}: {len(diff)} entries differ, first: " + "; ".join(diff[:5])
 
 
@@ -34,3 +35,13 @@ def test_comparison_sees_a_last_digit_change():
     assert differences(new, old) == [f".tf: {new['tf']!r} != stored {old['tf']!r}"]
     assert differences(old, old) == []
     assert differences({**old, "legs": []}, old) == []  # entries a later feature adds are not compared
+
+
+def test_elsewhere_floats_agree_to_the_tolerance_and_counts_exactly():
+    old = stored("r3m2_20_ipopt")
+    near = {**old, "tf": old["tf"] * (1 + 0.5 * RTOL)}
+    far = {**old, "tf": old["tf"] * (1 + 2 * RTOL) + ATOL}
+    assert differences(near, old, exact=False) == [] and len(differences(near, old)) == 1
+    assert differences(far, old, exact=False) == [f".tf: {far['tf']!r} != stored {old['tf']!r}"]
+    assert differences({**old, "iterations": old["iterations"] + 1}, old, exact=False) != []
+    assert differences({**old, "status": "acceptable"}, old, exact=False) != []

@@ -1,7 +1,7 @@
 """IPOPT's derivative options against the reference ones: the node Hessian by differences of exact gradients
 (the default) against the forward-over-reverse one, and the node Jacobians by reverse-mode rows (from the
 differences Hessian's lanes executable) against forward mode: the same node derivatives to their accuracy, the
-same optimum as the stored exact-Hessian results (``tests/data/golden/``, solved with ``hessian="exact"``), the
+same optimum as the stored exact-Hessian results (``tests/data/exact_hessian/``, ``hessian="exact"``), the
 same verification, the "auto" Jacobian's rule, and clear errors for unknown methods."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from jaxocp.transcription.sparsity import probe_patterns
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from golden_cases import stored
+from golden_cases import EXACT_HESSIAN, stored
 
 
 def test_node_hessians_agree_with_the_exact_ones():
@@ -80,7 +80,7 @@ def test_auto_jacobian_is_reverse_for_a_cold_first_solve_then_forward():
 @pytest.mark.parametrize("jacobian", ["forward", "reverse"])
 def test_table1_optimum_is_the_exact_hessians(jacobian):
     sol = jaxocp.solve(jaxocp.preset("r3m2", nodes=20), solver=_differences(jacobian))
-    exact = stored("r3m2_20_ipopt")
+    exact = stored("r3m2_20_ipopt", EXACT_HESSIAN)
     assert sol.status == "converged" and sol.options["hessian"] == "differences"
     assert sol.options["jacobian"] == sol.timings["jacobian"] == jacobian
     assert abs(sol.tf - exact["tf"]) <= 1e-9 * exact["tf"], (sol.tf, exact["tf"])
@@ -92,7 +92,7 @@ def test_table1_optimum_is_the_exact_hessians(jacobian):
 def test_r3m1_7kg_optimum_is_the_exact_hessians(jacobian):
     problem = jaxocp.preset("r3m1", nodes=20, load_kg=7.0)
     sol = jaxocp.solve(problem, solver=_differences(jacobian))
-    exact = stored("r3m1_7kg_ipopt")
+    exact = stored("r3m1_7kg_ipopt", EXACT_HESSIAN)
     assert sol.status == exact["status"] == "converged"
     assert abs(sol.tf - exact["tf"]) <= 1e-7 * exact["tf"], (sol.tf, exact["tf"])
 

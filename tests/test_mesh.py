@@ -75,11 +75,12 @@ def test_mesh_needs_ipopt_and_no_path_limits():
         preset("r3m2", nodes=20).replace(mesh="3 segments")
 
 
-@pytest.mark.parametrize("dynamics", ["ref", "mjx"])
-def test_mesh_derivatives_equal_dense_autodiff(dynamics):
+def test_mesh_derivatives_equal_dense_autodiff():
     """Free durations, shared junction states, per-segment D blocks: the sparse Jacobian and the merged Hessian
-    triplets against jacfwd / hessian of the whole defect vector."""
-    p = preset("r3m2", nodes=10, dynamics=dynamics, load_kg=3.0).replace(mesh=Mesh((3, 4, 3), (0.2, 0.5, 0.3)))
+    triplets against jacfwd / hessian of the whole defect vector. On the closed-form model: the mesh's assembly
+    does not depend on the right-hand side (MJX's node derivatives against dense autodiff are
+    ``tests/test_transcription.py``'s), and the dense MJX Hessian of a whole mesh compiles for minutes."""
+    p = preset("r3m2", nodes=10, dynamics="ref", load_kg=3.0).replace(mesh=Mesh((3, 4, 3), (0.2, 0.5, 0.3)))
     tr = build(p)
     task = task_of(p)
     assert tr.nz == 3 + (8 - 2) * 6 + 10 * 3
