@@ -55,18 +55,23 @@ def _problem(name: str) -> jaxocp.TimeOptimalProblem:
     raise KeyError(name)
 
 
+FORWARD_IPOPT = jaxocp.IPOPT(jaxocp.IpoptOptions(jacobian="forward"))
+"""IPOPT's defaults but for the node Jacobians, pinned to forward mode: "auto" takes reverse-mode rows for a
+model's first solve in a process with nothing compiled (other last digits, other iterations), so the result
+would depend on what ran before."""
+
 CASES = {
-    "r3m2_20_ipopt": ("r3m2_20", "ipopt"),
+    "r3m2_20_ipopt": ("r3m2_20", FORWARD_IPOPT),
     "r3m2_20_ipm": ("r3m2_20", "ipm"),
-    "r3m2_100_ipopt": ("r3m2_100", "ipopt"),
+    "r3m2_100_ipopt": ("r3m2_100", FORWARD_IPOPT),
     "r3m2_100_ipm": ("r3m2_100", "ipm"),
-    "r3m1_7kg_ipopt": ("r3m1_7kg", "ipopt"),
-    "arm7_ipopt": ("arm7", "ipopt"),
-    "r3m2_mesh2_ipopt": ("r3m2_mesh2", "ipopt"),
+    "r3m1_7kg_ipopt": ("r3m1_7kg", FORWARD_IPOPT),
+    "arm7_ipopt": ("arm7", FORWARD_IPOPT),
+    "r3m2_mesh2_ipopt": ("r3m2_mesh2", FORWARD_IPOPT),
 }
-"""Case name -> (problem, solver with its default options): Table 1 at 20 and 100 nodes with IPOPT and the ipm,
-R3M1 at 7 kg (two phases), the 7-joint test arm and a 2-segment mesh. The default options compile the executables
-the rest of the suite uses, so the cases cost little more than their solves."""
+"""Case name -> (problem, solver): Table 1 at 20 and 100 nodes with IPOPT and the ipm, R3M1 at 7 kg (two phases),
+the 7-joint test arm and a 2-segment mesh. The default derivative options compile the executables the rest of the
+suite uses, so the cases cost little more than their solves."""
 
 
 def _plain(value):
