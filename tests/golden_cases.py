@@ -5,7 +5,8 @@ the environment it was solved in (``environment.json``: library versions and the
 ``tests/test_golden.py`` solves them again and compares t_f, z, the multipliers, the node trajectories and every
 verification figure. In the stored environment the comparison is exact; on another CPU or library version, whose
 executables round differently, floats must agree to :data:`RTOL` relative plus :data:`ATOL`, and every count,
-status and name still exactly. Only figures that measure time (wall, compile, per-stage timings) are left out.
+status and name still exactly, unless the solve took another number of iterations (another path to the optimum,
+see :func:`compare`). Only figures that measure time (wall, compile, per-stage timings) are left out.
 
 ``tests/data/exact_hessian/`` keeps two results solved with the forward-over-reverse node Hessian, before the
 package was reorganised: the optimum the default Hessian (differences of exact gradients) must reach.
@@ -150,6 +151,26 @@ def differences(new, old, path="", exact: bool = True) -> list[str]:
     if type(new) is not type(old) or new != old:
         return [f"{path}: {new!r} != stored {old!r}"]
     return []
+
+
+TF_RTOL = 1e-7
+"""Where another environment's solve takes another number of iterations it reaches the optimum by another path
+(controls on singular arcs need not be unique): then t_f must agree to this, relative, as the exact and the
+differences Hessians' optima do on R3M1 (``tests/test_hessian_options.py``)."""
+
+
+def compare(new: dict, old: dict, exact: bool) -> list[str]:
+    """Where a recorded case differs from the stored one: :func:`differences`, unless away from the stored
+    environment the iterations differ; then status, convergence and t_f (TF_RTOL) are compared, and the result
+    must pass its own verification."""
+    if exact or new["iterations"] == old["iterations"]:
+        return differences(new, old, exact=exact)
+    out = [f".{k}: {new[k]!r} != stored {old[k]!r}" for k in ("status", "converged") if new[k] != old[k]]
+    if not abs(new["tf"] - old["tf"]) <= TF_RTOL * old["tf"]:
+        out.append(f".tf: {new['tf']!r} != stored {old['tf']!r} (another path: {new['iterations']} iterations)")
+    if not (new["max_defect"] <= 1e-8 and new["max_bound_violation"] <= 1e-9):
+        out.append(f".max_defect {new['max_defect']!r}, .max_bound_violation {new['max_bound_violation']!r}")
+    return out
 
 
 def stored(case: str, folder: Path = GOLDEN) -> dict:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from golden_cases import ATOL, CASES, GOLDEN, RTOL, differences, record, same_environment, stored
+from golden_cases import ATOL, CASES, GOLDEN, RTOL, TF_RTOL, compare, differences, record, same_environment, stored
 
 LARGE = ("r3m2_100_ipopt", "r3m2_100_ipm")
 """The 100-node cases: in ``tests/test_golden_100.py``, so that two test workers share the work."""
@@ -25,7 +25,7 @@ def test_result_equals_the_stored_one(case):
 
 def check(case: str) -> None:
     assert (GOLDEN / f"{case}.json").is_file(), f"no stored result for {case}"
-    diff = differences(record(case), stored(case), exact=same_environment())
+    diff = compare(record(case), stored(case), exact=same_environment())
     assert not diff, f"{case}: {len(diff)} entries differ, first: " + "; ".join(diff[:5])
 
 
@@ -45,3 +45,13 @@ def test_elsewhere_floats_agree_to_the_tolerance_and_counts_exactly():
     assert differences(far, old, exact=False) == [f".tf: {far['tf']!r} != stored {old['tf']!r}"]
     assert differences({**old, "iterations": old["iterations"] + 1}, old, exact=False) != []
     assert differences({**old, "status": "acceptable"}, old, exact=False) != []
+
+
+def test_another_path_elsewhere_is_held_to_the_optimum():
+    old = stored("r3m2_20_ipopt")
+    other = {**old, "iterations": old["iterations"] + 3, "z": [], "tf": old["tf"] * (1 + 0.5 * TF_RTOL)}
+    assert compare(other, old, exact=False) == [] and compare(other, old, exact=True) != []
+    assert compare({**other, "tf": old["tf"] * (1 + 2 * TF_RTOL)}, old, exact=False) != []
+    assert compare({**other, "status": "acceptable"}, old, exact=False) != []
+    assert compare({**other, "max_defect": 1e-6}, old, exact=False) != []
+    assert compare({**old, "z": []}, old, exact=False) != []  # the same path: every entry compared
