@@ -1,4 +1,5 @@
-"""100 nodes as one LGL segment or as a fixed mesh of 5 x 20 points (``Mesh.uniform(5, 20, free_durations=False)``)
+"""100 nodes as one LGL segment or as a fixed mesh of 5 x 20 or 10 x 10 points (``Mesh.uniform(5, 20,
+free_durations=False)``, CLI ``--nodes 100 --segments 5``)
 and, for R3M2, the free mesh of the same points: t_f, iterations and the solve after compile (IPOPT, forward-mode
 Jacobians, phase 1), each the best of two runs. Writes bench/results/fixed_mesh_cpu.json.
 
@@ -22,9 +23,11 @@ OUT = os.path.join(os.path.dirname(__file__), "results", "fixed_mesh_cpu.json")
 CASES = [
     ("r3m2", {}, "one segment, 100 nodes", None),
     ("r3m2", {}, "fixed 5 x 20", Mesh.uniform(5, 20, free_durations=False)),
+    ("r3m2", {}, "fixed 10 x 10", Mesh.uniform(10, 10, free_durations=False)),
     ("r3m2", {}, "free 5 x 20", Mesh.uniform(5, 20)),
     ("r3m1", {"load_kg": 7.0}, "one segment, 100 nodes", None),
     ("r3m1", {"load_kg": 7.0}, "fixed 5 x 20", Mesh.uniform(5, 20, free_durations=False)),
+    ("r3m1", {"load_kg": 7.0}, "fixed 10 x 10", Mesh.uniform(10, 10, free_durations=False)),
 ]
 
 

@@ -115,7 +115,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     import_s = t0 - t_start
-    problem = _with_task(args, _problem(args, q0=args.q0, qf=args.qf))
+    problem = _with_segments(args, _with_task(args, _problem(args, q0=args.q0, qf=args.qf)))
     model_load_s = time.perf_counter() - t0
     if args.tasks:
         if args.mesh_tol is not None:
@@ -837,6 +837,31 @@ def _with_task(args: argparse.Namespace, problem):
     return changed
 
 
+def _with_segments(args: argparse.Namespace, problem):
+    """``problem`` on ``--segments`` equal LGL segments of fixed durations (t_f / S each), ``--nodes`` in all."""
+    from jaxocp.lgl import MIN_POINTS
+    from jaxocp.mesh import MAX_SEGMENT_POINTS, Mesh
+
+    segments = args.segments
+    if segments is None or segments == 1:
+        return problem
+    nodes = problem.nodes
+    if segments < 1 or nodes % segments or nodes // segments < MIN_POINTS:
+        raise JaxocpInputError(
+            f"--segments must divide --nodes ({nodes}) into segments of at least {MIN_POINTS} points, got {segments}"
+        )
+    if nodes // segments > MAX_SEGMENT_POINTS:
+        raise JaxocpInputError(
+            f"--segments {segments} gives {nodes // segments} points a segment; at most {MAX_SEGMENT_POINTS}: "
+            f"use at least {-(-nodes // MAX_SEGMENT_POINTS)} segments"
+        )
+    if problem.via:
+        raise JaxocpInputError("--segments splits one move: a task with --via has one segment per leg already")
+    if args.mesh_tol is not None:
+        raise JaxocpInputError("--mesh-tol builds its own mesh: leave out --segments")
+    return problem.replace(mesh=Mesh.uniform(segments, nodes // segments, free_durations=False))
+
+
 def _solver(args: argparse.Namespace):
     """The solver object of ``--solver``, with ``--hessian`` and ``--jacobian`` in its options when given."""
     from jaxocp.solvers.choices import as_solver
@@ -920,6 +945,13 @@ def _add_solve_parser(sub, presets: dict, solvers: dict) -> None:
         "node (e.g. 1e-3; starts from --nodes points in one segment)",
     )
     s.add_argument("--mesh-max-nodes", type=int, default=200, help="node limit of --mesh-tol (default 200)")
+    s.add_argument(
+        "--segments",
+        type=int,
+        default=None,
+        help="split the --nodes points into this many equal LGL segments whose durations stay t_f / S (solver "
+        "ipopt): many nodes solve several times faster, e.g. --nodes 100 --segments 10 (default 1)",
+    )
     s.add_argument(
         "--sensitivity",
         type=_names,

@@ -24,6 +24,17 @@ def test_solve_json(tmp_path):
     assert (tmp_path / "plot.png").stat().st_size > 1000 and (tmp_path / "solution.json").is_file()
 
 
+def test_segments_split_the_nodes_at_fixed_fractions_of_tf():
+    res = run_cli("solve", "r3m2", "--dynamics", "ref", "--nodes", "20", "--segments", "2", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    t = out["t"]
+    assert out["status"] == "converged" and out["nodes"] == 20 and len(t) == 20
+    assert t[9] == t[10] and abs(t[9] - out["tf"] / 2) <= 1e-12 * out["tf"]  # the junction stays at t_f / 2
+    # two segments of 10 points: within 1 % of one segment's t_f (0.49806 s), never below the continuous optimum
+    assert 0.4952 < out["tf"] < 0.503 and out["max_defect"] <= 1e-8 and out["max_bound_violation"] <= 1e-9
+
+
 def test_overrides_reach_the_problem():
     res = run_cli(
         "solve",
@@ -60,6 +71,12 @@ def test_overrides_reach_the_problem():
         (("solve", "r3m2", "--solver", "al", "--hessian", "exact"), "--hessian needs --solver ipopt or ipm"),
         (("solve", "r3m2", "--solver", "al", "--jacobian", "reverse"), "--jacobian needs --solver ipopt or ipm"),
         (("solve", "r3m2", "--solver", "ipm", "--jacobian", "auto"), "IPMOptions.jacobian must be 'forward' or"),
+        (("solve", "r3m2", "--nodes", "20", "--segments", "3"), "--segments must divide --nodes (20) into"),
+        (("solve", "r3m2", "--nodes", "20", "--segments", "10"), "segments of at least 3 points, got 10"),
+        (("solve", "r3m2", "--nodes", "122", "--segments", "2"), "at most 60: use at least 3 segments"),
+        (("solve", "r3m2", "--segments", "2", "--mesh-tol", "1e-3"), "--mesh-tol builds its own mesh"),
+        (("solve", "r3m2", "--segments", "2", "--via", "0.5,-1.7,0.5"), "has one segment per leg already"),
+        (("solve", "r3m2", "--segments", "2", "--solver", "ipm"), "multi-segment mesh needs solver 'ipopt'"),
     ],
 )
 def test_bad_input_errors(args, message):

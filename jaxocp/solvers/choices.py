@@ -67,9 +67,7 @@ class Solver(abc.ABC):
         if problem.has_path_limits and not self.inequality_rows:
             raise JaxocpInputError(f"jerk_max and udot_max need solver 'ipopt' (inequality rows), got {self.name!r}")
         if problem.mesh is not None and not self.inequality_rows:
-            raise JaxocpInputError(
-                f"a multi-segment mesh needs solver 'ipopt' (free segment durations), got {self.name!r}"
-            )
+            raise JaxocpInputError(f"a multi-segment mesh needs solver 'ipopt' (its segment rows), got {self.name!r}")
         if problem.mesh is not None and problem.has_path_limits:
             raise JaxocpInputError("jerk_max and udot_max work on one LGL segment: leave out the mesh")
         if problem.collision is not None and problem.collision.active and not self.clearance_rows:
