@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -131,6 +132,10 @@ def main() -> None:
         "device_count": jax.device_count(),
         "device_kind": jax.devices()[0].device_kind,
         "jax": jax.__version__,
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "compiler_effort": {
+            k: jax.config.values[k] for k in ("jax_exec_time_optimization_effort", "jax_optimization_level")
+        },
         "robot": args.robot,
         "nodes": args.nodes,
         "dynamics": args.dynamics,

@@ -23,6 +23,7 @@ from jaxocp.dynamics.reference import R3M2_LC, r3m2_terms
 from jaxocp.transcription import build
 
 import casadi as ca
+import numpy as np
 
 
 class _CasadiOps:
@@ -37,32 +38,40 @@ class _CasadiOps:
         return ca.vertcat(*items)
 
 
-def casadi_solver(nodes: int):
-    """(nlpsol, arguments, build seconds) of the R3M2 Table 1 NLP with jaxocp's layout and scaling."""
+def casadi_solver(nodes: int, mesh=None):
+    """(nlpsol, arguments, build seconds, transcription) of the R3M2 Table 1 NLP with jaxocp's layout and scaling:
+    one LGL segment of ``nodes`` points, or a fixed ``mesh`` (``Mesh(..., free_durations=False)``) with jaxocp's
+    rows after the defects: the durations' sum within the t_f bounds and T_s = fraction_s sum(T)."""
     t0 = time.perf_counter()
-    problem = jaxocp.preset("r3m2", nodes=nodes, dynamics="ref")
+    problem = jaxocp.preset("r3m2", nodes=nodes, dynamics="ref", mesh=mesh)
     tr = build(problem)
-    n, nx, nu = tr.n, tr.nx, tr.nu
+    n, nx, nu, S, ns = tr.n, tr.nx, tr.nu, tr.segments, tr.n_states
     z = ca.SX.sym("z", tr.nz)
-    tf = z[0] * tr.tf_scale
-    xi = ca.reshape(z[1 : 1 + (n - 2) * nx], nx, n - 2).T  # row-major like jaxocp
-    U = ca.reshape(z[1 + (n - 2) * nx :], nu, n).T
-    rows = [ca.DM(problem.x0).T]
-    for i in range(n - 2):
-        rows.append(xi[i, :] * ca.DM(tr.x_scale).T + ca.DM(tr.x_center).T)
-    rows.append(ca.DM(problem.xf).T)
-    X = ca.vertcat(*rows)
+    T = z[:S] * tr.tf_scale  # segment durations (s); one segment: t_f
+    xi = ca.reshape(z[S : S + (ns - 2) * nx], nx, ns - 2).T  # row-major like jaxocp
+    U = ca.reshape(z[S + (ns - 2) * nx :], nu, n).T
+    states = [ca.DM(problem.x0).T]
+    for i in range(ns - 2):
+        states.append(xi[i, :] * ca.DM(tr.x_scale).T + ca.DM(tr.x_center).T)
+    states.append(ca.DM(problem.xf).T)
+    X = ca.vertcat(*[states[j] for j in tr.mesh.state_of_node]) if S > 1 else ca.vertcat(*states)
     U = U * ca.repmat(ca.DM(tr.u_scale).T, n, 1) + ca.repmat(ca.DM(tr.u_center).T, n, 1)
     F = []
     for k in range(n):
         q, qd = X[k, :3].T, X[k, 3:].T
         M, h, G = r3m2_terms(q, qd, problem.load_kg, _CasadiOps)
         qdd = ca.solve(M, ca.DM(R3M2_LC) * U[k, :].T - h - G)
-        F.append(ca.vertcat(qd, qdd).T)
-    F = ca.vertcat(*F)
+        seg = int(tr.mesh.segment_of_node[k]) if S > 1 else 0
+        F.append(0.5 * T[seg] * ca.vertcat(qd, qdd).T)
     D = ca.DM(tr.mesh.D)
-    defects = (D @ X - 0.5 * tf * F) / ca.repmat(ca.DM(tr.x_scale).T, n, 1)
-    g = ca.reshape(defects.T, -1, 1)  # row-major flatten, as jaxocp's constraints
+    defects = (D @ X - ca.vertcat(*F)) / ca.repmat(ca.DM(tr.x_scale).T, n, 1)
+    g = [ca.reshape(defects.T, -1, 1)]  # row-major flatten, as jaxocp's constraints
+    lbg, ubg = [np.zeros(n * nx)], [np.zeros(n * nx)]
+    if S > 1:
+        fractions = np.asarray(tr.mesh.fractions)
+        g += [ca.sum1(z[:S])] + [z[s] - fractions[s] * ca.sum1(z[:S]) for s in range(S - 1)]
+        lbg += [np.r_[problem.tf_bounds[0] / tr.tf_scale, np.zeros(S - 1)]]
+        ubg += [np.r_[problem.tf_bounds[1] / tr.tf_scale, np.zeros(S - 1)]]
     same = jaxocp.IpoptOptions()  # jaxocp's defaults, so that both solve the same NLP the same way
     opts = {
         "ipopt.tol": same.tol,
@@ -74,9 +83,16 @@ def casadi_solver(nodes: int):
         "ipopt.honor_original_bounds": "yes",
         "print_time": False,
     }
-    solver = ca.nlpsol("r3m2", "ipopt", {"x": z, "f": tf, "g": g}, opts)
-    args = {"x0": tr.initial_guess(), "lbx": tr.z_lower, "ubx": tr.z_upper, "lbg": 0.0, "ubg": 0.0}
+    solver = ca.nlpsol("r3m2", "ipopt", {"x": z, "f": ca.sum1(T), "g": ca.vertcat(*g)}, opts)
+    args = {"x0": tr.initial_guess(), "lbx": tr.z_lower, "ubx": tr.z_upper}
+    args |= {"lbg": np.concatenate(lbg), "ubg": np.concatenate(ubg)}
     return solver, args, time.perf_counter() - t0, tr
+
+
+def ipopt_own_s(solver, wall_s: float) -> float:
+    """The peer's last solve (``wall_s``, s) less its function evaluations (CasADi's timing statistics): IPOPT's
+    own time, s."""
+    return float(wall_s - sum(v for k, v in solver.stats().items() if k.startswith("t_wall_nlp_")))
 
 
 def best_of(fn, repeats: int):

@@ -4,9 +4,10 @@
   build with the sparsity probe, tracing, compiling, solve, verification; from the result's ``timings``; the
   trace and compile figures are summed over the threads that overlap them);
 * ``after_compile``: the solver's wall time once compiled (best of ``--repeats``), R3M2 beside the CasADi +
-  IPOPT peer of ``bench/bench_peer_casadi.py`` built in the same process (the same NLP), and R3M1 at 100 nodes
-  split into derivative evaluations and IPOPT's own work (phase 1 only: there the effort phase ends "acceptable"
-  after ~200 iterations, ~280 s);
+  IPOPT peer of ``bench/bench_peer_casadi.py`` built in the same process (the same NLP: one segment, or at 100
+  nodes also the fixed mesh of 10 x 10 points), and R3M1 7 kg at 100 nodes (one segment and fixed 10 x 10),
+  each split into derivative evaluations and IPOPT's own work (the peer's: its solve less CasADi's evaluation
+  times; R3M1 phase 1 only: there the effort phase ends "acceptable" after ~200 iterations, ~280 s);
 * ``hlo``: StableHLO lines of the lowered node functions at 20 nodes (f, the node Jacobians, the node Hessian).
 
 Usage: python bench/bench_speed.py [--hessian differences differences:forward exact] [--cold r3m2 r3m1 arm7]
@@ -29,11 +30,12 @@ import time
 from pathlib import Path
 
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
+from jaxocp.mesh import Mesh
 from jaxocp.transcription import build
 
 import jax
 import jax.numpy as jnp
-from bench_peer_casadi import best_of, casadi_solver
+from bench_peer_casadi import best_of, casadi_solver, ipopt_own_s
 
 ROOT = Path(__file__).resolve().parents[1]
 ARM7 = ["--mjcf", "tests/models/arm7_menagerie_style.xml", "--q0", "key:home", "--qf", "key:ready",
@@ -75,29 +77,46 @@ def cold_run(case: str, method: str, root: Path) -> dict:
     }
 
 
+PEER_CASES = {"r3m2_20": (20, None), "r3m2_100": (100, None), "r3m2_100_fixed_10x10": (100, (10, 10))}
+R3M1_CASES = {"r3m1_7kg_100": None, "r3m1_7kg_100_fixed_10x10": (10, 10)}
+
+
+def _mesh(shape):
+    return None if shape is None else Mesh.uniform(*shape, free_durations=False)
+
+
 def after_compile(hessian: str, peer_nodes: list[int], repeats: int, peers: dict) -> dict:
+    """Solves after compile: R3M2 beside the peer on the same NLP (one segment, or the fixed 10 x 10 mesh at 100
+    nodes), R3M1 7 kg at 100 nodes on one segment and on the fixed 10 x 10 mesh."""
     out = {}
     solver = solver_for(hessian)
-    for nodes in peer_nodes:
-        if nodes not in peers:
-            nlp, args, _, tr = casadi_solver(nodes)
-            peer_s, res = best_of(lambda nlp=nlp, args=args: nlp(**args), repeats)
-            peers[nodes] = {"solve_s": peer_s, "tf": float(res["x"][0]) * tr.tf_scale,
+    for label, (nodes, shape) in PEER_CASES.items():
+        if nodes not in peer_nodes:
+            continue
+        if label not in peers:
+            nlp, args, _, tr = casadi_solver(nodes, _mesh(shape))
+            runs = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                res = nlp(**args)
+                wall = time.perf_counter() - t0
+                runs.append((wall, ipopt_own_s(nlp, wall)))
+            peer_s, own_s = min(runs)
+            peers[label] = {"solve_s": peer_s, "ipopt_internal_s": own_s,
+                            "tf": float(res["x"].full()[: tr.segments].sum()) * tr.tf_scale,
                             "iterations": int(nlp.stats()["iter_count"])}  # fmt: skip
-        problem = jaxocp.preset("r3m2", nodes=nodes)
+        problem = jaxocp.preset("r3m2", nodes=nodes, mesh=_mesh(shape))
         jaxocp.solve(problem, solver=solver, open_loop=False)  # compile once
         _, sol = best_of(lambda p=problem: jaxocp.solve(p, solver=solver, open_loop=False), repeats)
-        out[f"r3m2_{nodes}"] = _solve_row(sol) | {
-            "peer": peers[nodes],
-            "ratio_over_peer": sol.wall_s / peers[nodes]["solve_s"],
-        }
-        print(hessian, f"r3m2 {nodes}:", json.dumps(out[f"r3m2_{nodes}"]), flush=True)
-    problem = jaxocp.preset("r3m1", nodes=100, load_kg=7.0)  # phase 1 only: at 100 nodes its effort phase stalls
-    once = lambda: jaxocp.solve(problem, solver=solver, open_loop=False, effort_phase="off")  # noqa: E731
-    once()
-    _, sol = best_of(once, max(1, repeats - 1))
-    out["r3m1_7kg_100"] = _solve_row(sol)
-    print(hessian, "r3m1 100:", json.dumps(out["r3m1_7kg_100"]), flush=True)
+        out[label] = _solve_row(sol) | {"peer": peers[label], "ratio_over_peer": sol.wall_s / peers[label]["solve_s"]}
+        print(hessian, f"{label}:", json.dumps(out[label]), flush=True)
+    for label, shape in R3M1_CASES.items():  # phase 1 only: at 100 nodes its effort phase stalls
+        problem = jaxocp.preset("r3m1", nodes=100, load_kg=7.0, mesh=_mesh(shape))
+        once = lambda p=problem: jaxocp.solve(p, solver=solver, open_loop=False, effort_phase="off")  # noqa: E731
+        once()
+        _, sol = best_of(once, max(1, repeats - 1))
+        out[label] = _solve_row(sol)
+        print(hessian, f"{label}:", json.dumps(out[label]), flush=True)
     return out
 
 

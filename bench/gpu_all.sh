@@ -12,13 +12,14 @@
 # batch_trials, default 0 = no limit; added to the file name when set) and EFFORT (the tasks' effort weights in s,
 # solved in turn after one compile, e.g. "0 1e-3"; default 0 = pure minimum time; added to the file name when set)
 # and HESSIAN (IPMOptions.hessian, default exact) and JACOBIAN (IPMOptions.jacobian, default forward; each added to
-# the file name when set) may be set in the environment.
+# the file name when set) may be set in the environment; so may CACHE (the cache folder, default /tmp/jaxocp-xla: a
+# new one compiles anew) and NOTE (a word added to the file names, e.g. for a run under other XLA_FLAGS).
 set -uo pipefail
 out=${OUT:-bench/results}
 mode=$1; slots=$2; runs=$3; shift 3
 sizes=${*:-1 64 1024 8192}
 python -m pip install --no-deps -q wheels/*.whl 2>&1 | grep -v WARNING | tail -3
-export JAXOCP_MJCF_DIR=$PWD/mjcf PYTHONPATH=$PWD JAXOCP_CACHE_DIR=/tmp/jaxocp-xla
+export JAXOCP_MJCF_DIR=$PWD/mjcf PYTHONPATH=$PWD JAXOCP_CACHE_DIR=${CACHE:-/tmp/jaxocp-xla}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 card=$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1 | grep -o -i "h100\|h200\|a100" | tr A-Z a-z)
 python -c "import jax; print(jax.__version__, jax.devices())"
@@ -35,6 +36,7 @@ for robot in ${ROBOTS:-r3m2 r3m1}; do
   [ "${EFFORT:-0}" != 0 ] && { effort=${EFFORT// /_}; tag=${tag}_effort${effort//-/}; }
   [ "${HESSIAN:-exact}" != exact ] && tag=${tag}_hess${HESSIAN}
   [ "${JACOBIAN:-forward}" != forward ] && tag=${tag}_jac${JACOBIAN}
+  [ -n "${NOTE:-}" ] && tag=${tag}_${NOTE}
   timeout "${LIMIT:-280}" python bench/bench_ipm_batch.py --robot "$robot" --sizes $sizes --batch-mode "$mode" \
     --slots "${slots/#0/64}" --runs "$runs" --acceptable-iter "${ACC_ITER:-0}" \
     --batch-factorizations "${BATCH_F:-0}" --batch-trials "${BATCH_T:-0}" --effort-weight ${EFFORT:-0} --hessian "${HESSIAN:-exact}" --jacobian "${JACOBIAN:-forward}" \
