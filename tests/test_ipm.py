@@ -6,6 +6,7 @@ from jaxocp import preset, solve, solve_batch
 from jaxocp.errors import JaxocpInputError
 from jaxocp.sweep import random_tasks
 
+import numpy as np
 import pytest
 
 
@@ -114,6 +115,45 @@ def test_ipm_stops_acceptable_after_acceptable_iter_in_a_row():
     assert free.status == "converged" and early.status == "acceptable"
     assert early.iterations < free.iterations
     assert early.max_defect <= 1e-2 and abs(early.tf - free.tf) <= 1e-2 * free.tf
+
+
+def test_the_model_runs_only_inside_the_step():
+    """The status and KKT error a run ends with come from its last step (a closing call at the cap or after a
+    stop), so ``init`` and ``finish`` evaluate nothing: their graphs hold no model. At the cap the error equals a
+    separate evaluation of the same point to rounding."""
+    from jaxocp.solvers.continuous import _pieces
+    from jaxocp.solvers.ipm import IPMOptions, ipm_task, make_ipm
+    from jaxocp.transcription import build, tasks_of
+
+    import jax
+    import jax.numpy as jnp
+
+    p = preset("r3m2", nodes=12, dynamics="ref")
+    tr = build(p)
+    o = IPMOptions(max_iter=6)
+    pieces = {name: make() for name, make in _pieces(tr, o).items()}
+    tasks = tasks_of([p, p])
+    z0 = jnp.asarray(np.stack([tr.initial_guess()] * 2))
+    start = (tasks, z0, jnp.zeros((2, tr.ncon)), jnp.full(2, o.mu_init))
+    state = jax.eval_shape(pieces["init"], *start)
+    lines = {
+        "init": jax.jit(pieces["init"]).lower(*start).as_text().count("\n"),
+        "finish": jax.jit(pieces["finish"]).lower(state, tasks).as_text().count("\n"),
+        "advance": jax.jit(pieces["advance"]).lower(state, tasks, jnp.int32(1)).as_text().count("\n"),
+    }
+    assert lines["init"] < 300 and lines["finish"] < 300 and lines["advance"] > 20 * lines["init"], lines
+
+    fns = make_ipm(tr, o)
+    task = ipm_task(tr, p)
+    state = fns.init(task, jnp.asarray(tr.initial_guess()), jnp.zeros(tr.ncon), jnp.float64(o.mu_init))
+    steps = 0
+    while fns.running(state):
+        state = fns.step(state, task)
+        steps += 1
+    res = fns.finish(state, task)
+    _, err, _ = fns.converged(state, task)  # the point evaluated on its own (forward-mode Jacobian)
+    assert int(res.code) == 1 and int(res.iterations) == 6 and steps == 7  # six iterations and the closing call
+    assert abs(float(res.kkt_error) - float(err)) <= 1e-12 * float(err)
 
 
 def test_batch_rejects_mixed_structures():

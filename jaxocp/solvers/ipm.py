@@ -181,8 +181,10 @@ class IPMState(NamedTuple):
     delta_w: Array
     it: Array
     code: Array  # -1 running, else STATUS_CODES
+    ending: Array  # -1, or the code the run ends with (1 at the iteration cap) once the closing call has run
+    err: Array  # the KKT error at z once the run has ended (inf before)
     filt: Array  # (F, 2) filter entries (theta, phi); +inf = empty
-    theta_init: Array
+    theta_init: Array  # |c|_1 at the start point (NaN until the first call has evaluated it)
     best_err: Array  # smallest KKT error seen, and its iterate
     best_z: Array
     best_lam: Array
@@ -218,8 +220,8 @@ class IPMFunctions(NamedTuple):
     """The interior point for one transcription as pure functions (jit and vmap them), in the manner of optax:
 
     ``state = init(task, z0, lam0, mu0)``; ``while running(state): state = step(state, task)``;
-    ``finish(state, task) -> IPMResult``. ``solve(task, z0, lam0, mu0)`` is that loop in one
-    ``lax.while_loop``; ``converged(state, task)`` the final test. mu0 is the initial barrier parameter
+    ``finish(state, task) -> IPMResult`` (it reads the status the last step set). ``solve(task, z0, lam0, mu0)`` is
+    that loop in one ``lax.while_loop``; ``converged(state, task)`` tests a state's point on its own. mu0 is the initial barrier parameter
     (``options.mu_init`` cold, smaller for a warm start)."""
 
     init: Callable
@@ -387,41 +389,43 @@ def filter_judge(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, zt: Array
 def filter_line_search(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, ksolve, can_search, a0, k0, tiny):
     """Backtracking from a0 along dz until the filter accepts a trial (or ``max_backtracks``, or the per-call
     ``batch_trials`` budget), with a second-order correction of a rejected first trial (Maratos effect).
+    Each pass of the loop evaluates one trial point, so the model's constraints appear once in its graph: a
+    rejected first trial sets up its corrected point, which the next pass judges at the same step size (it
+    belongs to the same backtracking step and is never cut off by the budget between the two).
     Returns (a, trials made in the search, accepted, the accepted point, f-type, trial points evaluated)."""
     nz = nlp.nz
     lo, hi = nlp.z_bounds(task)
     trial_cap = o.batch_trials if o.batch_trials > 0 else 1 << 30
 
     def cond(c):
-        return can_search & (~c[2]) & (c[1] < o.max_backtracks) & (c[5] < trial_cap)
+        a, k, accepted, _, _, n_trials, correcting, _ = c
+        return can_search & (~accepted) & (((k < o.max_backtracks) & (n_trials < trial_cap)) | correcting)
 
     def body(c):
-        a, k, _, _, _, n_trials = c
-        zt = s.z + a * s.dz
+        a, k, _, _, _, n_trials, correcting, zs = c
+        zt = jnp.where(correcting, zs, s.z + a * s.dz)
         ok, f_type, ct, theta_t = filter_judge(nlp, o, s, task, zt, a)
-
-        # second-order correction on a rejected first trial (Maratos effect); computed only when it can be
-        # used (under vmap the cond becomes a select, with lax.map it skips the extra KKT solve)
-        def soc(_):
-            zs = zt + ksolve(-jnp.concatenate([jnp.zeros(nz), ct]))[:nz]
-            inside = jnp.all(zs - lo >= (1 - s.tau) * s.dl) & jnp.all(hi - zs >= (1 - s.tau) * s.du)
-            ok_s, f_type_s, _, _ = filter_judge(nlp, o, s, task, zs, a)
-            return zs, inside & ok_s, f_type_s
-
-        try_soc = (k == 0) & (~ok) & (theta_t >= s.theta0)
-        zs, soc_ok, f_type_s = jax.lax.cond(try_soc, soc, lambda _: (zt, False, False), None)
-        use_soc = try_soc & soc_ok
-        accepted = ok | use_soc
+        inside = jnp.all(zt - lo >= (1 - s.tau) * s.dl) & jnp.all(hi - zt >= (1 - s.tau) * s.du)
+        accepted = ok & (inside | ~correcting)  # a corrected point must also keep the fraction to the boundary
+        # a rejected first trial: its second-order correction is the next pass's point (computed only when it
+        # is used: under vmap the cond becomes a select, with lax.map it skips the extra KKT solve)
+        try_soc = (~correcting) & (k == 0) & (~ok) & (theta_t >= s.theta0)
+        zs_next = jax.lax.cond(
+            try_soc, lambda _: zt + ksolve(-jnp.concatenate([jnp.zeros(nz), ct]))[:nz], lambda _: zt, None
+        )
         return (
-            jnp.where(accepted, a, ALPHA_RED_FACTOR * a),
-            k + 1,
+            jnp.where(accepted | try_soc, a, ALPHA_RED_FACTOR * a),
+            jnp.where(try_soc, k, k + 1),
             accepted,
-            jnp.where(use_soc, zs, zt),
-            jnp.where(use_soc, f_type_s, f_type),
-            n_trials + 1 + try_soc,
+            zt,
+            f_type,
+            n_trials + 1,
+            try_soc,
+            zs_next,
         )
 
-    return jax.lax.while_loop(cond, body, (a0, k0, tiny, s.z + a0 * s.dz, tiny, 0))
+    start = (a0, k0, tiny, s.z + a0 * s.dz, tiny, 0, jnp.asarray(False), s.z)
+    return jax.lax.while_loop(cond, body, start)[:6]
 
 
 def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
@@ -431,11 +435,14 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     derivatives), so its iterates, iteration count and result do not depend on the budget."""
     z, lam, zl, zu = state.z, state.lam, state.zl, state.zu
     fresh, resumed_inertia, searching = state.phase == 0, state.phase == 1, state.phase == 2
+    closing = state.ending >= 0  # the run ends here: only the status at z (what finish reports) is computed
     lo, hi = nlp.z_bounds(task)
     k = nlp.kkt(z, lam, task, o.hessian, o.jacobian)
     c, J = k.c, k.J
     err0 = kkt_error(nlp, z, lam, zl, zu, c, J, 0.0, task)
     done = (err0 <= o.tol) & (jnp.max(jnp.abs(c)) <= o.constr_tol)
+    theta_init = jnp.where(jnp.isnan(state.theta_init), jnp.sum(jnp.abs(c)), state.theta_init)
+    state = state._replace(theta_init=theta_init)
     cmax0 = jnp.max(jnp.abs(c))
     better = err0 < state.best_err
     improved = cmax0 < STALL_IMPROVEMENT * state.theta_best
@@ -458,7 +465,7 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
         state.delta_w,
         jnp.where(resumed_inertia, state.delta_try, 0.0),
         jnp.where(resumed_inertia, state.inertia_k, -1),
-        ~searching,
+        (~searching) & (~closing),
     )
     # the step exists once the schedule succeeded or ran out (a failed factor gives a non-finite step)
     direction_now = (~searching) & (ok | (k_att >= MAX_INERTIA_ATTEMPTS))
@@ -477,8 +484,8 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     theta0 = jnp.sum(jnp.abs(c))
     phi0 = barrier(nlp, z, mu, task)
     dphi = jnp.dot(g - mu / dl + mu / du, dz)
-    theta_max = THETA_MAX_FACT * jnp.maximum(1.0, state.theta_init)
-    theta_min = THETA_MIN_FACT * jnp.maximum(1.0, state.theta_init)
+    theta_max = THETA_MAX_FACT * jnp.maximum(1.0, theta_init)
+    theta_min = THETA_MIN_FACT * jnp.maximum(1.0, theta_init)
     search = _Search(z, dz, dl, du, tau, mu, filt, theta0, phi0, dphi, theta_max, theta_min)  # in field order
     can_search = searching | direction_now
     # a step that changes z only at round-off level is taken in full, without a search (IPOPT's tiny step)
@@ -492,6 +499,7 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     outcome = _Iteration(
         err0=err0,
         done=done,
+        closing=closing,
         cmax0=cmax0,
         better=better,
         improved=improved,
@@ -523,6 +531,7 @@ class _Iteration(NamedTuple):
 
     err0: Array  # KKT error at the start (mu = 0)
     done: Array  # converged at the start: the state stays
+    closing: Array  # the run's last call: the state stays, its final status set
     cmax0: Array
     better: Array  # a new best KKT error
     improved: Array  # a 10 % lower constraint violation
@@ -573,6 +582,8 @@ def accept(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task, s: _Search
     acc_count = jnp.where(it.err0 <= o.acceptable_tol, state.acc_count + 1, 0)
     settled = (o.acceptable_iter > 0) & (acc_count >= o.acceptable_iter)  # stuck at the acceptable level
     code = jnp.where(finite, jnp.where(stalled, 5, jnp.where(settled, 4, -1)), 3)
+    # a run that stops (this code, or the iteration cap) has one more call, which evaluates its last point
+    ending = jnp.where(code >= 0, code, jnp.where(state.it + 1 >= o.max_iter, 1, -1))
     work = {"factorizations": state.factorizations + it.factorizations, "trials": state.trials + it.trials}
     new = state._replace(
         z=jnp.where(finite, z_new, z),
@@ -582,7 +593,7 @@ def accept(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task, s: _Search
         mu=mu,
         delta_w=it.delta_w,
         it=state.it + 1,
-        code=code,
+        ending=ending,
         filt=filt_new,
         best_err=jnp.where(it.better, it.err0, state.best_err),
         best_z=jnp.where(it.better, z, state.best_z),
@@ -607,9 +618,14 @@ def accept(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task, s: _Search
         "ls_k": it.k_ls,
     }
     pending = state._replace(**resume, **work)
-    # a converged point stays as it is (only its status changes)
-    kept = state._replace(code=jnp.asarray(0))
-    return jax.tree.map(lambda x, y, w: jnp.where(it.done, x, jnp.where(it.complete, y, w)), kept, new, pending)
+    # a converged point stays as it is, and so does the last point of a run that ends: only the status changes
+    # (converged, else the ending's code; at the iteration cap "acceptable" if the best iterate met
+    # acceptable_tol, else max_iterations)
+    capped = jnp.where(jnp.minimum(it.err0, state.best_err) <= o.acceptable_tol, 4, 1)
+    final = jnp.where(it.done, 0, jnp.where(state.ending == 1, capped, state.ending))
+    kept = state._replace(code=final, err=it.err0)
+    stays = it.done | it.closing
+    return jax.tree.map(lambda x, y, w: jnp.where(stays, x, jnp.where(it.complete, y, w)), kept, new, pending)
 
 
 def converged(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task):
@@ -641,8 +657,10 @@ def init(nlp: SlackNLP, o: IPMOptions, task: Task, z0: Array, lam0: Array, mu0: 
         delta_w=jnp.asarray(0.0),
         it=jnp.asarray(0),
         code=jnp.asarray(-1),
+        ending=jnp.asarray(-1 if o.max_iter > 0 else 1),
+        err=jnp.asarray(jnp.inf),
         filt=jnp.full((o.filter_size, 2), jnp.inf),
-        theta_init=jnp.sum(jnp.abs(nlp.constraints(z, task))),
+        theta_init=jnp.asarray(jnp.nan),
         best_err=jnp.asarray(jnp.inf),
         best_z=z,
         best_lam=lam0,
@@ -662,13 +680,16 @@ def init(nlp: SlackNLP, o: IPMOptions, task: Task, z0: Array, lam0: Array, mu0: 
 
 
 def running(o: IPMOptions, s: IPMState) -> Array:
-    return (s.code < 0) & (s.it < o.max_iter)
+    """Whether ``s`` needs another :func:`step` (the last one, at the iteration cap or after a stop, only sets the
+    status of the last point)."""
+    return s.code < 0
 
 
 def finish(nlp: SlackNLP, o: IPMOptions, s: IPMState, task: Task) -> IPMResult:
-    """The result of a stopped run; an "acceptable" run returns its best iterate."""
-    done, err, acceptable = converged(nlp, o, s, task)
-    code = jnp.where(done, 0, jnp.where(s.code < 0, jnp.where(acceptable, 4, 1), s.code))
+    """The result of a stopped run (code and KKT error from its last :func:`step`, so this evaluates nothing: the
+    model appears only in the step's graph); an "acceptable" run returns its best iterate. A run still going
+    has code -1."""
+    code, err = s.code, s.err
     best = (code == 4) & (s.best_err < err)
     return IPMResult(  # in field order: z, lam, iterations, code, kkt_error, mu, factorizations, trials
         jnp.where(best, s.best_z, s.z),
