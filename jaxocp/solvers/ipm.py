@@ -220,9 +220,9 @@ class IPMFunctions(NamedTuple):
     """The interior point for one transcription as pure functions (jit and vmap them), in the manner of optax:
 
     ``state = init(task, z0, lam0, mu0)``; ``while running(state): state = step(state, task)``;
-    ``finish(state, task) -> IPMResult`` (it reads the status the last step set). ``solve(task, z0, lam0, mu0)`` is
-    that loop in one ``lax.while_loop``; ``converged(state, task)`` tests a state's point on its own. mu0 is the initial barrier parameter
-    (``options.mu_init`` cold, smaller for a warm start)."""
+    ``finish(state, task) -> IPMResult`` (it reads the status the last step set). ``solve(task, z0, lam0, mu0)``
+    is that loop in one ``lax.while_loop``; ``converged(state, task)`` tests a state's point on its own. mu0 is the
+    initial barrier parameter (``options.mu_init`` cold, smaller for a warm start)."""
 
     init: Callable
     step: Callable
