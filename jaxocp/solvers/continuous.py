@@ -18,6 +18,7 @@ member-iteration against 47 us for a lock-step batch of 1024 (NOTES.md).
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 from jaxocp._cache.solves import executable
 from jaxocp._cache.traces import register_types
@@ -125,11 +126,15 @@ def run_continuous(
 
     t0 = time.perf_counter()
     first = upload(np.arange(b))
-    main = _Batch(base_key, pieces, first[0], k, start_args=first)
     small = None
-    if 0 < tail < b:
-        example = _rows((main.first_state, first[0]), np.arange(tail))
-        small = _Batch(base_key, pieces, example[1], k, state=example[0])
+    with ThreadPoolExecutor(1, thread_name_prefix="jaxocp-tail") as pool:
+        if 0 < tail < b:  # the tail batch compiles beside the main one (XLA compiles outside Python's lock)
+            init = executable(base_key + ("init",), pieces["init"], *first)[0]  # the main batch's, kept
+            example = _rows((init(*first), first[0]), np.arange(tail))
+            small = pool.submit(_Batch, base_key, pieces, example[1], k, state=example[0])
+        main = _Batch(base_key, pieces, first[0], k, start_args=first)
+        if small is not None:
+            small = small.result()
     compile_s = time.perf_counter() - t0
 
     out = {
