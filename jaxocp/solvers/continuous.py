@@ -126,15 +126,14 @@ def run_continuous(
 
     t0 = time.perf_counter()
     first = upload(np.arange(b))
-    small = None
+    tail_batch = None
     with ThreadPoolExecutor(1, thread_name_prefix="jaxocp-tail") as pool:
         if 0 < tail < b:  # the tail batch compiles beside the main one (XLA compiles outside Python's lock)
             init = executable(base_key + ("init",), pieces["init"], *first)[0]  # the main batch's, kept
             example = _rows((init(*first), first[0]), np.arange(tail))
-            small = pool.submit(_Batch, base_key, pieces, example[1], k, state=example[0])
+            tail_batch = pool.submit(_Batch, base_key, pieces, example[1], k, state=example[0])
         main = _Batch(base_key, pieces, first[0], k, start_args=first)
-        if small is not None:
-            small = small.result()
+    small = None if tail_batch is None else tail_batch.result()
     compile_s = time.perf_counter() - t0
 
     out = {
