@@ -134,7 +134,8 @@ def main() -> None:
         "jax": jax.__version__,
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "compiler_effort": {
-            k: jax.config.values[k] for k in ("jax_exec_time_optimization_effort", "jax_optimization_level")
+            k: str(jax.config.values.get(k, os.environ.get(k.upper(), "")))
+            for k in ("jax_exec_time_optimization_effort", "jax_optimization_level")
         },
         "robot": args.robot,
         "nodes": args.nodes,

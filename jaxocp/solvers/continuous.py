@@ -152,10 +152,17 @@ def run_continuous(
     state = main.first_state  # its tasks: the first b, started while compiling
     slot_tasks = put(_rows(host[0], slot_task))
     next_task, rounds, tail_rounds = b, 0, 0
+    profile = {"round_s": [], "round_live": [], "round_max_factorizations": [], "round_max_trials": []}
     while np.any(slot_task >= 0):
+        t_round = time.perf_counter()
+        counts = jax.device_get((state.factorizations, state.trials))
         state, running = batch.advance(state, slot_tasks, k)
         rounds += 1
         tail_rounds += batch is small
+        after = jax.device_get((state.factorizations, state.trials))
+        profile["round_live"].append(int(np.sum(slot_task >= 0)))
+        profile["round_max_factorizations"].append(int(np.max(after[0] - counts[0])))
+        profile["round_max_trials"].append(int(np.max(after[1] - counts[1])))
         stopped = (slot_task >= 0) & ~np.asarray(running)
         if np.any(stopped):
             res = jax.device_get(batch.finish(state, slot_tasks))
@@ -184,7 +191,8 @@ def run_continuous(
             slot_task = np.where(idle, -1, slot_task[keep])
             slot_tasks = put(_rows(host[0], np.maximum(slot_task, 0)))
             batch = small
+        profile["round_s"].append(time.perf_counter() - t_round)
     wall_s = time.perf_counter() - t0
     result = IPMResult(**{name: jnp.asarray(a) for name, a in out.items()})
-    info = {"slots": b, "tail_slots": tail if small is not None else 0, "rounds": rounds, "tail_rounds": tail_rounds}
+    info = {"slots": b, "tail_slots": tail if small is not None else 0, "rounds": rounds, "tail_rounds": tail_rounds, **profile}
     return result, compile_s, wall_s, info
