@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -45,15 +46,22 @@ def run(
     slots: int = 64,
     runs: int = 2,
 ) -> dict:
+    started = time.perf_counter()
     base = jaxocp.preset(robot, nodes=nodes, dynamics=dynamics).replace(effort_weight=effort)
     problems = random_tasks(base, size)
     tr = build(problems[0])
     batch = tasks_of(problems)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
-    res, compile_s, first_s, how = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots)  # compile
+
+    def progress(line: str) -> None:  # a run cut short by its time limit still shows how far it came
+        print(f"[{time.perf_counter() - started:.1f} s] {line}", file=sys.stderr, flush=True)
+
+    res, compile_s, first_s, how = run_ipm_batch(
+        tr, batch, z0, options, devices, mode, slots=slots, progress=progress
+    )  # compiles
     wall_s = first_s
     if runs > 1:  # the figure is the second run (the first one's wall time already excludes the compile)
-        res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots)
+        res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots, progress=progress)
     check = jax.jit(jax.vmap(lambda z, t: verification_arrays(tr, z, t)))
     jax.block_until_ready(check(res.z, batch))  # compile
     t0 = time.perf_counter()

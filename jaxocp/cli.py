@@ -356,15 +356,19 @@ def _report_collision(sol) -> None:
 
 
 def _report_restarts(sol) -> None:
-    """Say when a result came from a warm IPOPT restart (see :func:`jaxocp.solvers.phases.ipopt_restart`)."""
+    """Say when a result came from an IPOPT restart (see :func:`jaxocp.solvers.phases.ipopt_rescue`)."""
     phase1 = (sol.effort_phase or {}).get("restarted_phase1")
     final = sol.timings.get("restarted")
     for label, r in (("phase 1", phase1), ("the result", None if final is phase1 else final)):
         if r:
+            how = (
+                "a warm IPOPT restart from there"
+                if r.get("start", "warm") == "warm"
+                else "IPOPT from the initial guess"
+            )
             _log(
-                f"jaxocp: {label} stopped {r['status_before']!r} after {r['iterations_before']} iterations; a warm "
-                f"IPOPT restart from there converged in {r['restart_iterations']} more "
-                f"(t_f {r['tf_before']:.6f} s before)"
+                f"jaxocp: {label} stopped {r['status_before']!r} after {r['iterations_before']} iterations; {how} "
+                f"converged in {r['restart_iterations']} more (t_f {r['tf_before']:.6f} s before)"
             )
 
 

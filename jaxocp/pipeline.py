@@ -268,15 +268,16 @@ def solve_batch(
     "continuous": ``slots`` tasks in flight, a stopped one's slot taking the next task from the queue);
     ``effort_phase``/``effort_tol`` as in :func:`solve`: phase 2 runs as a second batch through the same
     executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
-    ``ipopt_restart``: members that stop at the acceptable level get one warm IPOPT restart on the host
-    (:func:`jaxocp.solvers.phases.ipopt_restart`; solver "ipm+ipopt" when it converges).
+    ``ipopt_restart``: members that stop at the acceptable level get one warm IPOPT restart on the host, and
+    members whose run stalled ("infeasible") one IPOPT solve from their initial guess
+    (:func:`jaxocp.solvers.phases.ipopt_rescue`; solver "ipm+ipopt" when it converges).
     Tasks that avoid collisions start from their best clear candidate path and share one set of kept geom pairs;
     the members whose dense check fails go on in rounds, batched as well (:mod:`jaxocp.collision.rounds`).
     """
 
     def rescued(raws) -> list[Outcome]:
         results = [judged(r) for r in raws]
-        return [phases.ipopt_restart(r) for r in results] if ipopt_restart else results
+        return [ipm.rescue(r) for r in results] if ipopt_restart else results
 
     problems = list(problems)
     ipm = IPM() if options is None else IPM(options)

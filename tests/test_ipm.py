@@ -156,6 +156,58 @@ def test_the_model_runs_only_inside_the_step():
     assert abs(float(res.kkt_error) - float(err)) <= 1e-12 * float(err)
 
 
+def test_failed_line_searches_in_a_row_end_a_stalled_run():
+    """A run whose line searches find no acceptable trial ``stall_searches`` times in a row, far from feasible,
+    ends "infeasible" there instead of repeating every backtrack until ``stall_iter``; a run that converges after
+    a shorter series of failed searches is untouched. Members 2372 and 3239 of 4096 random R3M2 tasks (effort
+    weight 1e-3 s): the first stalls, the second converges after 7 failed searches in a row."""
+    from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions
+    from jaxocp.solvers.ipm_batch import run_ipm_batch
+    from jaxocp.transcription import build, tasks_of
+
+    import jax.numpy as jnp
+
+    base = preset("r3m2", nodes=20, dynamics="ref").replace(effort_weight=1e-3)
+    every = random_tasks(base, 4096)
+    problems = [every[2372], every[3239]]
+    tr = build(problems[0])
+    tasks = tasks_of(problems)
+    z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
+
+    def run(n):
+        res = run_ipm_batch(tr, tasks, z0, IPMOptions(stall_searches=n), batch_mode="map")[0]
+        status = [STATUS_CODES[int(c)] for c in res.code]
+        return status, np.asarray(res.iterations), np.asarray(res.trials), np.asarray(res.z[:, 0])
+
+    off, on, eager = run(0), run(IPMOptions().stall_searches), run(5)
+    assert off[0] == ["infeasible", "converged"] and on[0] == off[0], (off[0], on[0])
+    assert on[1][0] <= off[1][0] - 30 and 3 * on[2][0] <= off[2][0], (on[1], off[1], on[2], off[2])
+    assert on[1][1] == off[1][1] and on[2][1] == off[2][1] and abs(on[3][1] - off[3][1]) <= 1e-12 * off[3][1]
+    assert eager[0] == ["infeasible", "infeasible"]  # 5 would end the converging run: the default keeps a margin
+
+
+def test_a_stalled_ipm_run_gets_ipopt_from_the_initial_guess(capsys):
+    """The ipm's "infeasible" (a stall, with no restoration phase) proves nothing: member 2372 of the random
+    tasks above is a short move IPOPT solves from the initial guess, and ``solve`` / ``solve_batch`` return that
+    solve, saying what it came from; without the rescue the ipm's own status stays."""
+    from jaxocp.cli import _report_restarts
+
+    p = random_tasks(preset("r3m2", nodes=20, dynamics="ref").replace(effort_weight=1e-3), 4096)[2372]
+    sol = solve(p, solver="ipm", open_loop=False)
+    ref = solve(p, solver="ipopt", open_loop=False)
+    assert ref.converged and sol.solver == "ipm+ipopt" and sol.converged and sol.verification.meets()
+    report = sol.timings["restarted"]
+    assert report["start"] == "initial guess" and report["status_before"] == "infeasible"
+    assert sol.iterations == report["iterations_before"] + report["restart_iterations"]
+    assert abs(sol.tf - ref.tf) <= 1e-9 * ref.tf
+    _report_restarts(sol)
+    assert "stopped 'infeasible' after" in capsys.readouterr().err
+    batched = solve_batch([p])[0]
+    assert batched.solver == "ipm+ipopt" and abs(batched.tf - ref.tf) <= 1e-9 * ref.tf
+    off = solve_batch([p], ipopt_restart=False)[0]
+    assert off.solver == "ipm" and off.status == "infeasible" and not off.converged
+
+
 def test_batch_rejects_mixed_structures():
     a = preset("r3m2", nodes=20, dynamics="ref")
     b = preset("r3m2", nodes=21, dynamics="ref")

@@ -143,7 +143,7 @@ class IPM(
         return run_ipm(tr, z0=z0, lam0=lam0, options=self.options)
 
     def rescue(self, result: Outcome) -> Outcome:
-        return phases.ipopt_restart(result)
+        return phases.ipopt_rescue(result)
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ member-iteration against 47 us for a lock-step batch of 1024 (NOTES.md).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 from jaxocp._cache.solves import executable
@@ -103,12 +104,16 @@ def run_continuous(
     tail_slots: int | None = None,
     round_iters: int = ROUND_ITERS,
     device=None,
+    progress: Callable[[str], None] | None = None,
 ) -> tuple[IPMResult, float, float, dict]:
     """Solve N queued tasks (leading axis N of ``tasks``, ``z0`` (N, nz), ``lam0`` (N, ncon), ``mu0`` (N,))
     with ``slots`` members in flight.
 
+    ``progress``, if given, gets a line of text once the pieces are compiled and after each round (tasks done,
+    running, queued, seconds), so a long batch that is cut short still tells how far it came.
     Returns (result in input order, compile s, wall s of the run, {"slots", "tail_slots", "rounds",
-    "tail_rounds"}).
+    "tail_rounds", "round_s", "round_live", "round_max_factorizations", "round_max_trials"}: the last four per
+    round: wall s, tasks running at its start, and the most Cholesky attempts and trial points one slot made).
     """
     host = jax.device_get((tasks, z0, lam0, mu0))
     n = int(host[1].shape[0])
@@ -135,6 +140,8 @@ def run_continuous(
         main = _Batch(base_key, pieces, first[0], k, start_args=first)
     small = None if tail_batch is None else tail_batch.result()
     compile_s = time.perf_counter() - t0
+    if progress is not None:
+        progress(f"continuous: {n} tasks, {b} slots (tail {tail}), compiled in {compile_s:.1f} s")
 
     out = {
         "z": np.zeros((n,) + main.first_state.z.shape[1:]),  # with the slacks of inequality rows
@@ -192,7 +199,17 @@ def run_continuous(
             slot_tasks = put(_rows(host[0], np.maximum(slot_task, 0)))
             batch = small
         profile["round_s"].append(time.perf_counter() - t_round)
+        if progress is not None:
+            done = next_task - int(np.sum(slot_task >= 0))
+            elapsed = time.perf_counter() - t0
+            progress(f"round {rounds}: {done} done, {live.size} running, {n - next_task} queued, {elapsed:.1f} s")
     wall_s = time.perf_counter() - t0
     result = IPMResult(**{name: jnp.asarray(a) for name, a in out.items()})
-    info = {"slots": b, "tail_slots": tail if small is not None else 0, "rounds": rounds, "tail_rounds": tail_rounds, **profile}
+    info = {
+        "slots": b,
+        "tail_slots": tail if small is not None else 0,
+        "rounds": rounds,
+        "tail_rounds": tail_rounds,
+        **profile,
+    }
     return result, compile_s, wall_s, info

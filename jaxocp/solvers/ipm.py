@@ -57,7 +57,9 @@ STATUS_CODES = {
 """The ipm's result codes (-1 while running). 4: the best iterate met ``acceptable_tol`` (IPOPT's "solved to
 acceptable level"), either when the iteration cap was reached or after ``acceptable_iter`` iterations in a row at
 the acceptable level without converging: that iterate is returned, optimal and feasible to the acceptable
-tolerance, not to ``tol``."""
+tolerance, not to ``tol``. 5: the constraint violation stalled above ``stall_theta`` (``stall_iter`` iterations
+without progress, or ``stall_searches`` failed line searches in a row); with no restoration phase this does not
+prove the task infeasible (``solve`` and ``solve_batch`` then try IPOPT from the initial guess)."""
 _STATUS = {0: Status.SOLVED, 1: Status.MAX_ITERATIONS, 3: Status.FAILED, 4: Status.ACCEPTABLE, 5: Status.INFEASIBLE}
 
 
@@ -114,6 +116,12 @@ class IPMOptions(NamedTuple):
     acceptable_iter: int = 0
     stall_iter: int = 60  # iterations without a 10 % lower constraint violation that end a run "infeasible"
     stall_theta: float = 1e-4  # ... while the smallest max |c| seen stays above this
+    # line searches in a row that found no acceptable trial within max_backtracks (the step taken is then the
+    # smallest trial, IPOPT would enter restoration) that also end a run "infeasible" while the smallest max |c|
+    # seen stays above stall_theta; 0: off. Such a member repeats all max_backtracks trials at every iteration, and
+    # under vmap its batch pays for them (R3M2 on an H200, 1024 slots: one stalled task made ten rounds 4.7x
+    # slower). Of 4096 random R3M2 tasks one converged after 7 failed searches in a row (5 would have ended it)
+    stall_searches: int = 15
     # work per call of ``step`` (0: no limit): an iteration that needs more Cholesky attempts or line-search
     # trials goes on at the next call. Under vmap every member pays for the busiest member's inner loops; with
     # a limit an iteration of a busy member spans several calls instead (same iterates and result)
@@ -191,6 +199,7 @@ class IPMState(NamedTuple):
     theta_best: Array  # max |c| at the last 10 % improvement of the constraint violation
     it_best: Array  # the iteration of that improvement
     acc_count: Array  # acceptable iterations in a row
+    failed_searches: Array  # line searches in a row that ended without an acceptable trial
     factorizations: Array  # Cholesky attempts so far (inertia correction included)
     trials: Array  # line-search trial points so far (second-order corrections included)
     phase: Array  # 0: next call starts an iteration; 1: it resumes the inertia correction; 2: the line search
@@ -578,7 +587,9 @@ def accept(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task, s: _Search
     finite = jnp.all(jnp.isfinite(z_new)) & jnp.all(jnp.isfinite(lam_new))
     # the constraint violation has stalled far from feasibility: a locally infeasible task (IPOPT would
     # end in restoration); ends the run with "infeasible"
-    stalled = (state.it - state.it_best > o.stall_iter) & (state.theta_best > o.stall_theta)
+    failed_searches = jnp.where(it.accepted, 0, state.failed_searches + 1)
+    no_step = (o.stall_searches > 0) & (failed_searches >= o.stall_searches)
+    stalled = ((state.it - state.it_best > o.stall_iter) | no_step) & (state.theta_best > o.stall_theta)
     acc_count = jnp.where(it.err0 <= o.acceptable_tol, state.acc_count + 1, 0)
     settled = (o.acceptable_iter > 0) & (acc_count >= o.acceptable_iter)  # stuck at the acceptable level
     code = jnp.where(finite, jnp.where(stalled, 5, jnp.where(settled, 4, -1)), 3)
@@ -601,6 +612,7 @@ def accept(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task, s: _Search
         theta_best=jnp.where(it.improved, it.cmax0, state.theta_best),
         it_best=jnp.where(it.improved, state.it, state.it_best),
         acc_count=acc_count,
+        failed_searches=failed_searches,
         phase=jnp.asarray(0),
         **work,
     )
@@ -667,6 +679,7 @@ def init(nlp: SlackNLP, o: IPMOptions, task: Task, z0: Array, lam0: Array, mu0: 
         theta_best=jnp.asarray(jnp.inf),
         it_best=jnp.asarray(0),
         acc_count=jnp.asarray(0),
+        failed_searches=jnp.asarray(0),
         factorizations=jnp.asarray(0),
         trials=jnp.asarray(0),
         phase=jnp.asarray(0),

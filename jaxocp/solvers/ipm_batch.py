@@ -4,6 +4,7 @@ and continuous batching (:mod:`jaxocp.solvers.continuous`), one raw result per t
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 from jaxocp._cache.solves import compile_and_run
 from jaxocp.dynamics.base import pad_to_multiple
@@ -72,6 +73,7 @@ def run_ipm_batch(
     lam0: Array | None = None,
     slots: int = 64,
     tail_slots: int | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> tuple[IPMResult, float, float, dict]:
     """Run the compiled batched ipm on stacked ``tasks`` (leading axis B) from ``z0`` (B, nz): cold starts, or
     warm starts with multipliers ``lam0`` (B, ncon) (barrier from ``options.warm_mu``).
@@ -79,7 +81,7 @@ def run_ipm_batch(
     ``devices`` (None, "all", a count or a list) shards the batch with ``jax.shard_map``; ``batch_mode``
     ("auto", "vmap", "map", "continuous" with ``slots`` members in flight, the last ``tail_slots`` running ones
     moved to a smaller batch; see :mod:`jaxocp.solvers.continuous`) is how each device runs its slice
-    (see :mod:`jaxocp.solvers.batching`).
+    (see :mod:`jaxocp.solvers.batching`). ``progress`` (continuous only) gets a line of text per round.
     Returns (result with the padding dropped, compile s, wall s, {"devices", "batch_mode"}).
     """
     options = options or IPMOptions()
@@ -97,7 +99,9 @@ def run_ipm_batch(
             raise JaxocpInputError(f"slots must be a positive integer, got {slots!r}")
         if tail_slots is not None and (not isinstance(tail_slots, int) or not 0 <= tail_slots < slots):
             raise JaxocpInputError(f"tail_slots must be an integer in [0, slots), got {tail_slots!r}")
-        res, compile_s, wall_s, info = run_continuous(tr, *args, options, slots, tail_slots, device=devs[0])
+        res, compile_s, wall_s, info = run_continuous(
+            tr, *args, options, slots, tail_slots, device=devs[0], progress=progress
+        )
         return res, compile_s, wall_s, {"devices": 1, "batch_mode": mode, **info}
     args, size = pad_to_multiple(args, len(devs))
     args = batching.place(args, devs)

@@ -19,6 +19,9 @@ RESTART_STATUSES = ("acceptable", "tolerance_not_met")
 jaxocp's 1e-8 check (the check runs on jaxocp's scaling, IPOPT's test on its own)."""
 RESTART_DEFECT = 1e-4
 """Largest raw defect of such a result that a warm restart may repair."""
+STALLED_STATUS = "infeasible"
+"""The ipm's status for a run whose constraint violation stalled far from feasibility. The ipm has no restoration
+phase, so that proves nothing about the task: such a member gets one cold IPOPT solve (:func:`ipopt_rescue`)."""
 
 EFFORT_PHASES = ("auto", "on", "off")
 EFFORT_PHASE_WEIGHT = 1.0
@@ -50,11 +53,25 @@ def restartable(result: Outcome) -> bool:
     )
 
 
-def restarted(before: Outcome, again: Outcome) -> Outcome:
+def ipopt_rescue(result: Outcome) -> Outcome:
+    """What follows an ipm run: the warm IPOPT restart of :func:`ipopt_restart` where it applies; a run that
+    stalled (:data:`STALLED_STATUS`) gets one IPOPT solve from the problem's own initial guess instead (its last
+    point is where the ipm got stuck). Measured: of 4096 random R3M2 tasks (20 nodes, effort weight 1e-3 s) the
+    ipm stalled on one, a short move (t_f 0.068 s) that IPOPT solves from the initial guess in 45 iterations.
+    Returns IPOPT's result when it converges, else ``result`` unchanged."""
+    if result.status != STALLED_STATUS:
+        return ipopt_restart(result)
+    again = judged(run_ipopt(build(result.raw.problem)))
+    return restarted(result, again, start="initial guess") if again.converged else result
+
+
+def restarted(before: Outcome, again: Outcome, start: str = "warm") -> Outcome:
     """The converged restart ``again`` with the counts of both runs and ``counters["restarted"]`` saying what it
-    started from; solver "ipopt", or "ipm+ipopt" after another solver."""
+    started from (``start``: "warm", from ``before``'s point, or "initial guess"); solver "ipopt", or
+    "ipm+ipopt" after another solver."""
     report = {
         "by": "ipopt",
+        "start": start,
         "status_before": before.status,
         "defect_before": before.max_defect,
         "tf_before": before.tf,
