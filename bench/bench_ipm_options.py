@@ -7,10 +7,14 @@ Usage: python bench/bench_ipm_options.py [--robot r3m2] [--size 1024] [--dynamic
 e.g. the stall rule (``stall_searches``) or the per-call budgets of the inner loops
 (``batch_factorizations=1,batch_trials=1``: the iterates stay, the calls grow).
 
-With ``--round-fit A B C`` (s) each variant also gets a predicted batch cost per task on the device that fit was
+With ``--round-fit A B C`` (s) each variant also gets predicted solves a minute on the device that fit was
 measured on: one round of 6 calls of a full batch costs A + B x (most trial points of one slot) + C x (most
 Cholesky attempts of one slot). Under budgets F, T every call of a full batch is taken to reach them, so a call
 costs (A + 6 (B T + C F)) / 6; a variant without budgets takes ``--round-s`` (the median full round measured).
+The prediction is for a continuous batch of ``--batch-tasks`` tasks like these on ``--slots`` slots
+(``predicted_solves_per_min``): S = mean calls x tasks / slots calls of the full batch, then, where one task here
+took more calls than S, the rest of its calls at ``--tail-round-s`` a round (a batch of a few live slots), so a
+budget that stretches a slow task shows up.
 """
 
 from __future__ import annotations
@@ -93,6 +97,9 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+", required=True, help='IPMOptions fields, e.g. "stall_searches=0"')
     ap.add_argument("--round-fit", type=float, nargs=3, help="s: intercept, per trial point, per Cholesky attempt")
     ap.add_argument("--round-s", type=float, default=0.0, help="median full round without budgets (s)")
+    ap.add_argument("--slots", type=int, default=1024, help="slots of the batch the prediction is for")
+    ap.add_argument("--batch-tasks", type=int, default=8192, help="tasks of the batch the prediction is for")
+    ap.add_argument("--tail-round-s", type=float, default=0.13, help="a round with a few live slots (s)")
     ap.add_argument("--out", default="bench/results/ipm_options.json")
     a = ap.parse_args()
     base = jaxocp.preset(a.robot, nodes=a.nodes, dynamics=a.dynamics).replace(effort_weight=a.effort_weight)
@@ -101,7 +108,8 @@ def main() -> None:
     tasks = tasks_of(problems)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
     result = {"robot": a.robot, "nodes": a.nodes, "dynamics": a.dynamics, "effort_weight_s": a.effort_weight,
-              "tasks": a.size, "round_fit": a.round_fit, "round_s": a.round_s, "variants": []}  # fmt: skip
+              "tasks": a.size, "round_fit": a.round_fit, "round_s": a.round_s, "slots": a.slots,
+              "batch_tasks": a.batch_tasks, "tail_round_s": a.tail_round_s, "variants": []}  # fmt: skip
     first = None
     for text in a.variants:
         options = IPMOptions(**parse_variant(text))
@@ -116,10 +124,16 @@ def main() -> None:
             "factorizations_per_iteration": float(r["factorizations"].sum() / its),
             "trials_per_iteration": float(r["trials"].sum() / its),
             "trials": int(r["trials"].sum()),
+            "calls_max": int(r["calls"].max()),
+            "calls_max_task": int(np.argmax(r["calls"])),
             "wall_s_cpu": r["wall_s"],
         }
         if a.round_fit:
-            row["predicted_batch_s_per_task"] = predicted_call_s(options, a.round_fit, a.round_s) * calls / a.size
+            full = calls / a.size * a.batch_tasks / a.slots  # calls of the full batch
+            tail = max(0.0, row["calls_max"] - full)  # the slowest task's calls after the rest have finished
+            batch_s = predicted_call_s(options, a.round_fit, a.round_s) * full + a.tail_round_s / ROUND_CALLS * tail
+            row["predicted_batch_s"] = batch_s
+            row["predicted_solves_per_min"] = 60.0 * a.batch_tasks / batch_s
         if first is None:
             first = (r, row)
         else:
@@ -134,7 +148,7 @@ def main() -> None:
             row["changed"] = [{"task": int(i), "before": task_row(f, i), "after": task_row(r, i)}
                               for i in np.nonzero(changed)[0]]  # fmt: skip
             if a.round_fit:
-                row["predicted_speedup"] = first[1]["predicted_batch_s_per_task"] / row["predicted_batch_s_per_task"]
+                row["predicted_speedup"] = row["predicted_solves_per_min"] / first[1]["predicted_solves_per_min"]
         result["variants"].append(row)
         print(json.dumps(row), flush=True)
     out = Path(a.out)

@@ -156,34 +156,65 @@ def test_the_model_runs_only_inside_the_step():
     assert abs(float(res.kkt_error) - float(err)) <= 1e-12 * float(err)
 
 
-def test_failed_line_searches_in_a_row_end_a_stalled_run():
-    """A run whose line searches find no acceptable trial ``stall_searches`` times in a row, far from feasible,
-    ends "infeasible" there instead of repeating every backtrack until ``stall_iter``; a run that converges after
-    a shorter series of failed searches is untouched. Members 2372 and 3239 of 4096 random R3M2 tasks (effort
-    weight 1e-3 s): the first stalls, the second converges after 7 failed searches in a row."""
+def _stall_members(**options):
+    """Members 2372 and 3239 of 4096 random R3M2 tasks (effort weight 1e-3 s), one by one under
+    ``IPMOptions(**options)``: (statuses, iterations, line-search trial points, t_f in the z scale)."""
     from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions
     from jaxocp.solvers.ipm_batch import run_ipm_batch
     from jaxocp.transcription import build, tasks_of
 
     import jax.numpy as jnp
 
-    base = preset("r3m2", nodes=20, dynamics="ref").replace(effort_weight=1e-3)
-    every = random_tasks(base, 4096)
+    every = random_tasks(preset("r3m2", nodes=20, dynamics="ref").replace(effort_weight=1e-3), 4096)
     problems = [every[2372], every[3239]]
     tr = build(problems[0])
-    tasks = tasks_of(problems)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
+    res = run_ipm_batch(tr, tasks_of(problems), z0, IPMOptions(**options), batch_mode="map")[0]
+    status = [STATUS_CODES[int(c)] for c in res.code]
+    return status, np.asarray(res.iterations), np.asarray(res.trials), np.asarray(res.z[:, 0])
 
-    def run(n):
-        res = run_ipm_batch(tr, tasks, z0, IPMOptions(stall_searches=n), batch_mode="map")[0]
-        status = [STATUS_CODES[int(c)] for c in res.code]
-        return status, np.asarray(res.iterations), np.asarray(res.trials), np.asarray(res.z[:, 0])
 
-    off, on, eager = run(0), run(IPMOptions().stall_searches), run(5)
+def test_failed_line_searches_in_a_row_end_a_stalled_run():
+    """A run whose line searches find no acceptable trial ``stall_searches`` times in a row, far from feasible,
+    ends "infeasible" there instead of repeating every backtrack until ``stall_iter``; a run that converges after
+    a shorter series of failed searches is untouched: of the two members of :func:`_stall_members` the first
+    stalls, the second converges after 7 failed searches in a row."""
+    from jaxocp.solvers.ipm import IPMOptions
+
+    off, on, eager = _stall_members(stall_searches=0), _stall_members(), _stall_members(stall_searches=5)
+    assert IPMOptions().stall_searches == 15
     assert off[0] == ["infeasible", "converged"] and on[0] == off[0], (off[0], on[0])
     assert on[1][0] <= off[1][0] - 30 and 3 * on[2][0] <= off[2][0], (on[1], off[1], on[2], off[2])
     assert on[1][1] == off[1][1] and on[2][1] == off[2][1] and abs(on[3][1] - off[3][1]) <= 1e-12 * off[3][1]
     assert eager[0] == ["infeasible", "infeasible"]  # 5 would end the converging run: the default keeps a margin
+
+
+def test_minimal_step_follows_ipopt():
+    """IPOPT's smallest step size of a line search (alpha_min_frac times gamma_theta; with a descent direction
+    also gamma_phi theta / -dphi; in the switching region also theta^s_theta / (-dphi)^s_phi)."""
+    from jaxocp.solvers.ipm import IPMOptions, minimal_step
+
+    o = IPMOptions(alpha_min_frac=0.05)
+    cases = [  # theta0, dphi, theta_min -> a_min
+        (1.0, 0.5, 1e-4, 0.05 * 1e-5),  # no descent: gamma_theta
+        (1.0, -1e-2, 1e-4, 0.05 * 1e-6),  # gamma_phi theta / -dphi = 1e-6 < gamma_theta
+        (1e-5, -1.0, 1e-4, 0.05 * 1e-13),  # switching region: gamma_phi theta / -dphi = 1e-13 is the least
+        (1e-5, -1e6, 1e-4, 0.05 * 1e-5**1.1 / 1e6**2.3),  # ... here theta^1.1 / (-dphi)^2.3 (5e-20) is the least
+    ]
+    for theta0, dphi, theta_min, expected in cases:
+        got = float(minimal_step(o, theta0, dphi, theta_min))
+        assert abs(got - expected) <= 1e-12 * expected, (theta0, dphi, got, expected)
+    assert float(minimal_step(IPMOptions(alpha_min_frac=0.0), 1.0, -1e-2, 1e-4)) == 0.0
+
+
+def test_a_minimal_step_shortens_failed_line_searches_only():
+    """With IPOPT's ``alpha_min_frac`` a line search that finds nothing stops once its step falls below the minimal
+    step instead of after all ``max_backtracks``: the stalling member of :func:`_stall_members` evaluates far
+    fewer trial points in the same iterations, the converging one ends as before."""
+    off, on = _stall_members(alpha_min_frac=0.0), _stall_members(alpha_min_frac=0.05)
+    assert on[0] == off[0] == ["infeasible", "converged"], (off[0], on[0])
+    assert on[1][0] == off[1][0] and 10 * on[2][0] <= 6 * off[2][0], (on[1], off[1], on[2], off[2])
+    assert on[1][1] == off[1][1] and abs(on[3][1] - off[3][1]) <= 1e-12 * off[3][1], (on[1], off[1])
 
 
 def test_a_stalled_ipm_run_gets_ipopt_from_the_initial_guess(capsys):

@@ -108,6 +108,12 @@ class IPMOptions(NamedTuple):
     delta_c: float = 1e-6  # dual regularisation of the inertia test; the step is refined to delta_c = 0
     refine_steps: int = 4  # iterative refinement steps of each KKT solve
     max_backtracks: int = 40
+    # IPOPT ``alpha_min_frac`` (the same default): a line search also ends, without an acceptable trial, once the
+    # step size falls below this times IPOPT's minimal step (from gamma_theta, gamma_phi and the switching rule;
+    # where IPOPT enters restoration); 0: only ``max_backtracks`` ends it. A failed search then evaluates ~21
+    # trial points, not 41: on 4096 random R3M2 tasks it changed only the one stalling member (652 -> 367
+    # trials, the same iterations), on 128 R3M1 tasks nothing
+    alpha_min_frac: float = 0.05
     armijo: float = 1e-8
     filter_size: int = 64
     acceptable_tol: float = 1e-6  # scaled KKT error (it bounds max |c| too) of an acceptable best iterate
@@ -379,6 +385,18 @@ class _Search(NamedTuple):
     dphi: Array
     theta_max: Array
     theta_min: Array
+    a_min: Array  # below this step size the search ends without an acceptable trial (alpha_min_frac)
+
+
+def minimal_step(o: IPMOptions, theta0: Array, dphi: Array, theta_min: Array) -> Array:
+    """IPOPT's smallest step size of a filter line search (Waechter & Biegler 2006, eq. 23), times
+    ``alpha_min_frac`` (0: no such bound)."""
+    descent = dphi < 0
+    slope = jnp.where(descent, -dphi, 1.0)
+    a_min = jnp.where(descent, jnp.minimum(GAMMA_THETA, GAMMA_PHI * theta0 / slope), GAMMA_THETA)
+    switching = descent & (theta0 <= theta_min)
+    a_min = jnp.where(switching, jnp.minimum(a_min, theta0**S_THETA / slope**S_PHI), a_min)
+    return o.alpha_min_frac * a_min
 
 
 def filter_judge(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, zt: Array, a: Array):
@@ -396,8 +414,8 @@ def filter_judge(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, zt: Array
 
 
 def filter_line_search(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, ksolve, can_search, a0, k0, tiny):
-    """Backtracking from a0 along dz until the filter accepts a trial (or ``max_backtracks``, or the per-call
-    ``batch_trials`` budget), with a second-order correction of a rejected first trial (Maratos effect).
+    """Backtracking from a0 along dz until the filter accepts a trial (or ``max_backtracks``, or a step below
+    ``s.a_min``, or the per-call ``batch_trials`` budget), with a second-order correction of a rejected first trial (Maratos effect).
     Each pass of the loop evaluates one trial point, so the model's constraints appear once in its graph: a
     rejected first trial sets up its corrected point, which the next pass judges at the same step size (it
     belongs to the same backtracking step and is never cut off by the budget between the two).
@@ -408,7 +426,8 @@ def filter_line_search(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, kso
 
     def cond(c):
         a, k, accepted, _, _, n_trials, correcting, _ = c
-        return can_search & (~accepted) & (((k < o.max_backtracks) & (n_trials < trial_cap)) | correcting)
+        more = (k < o.max_backtracks) & (n_trials < trial_cap) & (a >= s.a_min)
+        return can_search & (~accepted) & (more | correcting)
 
     def body(c):
         a, k, _, _, _, n_trials, correcting, zs = c
@@ -495,7 +514,8 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     dphi = jnp.dot(g - mu / dl + mu / du, dz)
     theta_max = THETA_MAX_FACT * jnp.maximum(1.0, theta_init)
     theta_min = THETA_MIN_FACT * jnp.maximum(1.0, theta_init)
-    search = _Search(z, dz, dl, du, tau, mu, filt, theta0, phi0, dphi, theta_max, theta_min)  # in field order
+    a_min = minimal_step(o, theta0, dphi, theta_min)
+    search = _Search(z, dz, dl, du, tau, mu, filt, theta0, phi0, dphi, theta_max, theta_min, a_min)  # field order
     can_search = searching | direction_now
     # a step that changes z only at round-off level is taken in full, without a search (IPOPT's tiny step)
     tiny = (~searching) & (jnp.max(jnp.abs(dz) / (1.0 + jnp.abs(z))) < TINY_STEP_TOL)
@@ -504,7 +524,7 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     a, k_ls, accepted, z_new, f_type, trials = filter_line_search(
         nlp, o, search, task, ksolve, can_search, a0, k0, tiny
     )
-    complete = can_search & (accepted | (k_ls >= o.max_backtracks))
+    complete = can_search & (accepted | (k_ls >= o.max_backtracks) | (a < a_min))
     outcome = _Iteration(
         err0=err0,
         done=done,
