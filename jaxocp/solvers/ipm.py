@@ -415,7 +415,8 @@ def filter_judge(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, zt: Array
 
 def filter_line_search(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, ksolve, can_search, a0, k0, tiny):
     """Backtracking from a0 along dz until the filter accepts a trial (or ``max_backtracks``, or a step below
-    ``s.a_min``, or the per-call ``batch_trials`` budget), with a second-order correction of a rejected first trial (Maratos effect).
+    ``s.a_min``, or the per-call ``batch_trials`` budget), with a second-order correction of a rejected first
+    trial (Maratos effect).
     Each pass of the loop evaluates one trial point, so the model's constraints appear once in its graph: a
     rejected first trial sets up its corrected point, which the next pass judges at the same step size (it
     belongs to the same backtracking step and is never cut off by the budget between the two).
