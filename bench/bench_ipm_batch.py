@@ -7,7 +7,8 @@ Usage: python bench/bench_ipm_batch.py [--robot r3m2|r3m1|rocr6] [--sizes 1 64 1
 For each device count and batch size: compile time, wall time after compile, solves per second, the converged
 and verified fractions (verified: converged, defect <= 1e-8 and bounds to 1e-9 at the nodes), verified solves
 per minute, iterations (with vmap a device's slice runs until its slowest member stops), the t_f of the
-paper's task (member 0), and the scaling efficiency against one device at the same batch size. Several effort
+paper's task (member 0), the unverified tasks and the 8 with the most line-search trial points (index,
+status, iterations, trials, Cholesky attempts: to rerun them on a CPU), and the scaling efficiency against one device at the same batch size. Several effort
 weights (s) solve the same tasks in turn with one compile (the weight is traced task data); each later weight
 reports how far its t_f lies above the first weight's on the tasks both verified.
 """
@@ -92,9 +93,23 @@ def run(
         "iterations_median": float(np.median(its)),
         "factorizations_per_iteration": float(np.sum(res.factorizations) / max(1, its.sum())),
         "trials_per_iteration": float(np.sum(res.trials) / max(1, its.sum())),
+        # which seeded tasks (``random_tasks(preset, size)``) to rerun on a CPU: the unverified and the busiest
+        "unverified_tasks": [task_row(res, i) for i in np.nonzero(~verified)[0][:64]],
+        "most_trials_tasks": [task_row(res, i) for i in np.argsort(-np.asarray(res.trials), kind="stable")[:8]],
         "tf_table_task_member0": float(tf[0]),
         "tf_min": float(tf.min()),
         "tf_max": float(tf.max()),
+    }
+
+
+def task_row(res, i: int) -> dict:
+    """One member's end: its task index, status, iterations, line-search trial points and Cholesky attempts."""
+    return {
+        "task": int(i),
+        "status": STATUS_CODES[int(res.code[i])],
+        "iterations": int(res.iterations[i]),
+        "trials": int(res.trials[i]),
+        "factorizations": int(res.factorizations[i]),
     }
 
 
