@@ -4,13 +4,13 @@ Usage: python bench/bench_ipm_batch.py [--robot r3m2|r3m1|rocr6] [--sizes 1 64 1
                                        [--dynamics mjx|ref] [--devices 1 2 4 8] [--batch-mode auto|vmap|map|continuous]
                                        [--effort-weight 0 [1e-4 ...]] [--slots 64]
                                        [--out bench/results/ipm_batch.json]
-For each device count and batch size: compile time, wall time after compile, solves per second, the converged
-and verified fractions (verified: converged, defect <= 1e-8 and bounds to 1e-9 at the nodes), verified solves
-per minute, iterations (with vmap a device's slice runs until its slowest member stops), the t_f of the
-paper's task (member 0), the unverified tasks and the 8 with the most line-search trial points (index,
-status, iterations, trials, Cholesky attempts: to rerun them on a CPU), and the scaling efficiency against one device at the same batch size. Several effort
-weights (s) solve the same tasks in turn with one compile (the weight is traced task data); each later weight
-reports how far its t_f lies above the first weight's on the tasks both verified.
+For each device count and batch size: compile time, wall time after compile, solves per second, the converged and
+verified fractions (verified: converged, defect <= 1e-8 and bounds to 1e-9 at the nodes), verified solves per
+minute, iterations (with vmap a device's slice runs until its slowest member stops), the t_f of the paper's task
+(member 0), the unverified tasks and the 8 with the most line-search trial points (index, status, iterations,
+trials, Cholesky attempts: to rerun them on a CPU), and the scaling efficiency against one device at the same batch
+size. Several effort weights (s) solve the same tasks in turn with one compile (the weight is traced task data);
+each later weight reports how far its t_f lies above the first weight's on the tasks both verified.
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 task: status, iterations, the ``step`` calls each task took, Cholesky attempts and trial points, and which tasks
 end differently from the first variant (status, iterations, or t_f beyond 1e-12 relative).
 
-Usage: python bench/bench_ipm_options.py [--robot r3m2] [--size 1024] [--dynamics ref] [--effort-weight 1e-3]
+Usage: python bench/bench_ipm_options.py [--robot r3m2] [--size 1024] [--only 2372 3239] [--dynamics ref]
+           [--effort-weight 1e-3]
            --variants stall_searches=0 stall_searches=15 [--out bench/results/ipm_options.json]
 e.g. the stall rule (``stall_searches``) or the per-call budgets of the inner loops
 (``batch_factorizations=1,batch_trials=1``: the iterates stay, the calls grow).
@@ -91,6 +92,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--robot", default="r3m2")
     ap.add_argument("--size", type=int, default=1024)
+    ap.add_argument("--only", type=int, nargs="+", help="solve only these of the --size seeded tasks (indices)")
     ap.add_argument("--nodes", type=int, default=20)
     ap.add_argument("--dynamics", default="ref")
     ap.add_argument("--effort-weight", type=float, default=1e-3)
@@ -104,11 +106,18 @@ def main() -> None:
     a = ap.parse_args()
     base = jaxocp.preset(a.robot, nodes=a.nodes, dynamics=a.dynamics).replace(effort_weight=a.effort_weight)
     problems = random_tasks(base, a.size)
+    index = np.arange(a.size)
+    if a.only:
+        if not all(0 <= i < a.size for i in a.only):
+            raise SystemExit(f"--only: task indices must lie in [0, {a.size - 1}]")
+        index = np.asarray(a.only)
+        problems = [problems[i] for i in index]
+        a.size = len(problems)
     tr = build(problems[0])
     tasks = tasks_of(problems)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
     result = {"robot": a.robot, "nodes": a.nodes, "dynamics": a.dynamics, "effort_weight_s": a.effort_weight,
-              "tasks": a.size, "round_fit": a.round_fit, "round_s": a.round_s, "slots": a.slots,
+              "tasks": a.size, "only": a.only, "round_fit": a.round_fit, "round_s": a.round_s, "slots": a.slots,
               "batch_tasks": a.batch_tasks, "tail_round_s": a.tail_round_s, "variants": []}  # fmt: skip
     first = None
     for text in a.variants:
@@ -125,7 +134,7 @@ def main() -> None:
             "trials_per_iteration": float(r["trials"].sum() / its),
             "trials": int(r["trials"].sum()),
             "calls_max": int(r["calls"].max()),
-            "calls_max_task": int(np.argmax(r["calls"])),
+            "calls_max_task": int(index[np.argmax(r["calls"])]),
             "wall_s_cpu": r["wall_s"],
         }
         if a.round_fit:
@@ -145,7 +154,7 @@ def main() -> None:
             )
             row["changed_tasks"] = int(changed.sum())
             row["changed_converged_before"] = int(np.sum(changed & (f["code"] == 0)))
-            row["changed"] = [{"task": int(i), "before": task_row(f, i), "after": task_row(r, i)}
+            row["changed"] = [{"task": int(index[i]), "before": task_row(f, i), "after": task_row(r, i)}
                               for i in np.nonzero(changed)[0]]  # fmt: skip
             if a.round_fit:
                 row["predicted_speedup"] = row["predicted_solves_per_min"] / first[1]["predicted_solves_per_min"]
