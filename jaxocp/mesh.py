@@ -184,13 +184,35 @@ def node_batch(n: int, segments: int) -> int:
 
 def in_batches(fn, arrays, load_kg, batch: int):
     """``fn(*rows, load_kg)`` of a node function over node arrays of any length n, ``batch`` rows at a time (the
-    last batch padded with its last row), so only the executable for ``batch`` nodes is used; JAX arrays out."""
-    import jax.numpy as jnp
-
+    last batch padded with its last row), so only the executable for ``batch`` nodes is used; JAX arrays out.
+    The padding and slicing, and the joining of the results, are one jitted call each (eager indexing cost ~30
+    dispatches a call: a third of a 100-node IPOPT solve on 2 cores)."""
     n = arrays[0].shape[0]
-    pad = (-n) % batch
-    grown = [jnp.concatenate([jnp.asarray(a), jnp.repeat(jnp.asarray(a)[-1:], pad, 0)]) for a in arrays]
-    parts = [fn(*(g[i : i + batch] for g in grown), load_kg) for i in range(0, n + pad, batch)]
-    if isinstance(parts[0], tuple):
-        return tuple(jnp.concatenate(p)[:n] for p in zip(*parts, strict=True))
-    return jnp.concatenate(parts)[:n]
+    split, join = _batching(n, batch)
+    parts = [fn(*rows, load_kg) for rows in split(*arrays)]
+    return join(parts)
+
+
+_BATCHING: dict[tuple[int, int], tuple] = {}
+
+
+def _batching(n: int, batch: int):
+    """The jitted split (arrays of n rows -> the padded batches' rows, batch by batch) and join (the batches'
+    results -> n rows, a tuple of results joined member by member) for n rows in batches of ``batch``."""
+    if (n, batch) not in _BATCHING:
+        import jax
+        import jax.numpy as jnp
+
+        pad = (-n) % batch
+
+        def split(*arrays):
+            grown = [jnp.concatenate([a, jnp.repeat(a[-1:], pad, 0)]) for a in map(jnp.asarray, arrays)]
+            return [tuple(g[i : i + batch] for g in grown) for i in range(0, n + pad, batch)]
+
+        def join(parts):
+            if isinstance(parts[0], tuple):
+                return tuple(jnp.concatenate(p)[:n] for p in zip(*parts, strict=True))
+            return jnp.concatenate(parts)[:n]
+
+        _BATCHING[n, batch] = (jax.jit(split), jax.jit(join))
+    return _BATCHING[n, batch]

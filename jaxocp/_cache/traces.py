@@ -36,9 +36,25 @@ def register_types(*types) -> None:
             pass
 
 
+_NAMES: dict = {}
+"""str() of tree structures and dtypes seen (each costs ~8 us, and a 100-node IPOPT solve makes ~500 calls)."""
+
+
+def _name(x) -> str:
+    if x not in _NAMES:
+        _NAMES[x] = str(x)
+    return _NAMES[x]
+
+
 def _signature(args) -> tuple:
+    """The tree structure, shapes and dtypes of ``args`` (the executable's key, in the stored digest too)."""
     leaves, tree = jax.tree.flatten(args)
-    return (str(tree),) + tuple((tuple(np.shape(x)), str(jax.numpy.result_type(x))) for x in leaves)
+    return (_name(tree),) + tuple((tuple(np.shape(x)), _dtype_name(x)) for x in leaves)
+
+
+def _dtype_name(x) -> str:
+    """``str(jnp.result_type(x))``, from the dtype itself for arrays (the same name, a dict lookup)."""
+    return _name(x.dtype) if isinstance(x, (np.ndarray, jax.Array)) else str(jax.numpy.result_type(x))
 
 
 def _is_traced(args) -> bool:
