@@ -122,11 +122,12 @@ class IPMOptions(NamedTuple):
     acceptable_iter: int = 0
     stall_iter: int = 60  # iterations without a 10 % lower constraint violation that end a run "infeasible"
     stall_theta: float = 1e-4  # ... while the smallest max |c| seen stays above this
-    # line searches in a row that found no acceptable trial within max_backtracks (the step taken is then the
-    # smallest trial, IPOPT would enter restoration) that also end a run "infeasible" while the smallest max |c|
-    # seen stays above stall_theta; 0: off. Such a member repeats all max_backtracks trials at every iteration, and
-    # under vmap its batch pays for them (R3M2 on an H200, 1024 slots: one stalled task made ten rounds 4.7x
-    # slower). Of 4096 random R3M2 tasks one converged after 7 failed searches in a row (5 would have ended it)
+    # line searches in a row that found no acceptable trial (within max_backtracks, above the minimal step; the
+    # step taken is then the smallest trial, IPOPT would enter restoration) that also end a run "infeasible"
+    # while the smallest max |c| seen stays above stall_theta; 0: off. Such a member repeats its failed search at
+    # every iteration, and under vmap its batch pays for them (R3M2 on an H200, 1024 slots: one stalled task made
+    # ten rounds 4.7x slower). Of 4096 random R3M2 tasks one converged after 7 failed searches in a row (5 would
+    # have ended it)
     stall_searches: int = 15
     # work per call of ``step`` (0: no limit): an iteration that needs more Cholesky attempts or line-search
     # trials goes on at the next call. Under vmap every member pays for the busiest member's inner loops; with
