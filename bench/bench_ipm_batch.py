@@ -33,6 +33,7 @@ from jaxocp.verify import verification_arrays
 import jax
 import jax.numpy as jnp
 import numpy as np
+from bench_ipm_options import parse_variant  # the script's folder is on sys.path
 
 
 def run(
@@ -141,6 +142,7 @@ def main() -> None:
     ap.add_argument("--batch-trials", type=int, default=0, help="IPMOptions.batch_trials")
     ap.add_argument("--hessian", default="exact", choices=("exact", "differences"), help="IPMOptions.hessian")
     ap.add_argument("--jacobian", default="forward", choices=("forward", "reverse"), help="IPMOptions.jacobian")
+    ap.add_argument("--set", default="", help='more IPMOptions fields, e.g. "kappa_eps=100,mu_init=0.1"')
     ap.add_argument("--out", default="bench/results/ipm_batch.json")
     args = ap.parse_args()
     options = IPMOptions(
@@ -149,6 +151,7 @@ def main() -> None:
         acceptable_iter=args.acceptable_iter,
         batch_factorizations=args.batch_factorizations,
         batch_trials=args.batch_trials,
+        **parse_variant(args.set),
     )
     result = {
         "device": str(jax.devices()[0]),

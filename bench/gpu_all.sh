@@ -13,7 +13,8 @@
 # solved in turn after one compile, e.g. "0 1e-3"; default 0 = pure minimum time; added to the file name when set)
 # and HESSIAN (IPMOptions.hessian, default exact) and JACOBIAN (IPMOptions.jacobian, default forward; each added to
 # the file name when set) may be set in the environment; so may CACHE (the cache folder, default /tmp/jaxocp-xla: a
-# new one compiles anew) and NOTE (a word added to the file names, e.g. for a run under other XLA_FLAGS).
+# new one compiles anew), SET (more IPMOptions fields, e.g. "kappa_eps=100"; added to the file name) and NOTE
+# (a word added to the file names, e.g. for a run under other XLA_FLAGS).
 set -uo pipefail
 out=${OUT:-bench/results}
 mode=$1; slots=$2; runs=$3; shift 3
@@ -36,9 +37,10 @@ for robot in ${ROBOTS:-r3m2 r3m1}; do
   [ "${EFFORT:-0}" != 0 ] && { effort=${EFFORT// /_}; tag=${tag}_effort${effort//-/}; }
   [ "${HESSIAN:-exact}" != exact ] && tag=${tag}_hess${HESSIAN}
   [ "${JACOBIAN:-forward}" != forward ] && tag=${tag}_jac${JACOBIAN}
+  [ -n "${SET:-}" ] && { set_tag=${SET//[=,.]/}; tag=${tag}_${set_tag//_/}; }
   [ -n "${NOTE:-}" ] && tag=${tag}_${NOTE}
   timeout "${LIMIT:-280}" python bench/bench_ipm_batch.py --robot "$robot" --sizes $sizes --batch-mode "$mode" \
     --slots "${slots/#0/64}" --runs "$runs" --acceptable-iter "${ACC_ITER:-0}" \
-    --batch-factorizations "${BATCH_F:-0}" --batch-trials "${BATCH_T:-0}" --effort-weight ${EFFORT:-0} --hessian "${HESSIAN:-exact}" --jacobian "${JACOBIAN:-forward}" \
+    --batch-factorizations "${BATCH_F:-0}" --batch-trials "${BATCH_T:-0}" --effort-weight ${EFFORT:-0} --hessian "${HESSIAN:-exact}" --jacobian "${JACOBIAN:-forward}" --set "${SET:-}" \
     --out "$out/ipm_batch_${robot}_gpu_${card:-gpu}_${tag}_${sizes// /_}.json" 2>&1 | quiet
 done
