@@ -16,6 +16,7 @@ each later weight reports how far its t_f lies above the first weight's on the t
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import sys
@@ -142,17 +143,23 @@ def main() -> None:
     ap.add_argument("--batch-trials", type=int, default=0, help="IPMOptions.batch_trials")
     ap.add_argument("--hessian", default="exact", choices=("exact", "differences"), help="IPMOptions.hessian")
     ap.add_argument("--jacobian", default="forward", choices=("forward", "reverse"), help="IPMOptions.jacobian")
-    ap.add_argument("--set", default="", help='more IPMOptions fields, e.g. "kappa_eps=100,mu_init=0.1"')
+    ap.add_argument(
+        "--set",
+        nargs="+",
+        default=[""],
+        help='more IPMOptions fields, e.g. "kappa_eps=100,mu_init=0.1"; several: each run in turn, in one process',
+    )
     ap.add_argument("--out", default="bench/results/ipm_batch.json")
     args = ap.parse_args()
-    options = IPMOptions(
+    common = dict(
         hessian=args.hessian,
         jacobian=args.jacobian,
         acceptable_iter=args.acceptable_iter,
         batch_factorizations=args.batch_factorizations,
         batch_trials=args.batch_trials,
-        **parse_variant(args.set),
     )
+    variants = [(text, IPMOptions(**(common | parse_variant(text)))) for text in args.set]
+    options = variants[0][1]
     result = {
         "device": str(jax.devices()[0]),
         "device_count": jax.device_count(),
@@ -171,14 +178,20 @@ def main() -> None:
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    for size in args.sizes:
+    for (text, options), size in itertools.product(variants, args.sizes):
         for ndev in args.devices:
             first = None
             for effort in args.effort_weight:
                 a = args
                 tasks, r = run(a.robot, size, a.nodes, a.dynamics, options, ndev, a.batch_mode, effort, a.slots, a.runs)
+                if len(variants) > 1:
+                    r["set"], r["options"] = text, options._asdict()
                 same = (size, 1, effort)
-                one = [q for q in result["runs"] if (q["batch"], q["devices"], q["effort_weight_s"]) == same]
+                one = [
+                    q
+                    for q in result["runs"]
+                    if (q["batch"], q["devices"], q["effort_weight_s"], q.get("set")) == same + (r.get("set"),)
+                ]
                 if one:
                     r["scaling_efficiency"] = r["solves_per_s"] / (ndev * one[0]["solves_per_s"])
                 if first is None:
