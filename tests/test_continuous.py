@@ -74,3 +74,29 @@ def test_tail_batch_keeps_each_tasks_own_solve(queue):
     np.testing.assert_allclose(np.asarray(res.z[:, 0]) * tr.tf_scale, [s.tf for s in solo], rtol=1e-12, atol=0)
     with pytest.raises(jaxocp.JaxocpInputError, match=r"tail_slots must be an integer in \[0, slots\)"):
         run_ipm_batch(tr, tasks, z0, batch_mode="continuous", slots=4, tail_slots=4)
+
+
+def test_the_tail_batch_runs_without_the_per_call_budgets(queue):
+    # under budgets of one attempt and one trial per call the full batch's rounds stay near one trial per
+    # iteration; the tail batch (here the infeasible member's failing line searches) runs whole iterations
+    from jaxocp.solvers.continuous import ROUND_ITERS
+    from jaxocp.solvers.ipm import IPMOptions
+    from jaxocp.solvers.ipm_batch import run_ipm_batch
+    from jaxocp.transcription import build, tasks_of
+
+    import jax.numpy as jnp
+
+    tr = build(queue[0])
+    tasks = tasks_of(queue)
+    z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in queue]))
+    tight = IPMOptions(batch_factorizations=1, batch_trials=1)
+    res, _, _, info = run_ipm_batch(tr, tasks, z0, tight, batch_mode="continuous", slots=4, tail_slots=2)
+    free, _, _, _ = run_ipm_batch(tr, tasks, z0, batch_mode="continuous", slots=4, tail_slots=2)
+    for name in ("code", "iterations", "factorizations", "trials"):
+        assert np.array_equal(np.asarray(getattr(res, name)), np.asarray(getattr(free, name))), name
+    np.testing.assert_allclose(np.asarray(res.z[:, 0]), np.asarray(free.z[:, 0]), rtol=1e-12, atol=0)
+    tail = info["tail_rounds"]
+    assert tail > 0
+    full, small = info["round_max_trials"][:-tail], info["round_max_trials"][-tail:]
+    # a trial and its second-order correction per call at most in the full batch; a whole search in the tail
+    assert max(full) <= 2 * ROUND_ITERS < max(small)

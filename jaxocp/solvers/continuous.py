@@ -4,7 +4,10 @@ A fixed number of vmapped slots each run one task. The device advances every slo
 iterations of its own solve (a member that stops inside a round stays as it is); between rounds the host
 writes the results of the slots that stopped, at their tasks' indices, and starts the next queued tasks in
 those slots. When the queue is empty and at most ``tail_slots`` tasks are still running, they move to a
-smaller compiled batch, so the last slow members do not pay for a full batch of idle slots. Each task follows
+smaller compiled batch, so the last slow members do not pay for a full batch of idle slots. The small batch runs
+without the per-call budgets (``IPMOptions.batch_factorizations`` / ``batch_trials``): they cut a full batch's
+calls to its typical member's work, while a tail of a few members, often stalled ones with long failing line
+searches, pays a call's fixed cost per trial under them; iterates do not depend on budgets. Each task follows
 the iterations of its own solve (up to round-off of the batched linear algebra: on the CPU, R3M2 MJX at 20 nodes,
 t_f agreed with ``lax.map`` solves to 1e-8 relative and the largest iteration count moved from 53 to 55), and
 results come back in input order. On the CPU ``lax.map`` is faster (64 R3M2 tasks: 9.6 s against 25 s with 8
@@ -121,6 +124,9 @@ def run_continuous(
     tail = default_tail_slots(b) if tail_slots is None else min(tail_slots, b)
     pieces = _pieces(tr, options)
     base_key = ipm_key("ipm-continuous", tr, options)
+    tail_options = options._replace(batch_factorizations=0, batch_trials=0)
+    tail_pieces = _pieces(tr, tail_options) if tail_options != options else pieces
+    tail_key = ipm_key("ipm-continuous", tr, tail_options)
     k = jnp.asarray(round_iters, jnp.int32)
 
     def put(x):
@@ -136,7 +142,7 @@ def run_continuous(
         if 0 < tail < b:  # the tail batch compiles beside the main one (XLA compiles outside Python's lock)
             init = executable(base_key + ("init",), pieces["init"], *first)[0]  # the main batch's, kept
             example = _rows((init(*first), first[0]), np.arange(tail))
-            tail_batch = pool.submit(_Batch, base_key, pieces, example[1], k, state=example[0])
+            tail_batch = pool.submit(_Batch, tail_key, tail_pieces, example[1], k, state=example[0])
         main = _Batch(base_key, pieces, first[0], k, start_args=first)
     small = None if tail_batch is None else tail_batch.result()
     compile_s = time.perf_counter() - t0
