@@ -1,6 +1,7 @@
 """The same seeded random tasks solved one by one (``lax.map``) under several ``IPMOptions`` variants, task by
 task: status, iterations, the ``step`` calls each task took, Cholesky attempts and trial points, and which tasks
-end differently from the first variant (status, iterations, or t_f beyond 1e-12 relative).
+end differently from the first variant (``changed_tasks``: status, iterations, or t_f beyond 1e-12 relative; listed
+under ``changed``: those with another status or t_f beyond 1e-7, i.e. another local optimum).
 
 Usage: python bench/bench_ipm_options.py [--robot r3m2] [--size 1024] [--only 2372 3239] [--dynamics ref]
            [--effort-weight 1e-3]
@@ -154,8 +155,16 @@ def main() -> None:
             )
             row["changed_tasks"] = int(changed.sum())
             row["changed_converged_before"] = int(np.sum(changed & (f["code"] == 0)))
+            # listed: the tasks that end with another status or at another t_f (another local optimum, beyond
+            # 1e-7 relative); the others changed only their iterations or counts
+            moved = (r["code"] != f["code"]) | ~np.isclose(r["tf"], f["tf"], rtol=1e-7, atol=0.0)
+            both = (r["code"] == 0) & (f["code"] == 0) & moved
+            row["tf_higher"], row["tf_lower"] = (
+                int(np.sum(both & (r["tf"] > f["tf"]))),
+                int(np.sum(both & (r["tf"] < f["tf"]))),
+            )
             row["changed"] = [{"task": int(index[i]), "before": task_row(f, i), "after": task_row(r, i)}
-                              for i in np.nonzero(changed)[0]]  # fmt: skip
+                              for i in np.nonzero(moved)[0]]  # fmt: skip
             if a.round_fit:
                 row["predicted_speedup"] = row["predicted_solves_per_min"] / first[1]["predicted_solves_per_min"]
         result["variants"].append(row)
