@@ -87,7 +87,8 @@ def test_acceptable_ipm_result_is_restarted_with_ipopt(capsys):
     from jaxocp.solvers.ipm import IPMOptions
 
     p = preset("r3m2", nodes=20, dynamics="ref")
-    at_cap = IPMOptions(max_iter=24, acceptable_tol=1e-3, acceptable_iter=0)  # judged at the cap only
+    # judged at the cap only; IPOPT's barrier tolerance factor, with which 24 iterations end short of convergence
+    at_cap = IPMOptions(max_iter=24, acceptable_tol=1e-3, acceptable_iter=0, kappa_eps=10.0)
     sol = solve(p, solver="ipm", options=at_cap, open_loop=False)
     ref = solve(p, solver="ipopt", open_loop=False)
     assert sol.solver == "ipm+ipopt" and sol.converged and sol.verification.meets()
@@ -158,7 +159,9 @@ def test_the_model_runs_only_inside_the_step():
 
 def _stall_members(**options):
     """Members 2372 and 3239 of 4096 random R3M2 tasks (effort weight 1e-3 s), one by one under
-    ``IPMOptions(**options)``: (statuses, iterations, line-search trial points, t_f in the z scale)."""
+    ``IPMOptions(**options)`` with IPOPT's barrier tolerance factor (``kappa_eps`` 10, under which they were
+    found: one stalls, one converges after 7 failed line searches in a row): (statuses, iterations, line-search
+    trial points, t_f in the z scale)."""
     from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions
     from jaxocp.solvers.ipm_batch import run_ipm_batch
     from jaxocp.transcription import build, tasks_of
@@ -169,7 +172,7 @@ def _stall_members(**options):
     problems = [every[2372], every[3239]]
     tr = build(problems[0])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
-    res = run_ipm_batch(tr, tasks_of(problems), z0, IPMOptions(**options), batch_mode="map")[0]
+    res = run_ipm_batch(tr, tasks_of(problems), z0, IPMOptions(**({"kappa_eps": 10.0} | options)), batch_mode="map")[0]
     status = [STATUS_CODES[int(c)] for c in res.code]
     return status, np.asarray(res.iterations), np.asarray(res.trials), np.asarray(res.z[:, 0])
 

@@ -8,7 +8,8 @@
 IPOPT's design, simplified to fixed shapes so that one compiled solve vmaps over tasks:
 * log barrier on the box bounds, bound multipliers zl, zu, monotone (Fiacco-McCormick) barrier updates
   mu <- max(mu_floor, min(kappa mu, mu^theta)) once the barrier problem is solved to kappa_eps mu, with IPOPT's
-  floor mu_floor = max(mu_min, tol / (kappa_eps + 1)) (a smaller mu only pins variables to their bounds);
+  floor at its default barrier tolerance factor, mu_floor = max(mu_min, tol / 11) (a smaller mu only pins
+  variables to their bounds);
 * Newton steps on the primal-dual system with the exact Lagrangian Hessian W (per-node blocks from the
   transcription, scattered dense), with
   delta_w from IPOPT's inertia-correction schedule until the KKT matrix has the inertia of a local minimiser,
@@ -102,7 +103,11 @@ class IPMOptions(NamedTuple):
     mu_min: float = 1e-11
     kappa_mu: float = 0.2
     theta_mu: float = 1.5
-    kappa_eps: float = 10.0
+    # barrier problems are solved to kappa_eps mu before mu falls (IPOPT's barrier_tol_factor: 10). 100 takes
+    # 15 % fewer iterations on 4096 random R3M2 tasks (27.0 -> 23.0 a task, the same statuses) and 12 % on 128
+    # R3M1 tasks (33.0 -> 28.9, all converged, every t_f the same to 1e-7); the floor of mu stays IPOPT's
+    # default one (:func:`mu_floor`): with 100 in it (1e-11) a 9 kg R3M2 task stalled at its bounds
+    kappa_eps: float = 100.0
     tau_min: float = 0.99
     bound_push: float = 1e-2
     delta_c: float = 1e-6  # dual regularisation of the inertia test; the step is refined to delta_c = 0
@@ -266,9 +271,15 @@ def kkt_error(nlp: SlackNLP, z, lam, zl, zu, c, J, mu, task: Task) -> Array:
     return jnp.maximum(jnp.maximum(jnp.max(jnp.abs(rd)) / sd, jnp.max(jnp.abs(c))), comp / sc)
 
 
+FLOOR_TOL_FACTOR = 10.0
+"""The barrier tolerance factor in IPOPT's floor of mu, tol / (factor + 1): IPOPT's default, whatever
+``IPMOptions.kappa_eps`` is."""
+
+
 def mu_floor(o: IPMOptions) -> float:
-    """IPOPT's floor of the barrier parameter: a smaller mu only pins variables to their bounds."""
-    return max(o.mu_min, o.tol / (o.kappa_eps + 1.0))
+    """IPOPT's floor of the barrier parameter (at its default barrier tolerance factor): a smaller mu only pins
+    variables to their bounds."""
+    return max(o.mu_min, o.tol / (FLOOR_TOL_FACTOR + 1.0))
 
 
 def barrier_update(o: IPMOptions, mu: Array, error_at: Callable[[Array], Array], fresh: Array) -> Array:
