@@ -55,6 +55,19 @@ def test_vmapped_batch_equals_one_by_one(tasks, batch_solutions):
         assert abs(m.tf - v.tf) <= 1e-9 * v.tf and m.status == v.status
 
 
+def test_a_larger_barrier_tolerance_factor_keeps_ipopts_floor():
+    """``kappa_eps`` 100 (fewer iterations on random tasks) leaves the floor of mu at IPOPT's tol / 11: with
+    tol / 101 the 9 kg task below stalled at its bounds until the 300-iteration cap."""
+    from jaxocp.solvers.ipm import IPMOptions, mu_floor
+
+    assert mu_floor(IPMOptions(kappa_eps=100.0)) == mu_floor(IPMOptions()) == 1e-9 / 11
+    p = preset("r3m2", nodes=20, dynamics="ref").replace(load_kg=9.0)
+    sol = solve_batch([p], options=IPMOptions(kappa_eps=100.0), ipopt_restart=False, effort_phase="off")[0]
+    ref = solve_batch([p], ipopt_restart=False, effort_phase="off")[0]
+    assert sol.converged and sol.iterations <= 60, (sol.status, sol.iterations)
+    assert abs(sol.tf - ref.tf) <= 1e-9 * ref.tf
+
+
 @pytest.mark.parametrize(
     "task",
     [
@@ -87,8 +100,7 @@ def test_acceptable_ipm_result_is_restarted_with_ipopt(capsys):
     from jaxocp.solvers.ipm import IPMOptions
 
     p = preset("r3m2", nodes=20, dynamics="ref")
-    # judged at the cap only; IPOPT's barrier tolerance factor, with which 24 iterations end short of convergence
-    at_cap = IPMOptions(max_iter=24, acceptable_tol=1e-3, acceptable_iter=0, kappa_eps=10.0)
+    at_cap = IPMOptions(max_iter=24, acceptable_tol=1e-3, acceptable_iter=0)  # judged at the cap only
     sol = solve(p, solver="ipm", options=at_cap, open_loop=False)
     ref = solve(p, solver="ipopt", open_loop=False)
     assert sol.solver == "ipm+ipopt" and sol.converged and sol.verification.meets()
@@ -159,9 +171,7 @@ def test_the_model_runs_only_inside_the_step():
 
 def _stall_members(**options):
     """Members 2372 and 3239 of 4096 random R3M2 tasks (effort weight 1e-3 s), one by one under
-    ``IPMOptions(**options)`` with IPOPT's barrier tolerance factor (``kappa_eps`` 10, under which they were
-    found: one stalls, one converges after 7 failed line searches in a row): (statuses, iterations, line-search
-    trial points, t_f in the z scale)."""
+    ``IPMOptions(**options)``: (statuses, iterations, line-search trial points, t_f in the z scale)."""
     from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions
     from jaxocp.solvers.ipm_batch import run_ipm_batch
     from jaxocp.transcription import build, tasks_of
@@ -172,7 +182,7 @@ def _stall_members(**options):
     problems = [every[2372], every[3239]]
     tr = build(problems[0])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
-    res = run_ipm_batch(tr, tasks_of(problems), z0, IPMOptions(**({"kappa_eps": 10.0} | options)), batch_mode="map")[0]
+    res = run_ipm_batch(tr, tasks_of(problems), z0, IPMOptions(**options), batch_mode="map")[0]
     status = [STATUS_CODES[int(c)] for c in res.code]
     return status, np.asarray(res.iterations), np.asarray(res.trials), np.asarray(res.z[:, 0])
 

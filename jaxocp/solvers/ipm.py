@@ -103,11 +103,13 @@ class IPMOptions(NamedTuple):
     mu_min: float = 1e-11
     kappa_mu: float = 0.2
     theta_mu: float = 1.5
-    # barrier problems are solved to kappa_eps mu before mu falls (IPOPT's barrier_tol_factor: 10). 100 takes
-    # 15 % fewer iterations on 4096 random R3M2 tasks (27.0 -> 23.0 a task, the same statuses) and 12 % on 128
-    # R3M1 tasks (33.0 -> 28.9, all converged, every t_f the same to 1e-7); the floor of mu stays IPOPT's
-    # default one (:func:`mu_floor`): with 100 in it (1e-11) a 9 kg R3M2 task stalled at its bounds
-    kappa_eps: float = 100.0
+    # barrier problems are solved to kappa_eps mu before mu falls (IPOPT's barrier_tol_factor and default). 100
+    # takes 15 % fewer iterations on 1024 random R3M2 tasks with effort weight 1e-3 s (27.0 -> 22.9 a task, all
+    # converged) and 13 % on 128 such R3M1 tasks (33.0 -> 28.6, every t_f the same to 1e-7), the setting of the
+    # GPU batches; but on Table 2 (R3M1 0 / 7 / 15 kg, effort phase) 22 % more iterations in all, and the 7 kg
+    # minimum time 0.496623 s (IPOPT's) instead of 0.496610 s, so the default stays IPOPT's. The floor of mu
+    # does not follow it (:func:`mu_floor`): with 100 in it (1e-11) a 9 kg R3M2 task stalled at its bounds
+    kappa_eps: float = 10.0
     tau_min: float = 0.99
     bound_push: float = 1e-2
     delta_c: float = 1e-6  # dual regularisation of the inertia test; the step is refined to delta_c = 0
