@@ -24,7 +24,6 @@ from jaxocp.dynamics.base import Array
 from jaxocp.mesh import Mesh
 from jaxocp.problem import TimeOptimalProblem
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -50,20 +49,27 @@ class Task(NamedTuple):
 register_types(Task)
 
 
-def task_of(problem: TimeOptimalProblem) -> Task:
-    f64 = jnp.float64
-    return Task(
-        jnp.asarray(problem.x0),
-        jnp.asarray(problem.xf),
-        jnp.asarray(problem.load_kg, f64),
-        jnp.asarray(problem.tf_bounds, f64),
-        jnp.asarray(problem.effort_weight, f64),
+def _host_fields(problem: TimeOptimalProblem) -> tuple[np.ndarray, ...]:
+    """The :class:`Task` fields of ``problem`` as host arrays (x0, xf, load, t_f bounds, effort weight)."""
+    f64 = np.float64
+    return (
+        np.asarray(problem.x0),
+        np.asarray(problem.xf),
+        np.asarray(problem.load_kg, f64),
+        np.asarray(problem.tf_bounds, f64),
+        np.asarray(problem.effort_weight, f64),
     )
 
 
+def task_of(problem: TimeOptimalProblem) -> Task:
+    return Task(*(jnp.asarray(a) for a in _host_fields(problem)))
+
+
 def tasks_of(problems) -> Task:
-    """The tasks of ``problems`` stacked along a leading axis (what a batched solve takes)."""
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *[task_of(p) for p in problems])
+    """The tasks of ``problems`` stacked along a leading axis (what a batched solve takes), stacked on the host
+    and sent as one array per field: a stack of one device array per task took 140 s for 8192 tasks."""
+    fields = zip(*(_host_fields(p) for p in problems), strict=True)
+    return Task(*(jnp.asarray(np.stack(f)) for f in fields))
 
 
 @dataclass(frozen=True, eq=False)
