@@ -92,6 +92,25 @@ class _Batch:
         self.finish = executable(key + ("finish",), pieces["finish"], state, tasks)[0]
 
 
+def _compile(tr: Transcription, options: IPMOptions, first: tuple, k: Array, tail: int) -> tuple:
+    """The main batch, started on ``first`` (tasks, z0, lam0, mu0 of its slots), and the tail batch of ``tail``
+    slots (None unless 0 < tail < slots), which runs without the per-call budgets; compiled side by side (XLA
+    compiles outside Python's lock)."""
+    pieces = _pieces(tr, options)
+    key = ipm_key("ipm-continuous", tr, options)
+    tail_options = options._replace(batch_factorizations=0, batch_trials=0)
+    tail_batch = None
+    with ThreadPoolExecutor(1, thread_name_prefix="jaxocp-tail") as pool:
+        if 0 < tail < first[1].shape[0]:
+            init = executable(key + ("init",), pieces["init"], *first)[0]  # the main batch's, kept
+            example = _rows((init(*first), first[0]), np.arange(tail))
+            tail_pieces = _pieces(tr, tail_options) if tail_options != options else pieces
+            tail_key = ipm_key("ipm-continuous", tr, tail_options)
+            tail_batch = pool.submit(_Batch, tail_key, tail_pieces, example[1], k, state=example[0])
+        main = _Batch(key, pieces, first[0], k, start_args=first)
+    return main, None if tail_batch is None else tail_batch.result()
+
+
 def _rows(tree, idx: np.ndarray):
     return jax.tree.map(lambda a: a[idx], tree)
 
@@ -122,11 +141,6 @@ def run_continuous(
     n = int(host[1].shape[0])
     b = min(slots, n)
     tail = default_tail_slots(b) if tail_slots is None else min(tail_slots, b)
-    pieces = _pieces(tr, options)
-    base_key = ipm_key("ipm-continuous", tr, options)
-    tail_options = options._replace(batch_factorizations=0, batch_trials=0)
-    tail_pieces = _pieces(tr, tail_options) if tail_options != options else pieces
-    tail_key = ipm_key("ipm-continuous", tr, tail_options)
     k = jnp.asarray(round_iters, jnp.int32)
 
     def put(x):
@@ -136,15 +150,7 @@ def run_continuous(
         return put(_rows(host, idx))
 
     t0 = time.perf_counter()
-    first = upload(np.arange(b))
-    tail_batch = None
-    with ThreadPoolExecutor(1, thread_name_prefix="jaxocp-tail") as pool:
-        if 0 < tail < b:  # the tail batch compiles beside the main one (XLA compiles outside Python's lock)
-            init = executable(base_key + ("init",), pieces["init"], *first)[0]  # the main batch's, kept
-            example = _rows((init(*first), first[0]), np.arange(tail))
-            tail_batch = pool.submit(_Batch, tail_key, tail_pieces, example[1], k, state=example[0])
-        main = _Batch(base_key, pieces, first[0], k, start_args=first)
-    small = None if tail_batch is None else tail_batch.result()
+    main, small = _compile(tr, options, upload(np.arange(b)), k, tail)
     compile_s = time.perf_counter() - t0
     if progress is not None:
         progress(f"continuous: {n} tasks, {b} slots (tail {tail}), compiled in {compile_s:.1f} s")
