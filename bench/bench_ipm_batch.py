@@ -139,8 +139,10 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=2, help="1: report the first run after the compile (big batches)")
     ap.add_argument("--effort-weight", type=float, nargs="+", default=[0.0], help="effort weights (s), in turn")
     ap.add_argument("--acceptable-iter", type=int, default=0, help="IPMOptions.acceptable_iter (0: off)")
-    ap.add_argument("--batch-factorizations", type=int, default=0, help="IPMOptions.batch_factorizations")
-    ap.add_argument("--batch-trials", type=int, default=0, help="IPMOptions.batch_trials")
+    ap.add_argument(
+        "--batch-factorizations", type=int, default=None, help="IPMOptions.batch_factorizations (default: per mode)"
+    )
+    ap.add_argument("--batch-trials", type=int, default=None, help="IPMOptions.batch_trials (default: per mode)")
     ap.add_argument("--hessian", default="exact", choices=("exact", "differences"), help="IPMOptions.hessian")
     ap.add_argument("--jacobian", default="forward", choices=("forward", "reverse"), help="IPMOptions.jacobian")
     ap.add_argument(

@@ -75,7 +75,7 @@ def solve_counting_calls(tr, tasks, z0, options: IPMOptions) -> dict:
 
 
 def predicted_call_s(options: IPMOptions, fit: list[float], round_s: float) -> float:
-    f, t = options.batch_factorizations, options.batch_trials
+    f, t = options.batch_factorizations or 0, options.batch_trials or 0  # one by one: None is no limit
     if f == 0 and t == 0:
         return round_s / ROUND_CALLS
     if f == 0 or t == 0:

@@ -9,7 +9,7 @@
 # Each batch shape compiles anew (~70 s R3M2, ~120 s R3M1 on the H100): keep one call under 10 minutes.
 # ROBOTS (default "r3m2 r3m1"), LIMIT (seconds per robot, default 280) and ACC_ITER (IPMOptions.acceptable_iter,
 # default 0; its value is added to the file name when set), BATCH_F and BATCH_T (IPMOptions.batch_factorizations and
-# batch_trials, default 0 = no limit; added to the file name when set) and EFFORT (the tasks' effort weights in s,
+# batch_trials, default: the lock-step default 1, 0 = no limit; added to the file name when set) and EFFORT (the tasks' effort weights in s,
 # solved in turn after one compile, e.g. "0 1e-3"; default 0 = pure minimum time; added to the file name when set)
 # and HESSIAN (IPMOptions.hessian, default exact) and JACOBIAN (IPMOptions.jacobian, default forward; each added to
 # the file name when set) may be set in the environment; so may CACHE (the cache folder, default /tmp/jaxocp-xla: a
@@ -33,7 +33,10 @@ for robot in ${ROBOTS:-r3m2 r3m1}; do
   fi
   tag=$mode; [ "$mode" = continuous ] && tag=continuous$slots
   [ "${ACC_ITER:-0}" != 0 ] && tag=${tag}_acc${ACC_ITER}
-  [ "${BATCH_F:-0}${BATCH_T:-0}" != 00 ] && tag=${tag}_f${BATCH_F:-0}t${BATCH_T:-0}
+  budgets=()
+  [ -n "${BATCH_F:-}" ] && budgets+=(--batch-factorizations "$BATCH_F")
+  [ -n "${BATCH_T:-}" ] && budgets+=(--batch-trials "$BATCH_T")
+  [ -n "${BATCH_F:-}${BATCH_T:-}" ] && tag=${tag}_f${BATCH_F:-d}t${BATCH_T:-d}
   [ "${EFFORT:-0}" != 0 ] && { effort=${EFFORT// /_}; tag=${tag}_effort${effort//-/}; }
   [ "${HESSIAN:-exact}" != exact ] && tag=${tag}_hess${HESSIAN}
   [ "${JACOBIAN:-forward}" != forward ] && tag=${tag}_jac${JACOBIAN}
@@ -41,6 +44,6 @@ for robot in ${ROBOTS:-r3m2 r3m1}; do
   [ -n "${NOTE:-}" ] && tag=${tag}_${NOTE}
   timeout "${LIMIT:-280}" python bench/bench_ipm_batch.py --robot "$robot" --sizes $sizes --batch-mode "$mode" \
     --slots "${slots/#0/64}" --runs "$runs" --acceptable-iter "${ACC_ITER:-0}" \
-    --batch-factorizations "${BATCH_F:-0}" --batch-trials "${BATCH_T:-0}" --effort-weight ${EFFORT:-0} --hessian "${HESSIAN:-exact}" --jacobian "${JACOBIAN:-forward}" --set "${SET:-}" \
+    "${budgets[@]}" --effort-weight ${EFFORT:-0} --hessian "${HESSIAN:-exact}" --jacobian "${JACOBIAN:-forward}" --set "${SET:-}" \
     --out "$out/ipm_batch_${robot}_gpu_${card:-gpu}_${tag}_${sizes// /_}.json" 2>&1 | quiet
 done

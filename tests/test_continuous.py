@@ -36,7 +36,9 @@ def test_bounded_work_per_call_keeps_each_tasks_own_solve(queue):
 
     tight = IPMOptions(batch_factorizations=1, batch_trials=1)
     cont = jaxocp.solve_batch(queue, tight, batch_mode="continuous", slots=3, effort_phase="off")
-    free = jaxocp.solve_batch(queue, batch_mode="continuous", slots=3, effort_phase="off")
+    free = jaxocp.solve_batch(
+        queue, IPMOptions(batch_factorizations=0, batch_trials=0), batch_mode="continuous", slots=3, effort_phase="off"
+    )
     solo = jaxocp.solve_batch(queue, batch_mode="map", effort_phase="off")
     assert [s.status for s in cont] == [s.status for s in solo]
     assert [s.iterations for s in cont] == [s.iterations for s in solo]
@@ -47,6 +49,23 @@ def test_bounded_work_per_call_keeps_each_tasks_own_solve(queue):
     assert all(s.timings["factorizations"] >= s.iterations for s in solo)
     # the limit took effect: the same iterations needed more calls, so more rounds
     assert cont[0].timings["rounds"] > free[0].timings["rounds"]
+    # and it is a lock-step batch's default: the options left at None run the same rounds as (1, 1)
+    default = jaxocp.solve_batch(queue, batch_mode="continuous", slots=3, effort_phase="off")
+    assert [s.timings["rounds"] for s in default] == [s.timings["rounds"] for s in cont]
+    assert [s.timings["line_search_trials"] for s in default] == [s.timings["line_search_trials"] for s in cont]
+
+
+def test_per_call_budgets_follow_the_batch_mode():
+    from jaxocp.solvers.ipm import LOCKSTEP_BUDGET, IPMOptions, per_call_budgets
+
+    lock, own = per_call_budgets(IPMOptions(), lockstep=True), per_call_budgets(IPMOptions(), lockstep=False)
+    assert (lock.batch_factorizations, lock.batch_trials) == (LOCKSTEP_BUDGET, LOCKSTEP_BUDGET) == (1, 1)
+    assert (own.batch_factorizations, own.batch_trials) == (0, 0)
+    mixed = per_call_budgets(IPMOptions(batch_factorizations=0, batch_trials=3), lockstep=True)
+    assert (mixed.batch_factorizations, mixed.batch_trials) == (0, 3)  # values given are kept
+    for bad in (-1, 1.5, True):
+        with pytest.raises(jaxocp.JaxocpInputError, match=r"IPMOptions.batch_trials must be None .* >= 0"):
+            per_call_budgets(IPMOptions(batch_trials=bad), lockstep=True)
 
 
 def test_more_slots_than_tasks_and_bad_slots(queue):
@@ -91,7 +110,8 @@ def test_the_tail_batch_runs_without_the_per_call_budgets(queue):
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in queue]))
     tight = IPMOptions(batch_factorizations=1, batch_trials=1)
     res, _, _, info = run_ipm_batch(tr, tasks, z0, tight, batch_mode="continuous", slots=4, tail_slots=2)
-    free, _, _, _ = run_ipm_batch(tr, tasks, z0, batch_mode="continuous", slots=4, tail_slots=2)
+    free_options = IPMOptions(batch_factorizations=0, batch_trials=0)
+    free, _, _, _ = run_ipm_batch(tr, tasks, z0, free_options, batch_mode="continuous", slots=4, tail_slots=2)
     for name in ("code", "iterations", "factorizations", "trials"):
         assert np.array_equal(np.asarray(getattr(res, name)), np.asarray(getattr(free, name))), name
     np.testing.assert_allclose(np.asarray(res.z[:, 0]), np.asarray(free.z[:, 0]), rtol=1e-12, atol=0)

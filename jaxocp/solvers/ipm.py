@@ -37,6 +37,7 @@ from typing import NamedTuple
 from jaxocp._cache.keys import structure_key
 from jaxocp._cache.solves import compile_and_run
 from jaxocp._cache.traces import register_types
+from jaxocp.errors import JaxocpInputError
 from jaxocp.solvers.result import RawResult, Status
 from jaxocp.transcription import Task, Transcription, task_of
 from jaxocp.transcription.slacks import SlackNLP
@@ -138,9 +139,11 @@ class IPMOptions(NamedTuple):
     stall_searches: int = 15
     # work per call of ``step`` (0: no limit): an iteration that needs more Cholesky attempts or line-search
     # trials goes on at the next call. Under vmap every member pays for the busiest member's inner loops; with
-    # a limit an iteration of a busy member spans several calls instead (same iterates and result)
-    batch_factorizations: int = 0
-    batch_trials: int = 0
+    # a limit an iteration of a busy member spans several calls instead (same iterates and result). None (the
+    # default): LOCKSTEP_BUDGET in lock-step batches (vmap, continuous), no limit one by one (a single solve,
+    # lax.map), where a limit only adds calls (:func:`per_call_budgets`)
+    batch_factorizations: int | None = None
+    batch_trials: int | None = None
     # how the node Hessians are taken (jaxocp.dynamics.base.HESSIANS): "differences" (forward differences of exact
     # gradients: R3M2's ipm compiled in 112 s instead of 182 s on 2 cores, the same t_f and iterations) or "exact"
     # (forward-over-reverse)
@@ -148,6 +151,26 @@ class IPMOptions(NamedTuple):
     # how the node Jacobians are taken: "forward" (forward-mode tangents beside the Hessian's reverse pass) or
     # "reverse" (with "differences" only: their rows as more lanes of that reverse pass, one kind of graph)
     jacobian: str = "forward"
+
+
+LOCKSTEP_BUDGET = 1
+"""Cholesky attempts and line-search trials per call of a lock-step batch member (the default budgets there).
+On one H100, 8192 random tasks (effort weight 1e-3 s, continuous batch of 1024 slots), against no limit on the
+same machine: R3M1 6,958 -> 10,625 verified solves a minute, R3M2 33,788 -> 49,286; the same iterates."""
+
+
+def per_call_budgets(options: IPMOptions, lockstep: bool) -> IPMOptions:
+    """``options`` with budgets left at None resolved: :data:`LOCKSTEP_BUDGET` where members run in lock-step
+    (vmap, continuous batches), 0 (no limit) where each runs its own loop (one solve, lax.map)."""
+    for name in ("batch_factorizations", "batch_trials"):
+        value = getattr(options, name)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0):
+            raise JaxocpInputError(f"IPMOptions.{name} must be None (per batch mode) or an integer >= 0, got {value!r}")
+    default = LOCKSTEP_BUDGET if lockstep else 0
+    return options._replace(
+        batch_factorizations=default if options.batch_factorizations is None else options.batch_factorizations,
+        batch_trials=default if options.batch_trials is None else options.batch_trials,
+    )
 
 
 # ---- constants of IPOPT's algorithm, named after the IPOPT options (or the paper's symbols) they mirror ---------
@@ -323,7 +346,7 @@ def inertia_correction(o: IPMOptions, W, sigma, JtJ, delta_prev, d_start, k_star
     d_first = jnp.where(
         delta_prev > 0, jnp.maximum(MIN_HESSIAN_PERTURBATION, delta_prev / PERTURB_DEC), FIRST_HESSIAN_PERTURBATION
     )
-    cap = o.batch_factorizations if o.batch_factorizations > 0 else 1 << 30
+    cap = o.batch_factorizations if (o.batch_factorizations or 0) > 0 else 1 << 30
 
     def cond(s):
         return active & (~s[1]) & (s[3] < MAX_INERTIA_ATTEMPTS) & (s[4] < cap)
@@ -437,7 +460,7 @@ def filter_line_search(nlp: SlackNLP, o: IPMOptions, s: _Search, task: Task, kso
     Returns (a, trials made in the search, accepted, the accepted point, f-type, trial points evaluated)."""
     nz = nlp.nz
     lo, hi = nlp.z_bounds(task)
-    trial_cap = o.batch_trials if o.batch_trials > 0 else 1 << 30
+    trial_cap = o.batch_trials if (o.batch_trials or 0) > 0 else 1 << 30
 
     def cond(c):
         a, k, accepted, _, _, n_trials, correcting, _ = c
@@ -787,7 +810,7 @@ def run_ipm(
     With multipliers ``lam0`` (a warm start from a solution of the same node count) the barrier starts at
     ``options.warm_mu``; otherwise at ``options.mu_init``.
     """
-    options = options or IPMOptions()
+    options = per_call_budgets(options or IPMOptions(), lockstep=False)
     task = ipm_task(tr, tr.problem)
     mu0 = jnp.float64(options.mu_init if lam0 is None else options.warm_mu)
     z0 = jnp.asarray(tr.initial_guess() if z0 is None else z0)

@@ -12,7 +12,7 @@ from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers import batching
 from jaxocp.solvers.continuous import run_continuous
-from jaxocp.solvers.ipm import IPMOptions, IPMResult, ipm_key, make_ipm, raw_result
+from jaxocp.solvers.ipm import IPMOptions, IPMResult, ipm_key, make_ipm, per_call_budgets, raw_result
 from jaxocp.solvers.result import RawResult
 from jaxocp.transcription import Task, Transcription, build, task_of, tasks_of
 from jaxocp.transcription.clearance import build_clearance_rows, sample_list
@@ -84,9 +84,9 @@ def run_ipm_batch(
     (see :mod:`jaxocp.solvers.batching`). ``progress`` (continuous only) gets a line of text per round.
     Returns (result with the padding dropped, compile s, wall s, {"devices", "batch_mode"}).
     """
-    options = options or IPMOptions()
     devs = batching.resolve_devices(devices)
     mode = batching.resolve_mode(batch_mode, devs)
+    options = per_call_budgets(options or IPMOptions(), lockstep=mode != "map")
     size = z0.shape[0]
     if lam0 is None:
         args = (tasks, z0, jnp.zeros((size, tr.ncon)), jnp.full(size, options.mu_init))
