@@ -20,8 +20,8 @@ IPOPT's design, simplified to fixed shapes so that one compiled solve vmaps over
   steps and a second-order correction against the Maratos effect (a fixed-size filter, reset when mu changes;
   no restoration phase: a failed search takes its smallest trial step).
 Under vmap each call runs as many Cholesky attempts and line-search trials as the busiest member needs;
-``IPMOptions.batch_factorizations`` / ``batch_trials`` cap them per call, and a member's unfinished iteration
-resumes at the next call (same iterates, more calls).
+``IPMOptions.batch_factorizations`` / ``batch_trials`` cap them per call (one each in lock-step batches by
+default), and a member's unfinished iteration resumes at the next call (same iterates, more calls).
 Dense linear algebra per problem is right at these sizes (a few hundred to ~2000 unknowns) and batches well
 on a GPU. The loop has a fixed iteration budget and reports an honest status; finished batch members stop
 changing (``vmap`` of ``lax.while_loop`` selects their old state).
