@@ -117,9 +117,13 @@ def interpolation_matrix(x_nodes: np.ndarray, x_eval: np.ndarray) -> np.ndarray:
 
 def interpolate(x_nodes: np.ndarray, values: np.ndarray, x_eval: np.ndarray) -> np.ndarray:
     """Barycentric Lagrange interpolation of node values (n, ...) at the points x_eval (m,) -> (m, ...)."""
-    values = np.asarray(values, dtype=np.float64)
-    L = interpolation_matrix(x_nodes, x_eval)
-    return np.tensordot(L, values, axes=(1, 0))
+    return apply_interpolation(interpolation_matrix(x_nodes, x_eval), values)
+
+
+def apply_interpolation(L: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Node values (n, ...) through an :func:`interpolation_matrix` L (m x n) -> (m, ...): one L serves every
+    quantity sampled at the same points."""
+    return np.tensordot(L, np.asarray(values, dtype=np.float64), axes=(1, 0))
 
 
 @dataclass(frozen=True)

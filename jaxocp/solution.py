@@ -16,7 +16,7 @@ from pathlib import Path
 from jaxocp import io, plotting
 from jaxocp.simulate import simulate
 from jaxocp.trajectory import interpolate_nodes, sample
-from jaxocp.transcription import task_of
+from jaxocp.transcription import host_task
 from jaxocp.verify import Outcome, Verification
 
 import jax.numpy as jnp
@@ -173,7 +173,7 @@ def assemble(outcome: Outcome, open_loop: bool = True) -> Solution:
     tr = raw.transcription
     X, U = np.concatenate([traj.q, traj.qd], axis=1), traj.u
     t0 = time.perf_counter()
-    tau = tr.at_nodes(raw.problem.dynamics.node_torques, jnp.asarray(X), jnp.asarray(U), task_of(tr.problem).load_kg)
+    tau = tr.at_nodes(raw.problem.dynamics.node_torques, jnp.asarray(X), jnp.asarray(U), host_task(tr.problem).load_kg)
     timings = {**raw.counters, "verification_s": verdict.verification_s + time.perf_counter() - t0}
     between = dict(verdict.between_nodes)
     ol = None

@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from jaxocp.errors import JaxocpInputError
-from jaxocp.lgl import interpolate
+from jaxocp.lgl import apply_interpolation, interpolation_matrix
 from jaxocp.mesh import in_batches
 from jaxocp.mesh import interpolate as interpolate_mesh
 from jaxocp.problem import TimeOptimalProblem
@@ -40,7 +40,8 @@ def interpolate_nodes(problem: TimeOptimalProblem, tf: float, t_nodes: np.ndarra
         return {k: interpolate_mesh(mesh, t_nodes, v, t_s) for k, v in values.items()}
     tau = 2.0 * t_s / tf - 1.0
     nodes = 2.0 * t_nodes / tf - 1.0
-    return {k: interpolate(nodes, v, tau) for k, v in values.items()}
+    L = interpolation_matrix(nodes, tau)  # one matrix for every quantity
+    return {k: apply_interpolation(L, v) for k, v in values.items()}
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,7 +16,7 @@ from jaxocp.hints import infeasibility_hints
 from jaxocp.solvers.result import RawResult
 from jaxocp.tolerances import BOUND_TOL, DEFECT_TOL
 from jaxocp.trajectory import NodeTrajectory, between_nodes_check, sample_states
-from jaxocp.transcription import Task, Transcription, task_of
+from jaxocp.transcription import Task, Transcription, host_task
 from jaxocp.transcription.paths import path_check
 
 import jax.numpy as jnp
@@ -152,8 +152,8 @@ def judge(raw: RawResult) -> Verdict:
     t0 = time.perf_counter()
     tr = raw.transcription
     prob = tr.problem
-    task = task_of(prob)
-    tf, X, U = (np.asarray(a) for a in tr.unpack(jnp.asarray(raw.z), task))
+    task = host_task(prob)
+    tf, X, U = tr.unpack(np.asarray(raw.z, dtype=np.float64), task)
     check = verify(tr, raw.z, task)
     if raw.solved and check.meets():
         status = "converged"

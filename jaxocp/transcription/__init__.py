@@ -10,7 +10,17 @@
 :func:`build` makes the :class:`Transcription` of a problem.
 """
 
-from jaxocp.transcription.layout import Layout, Task, task_of, tasks_of
+from jaxocp.transcription.layout import Layout, Task, host_task, task_of, tasks_of
 from jaxocp.transcription.nlp import Derivatives, JacobianBlocks, Transcription, build
 
-__all__ = ["Derivatives", "JacobianBlocks", "Layout", "Task", "Transcription", "build", "task_of", "tasks_of"]
+__all__ = [
+    "Derivatives",
+    "JacobianBlocks",
+    "Layout",
+    "Task",
+    "Transcription",
+    "build",
+    "host_task",
+    "task_of",
+    "tasks_of",
+]

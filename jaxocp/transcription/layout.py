@@ -62,7 +62,14 @@ def _host_fields(problem: TimeOptimalProblem) -> tuple[np.ndarray, ...]:
 
 
 def task_of(problem: TimeOptimalProblem) -> Task:
+    """The task of ``problem`` as device arrays (what a compiled solve takes)."""
     return Task(*(jnp.asarray(a) for a in _host_fields(problem)))
+
+
+def host_task(problem: TimeOptimalProblem) -> Task:
+    """The task of ``problem`` as NumPy arrays, for host-side checks: no eager device transfers (a batch judges
+    each member on the host)."""
+    return Task(*_host_fields(problem))
 
 
 def tasks_of(problems) -> Task:
