@@ -977,9 +977,15 @@ def _add_sweep_parser(sub, presets: dict, solvers: dict) -> None:
         "--batch-mode",
         default="auto",
         choices=("auto", "vmap", "map", "continuous"),
-        help="vmap, lax.map per device, or continuous batching (--slots tasks in flight)",
+        help="vmap, lax.map per device, or continuous batching (--slots tasks in flight); auto: lax.map on a CPU, "
+        "on one GPU continuous for more than 1024 tasks, else vmap",
     )
-    w.add_argument("--slots", type=int, default=64, help="tasks in flight with --batch-mode continuous")
+    w.add_argument(
+        "--slots",
+        type=int,
+        default=None,
+        help="tasks in flight with --batch-mode continuous (default: 1024 on a GPU, 64 on a CPU)",
+    )
     w.add_argument(
         "--engine",
         default=None,

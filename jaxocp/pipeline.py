@@ -259,13 +259,14 @@ def solve_batch(
     effort_phase: str = "auto",
     effort_tol: float | None = None,
     open_loop: bool = False,
-    slots: int = 64,
+    slots: int | None = None,
     ipopt_restart: bool = True,
 ) -> list[Solution]:
     """Solve many tasks of one robot structure (same model, nodes, bounds) in one compiled ipm call.
 
     ``devices`` and ``batch_mode`` as in :func:`jaxocp.sweep` (sharding over devices; vmap, lax.map, or
-    "continuous": ``slots`` tasks in flight, a stopped one's slot taking the next task from the queue);
+    "continuous": ``slots`` tasks in flight, a stopped one's slot taking the next task from the queue; by
+    default 1024 on an accelerator, 64 on a CPU);
     ``effort_phase``/``effort_tol`` as in :func:`solve`: phase 2 runs as a second batch through the same
     executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
     ``ipopt_restart``: members that stop at the acceptable level get one warm IPOPT restart on the host, and

@@ -71,7 +71,7 @@ def run_ipm_batch(
     devices=None,
     batch_mode: str = "auto",
     lam0: Array | None = None,
-    slots: int = 64,
+    slots: int | None = None,
     tail_slots: int | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[IPMResult, float, float, dict]:
@@ -79,15 +79,17 @@ def run_ipm_batch(
     warm starts with multipliers ``lam0`` (B, ncon) (barrier from ``options.warm_mu``).
 
     ``devices`` (None, "all", a count or a list) shards the batch with ``jax.shard_map``; ``batch_mode``
-    ("auto", "vmap", "map", "continuous" with ``slots`` members in flight, the last ``tail_slots`` running ones
-    moved to a smaller batch; see :mod:`jaxocp.solvers.continuous`) is how each device runs its slice
+    ("auto", "vmap", "map", "continuous" with ``slots`` members in flight, by default 1024 on an accelerator and
+    64 on a CPU, the last ``tail_slots`` running ones moved to a smaller batch; see
+    :mod:`jaxocp.solvers.continuous`) is how each device runs its slice
     (see :mod:`jaxocp.solvers.batching`). ``progress`` (continuous only) gets a line of text per round.
     Returns (result with the padding dropped, compile s, wall s, {"devices", "batch_mode"}).
     """
     devs = batching.resolve_devices(devices)
-    mode = batching.resolve_mode(batch_mode, devs)
-    options = per_call_budgets(options or IPMOptions(), lockstep=mode != "map")
     size = z0.shape[0]
+    mode = batching.resolve_mode(batch_mode, devs, size)
+    options = per_call_budgets(options or IPMOptions(), lockstep=mode != "map")
+    slots = batching.default_slots(devs) if slots is None else slots
     if lam0 is None:
         args = (tasks, z0, jnp.zeros((size, tr.ncon)), jnp.full(size, options.mu_init))
     else:
@@ -120,7 +122,7 @@ def run_ipm_members(
     devices=None,
     batch_mode: str = "auto",
     lam0: np.ndarray | None = None,
-    slots: int = 64,
+    slots: int | None = None,
 ) -> list[RawResult]:
     """Solve tasks of one structure (start, goal, load, t_f bounds and effort weight may differ) in one
     compiled, batched call; one raw result per task, in input order.
