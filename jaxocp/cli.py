@@ -108,6 +108,23 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+PROGRESS_S = 5.0
+"""Seconds between the progress lines of a continuous batch (``jaxocp sweep``)."""
+
+
+def _every(seconds: float):
+    """A progress callback that logs the first line and then at most one line every ``seconds``."""
+    last = [-float("inf")]
+
+    def report(line: str) -> None:
+        now = time.perf_counter()
+        if now - last[0] >= seconds:
+            last[0] = now
+            _log(f"jaxocp:   {line}")
+
+    return report
+
+
 def _cmd_solve(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     import jaxocp
@@ -458,6 +475,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         batch_mode=args.batch_mode,
         effort_phase=args.effort_phase,
         slots=args.slots,
+        progress=_every(PROGRESS_S),
     )
     total = time.perf_counter() - t0
     for s in sols if len(sols) <= 20 else []:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from jaxocp._cache import stats
@@ -261,12 +262,14 @@ def solve_batch(
     open_loop: bool = False,
     slots: int | None = None,
     ipopt_restart: bool = True,
+    progress: Callable[[str], None] | None = None,
 ) -> list[Solution]:
     """Solve many tasks of one robot structure (same model, nodes, bounds) in one compiled ipm call.
 
     ``devices`` and ``batch_mode`` as in :func:`jaxocp.sweep` (sharding over devices; vmap, lax.map, or
     "continuous": ``slots`` tasks in flight, a stopped one's slot taking the next task from the queue; by
-    default 1024 on an accelerator, 64 on a CPU);
+    default 1024 on an accelerator, 64 on a CPU; ``progress`` gets a line of text after its compile and each
+    round of a few iterations);
     ``effort_phase``/``effort_tol`` as in :func:`solve`: phase 2 runs as a second batch through the same
     executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
     ``ipopt_restart``: members that stop at the acceptable level get one warm IPOPT restart on the host, and
@@ -286,7 +289,7 @@ def solve_batch(
     _check_effort_args(effort_phase, effort_tol)
     for p in problems:
         ipm.check(p)
-    members = dict(options=options, devices=devices, batch_mode=batch_mode, slots=slots)
+    members = dict(options=options, devices=devices, batch_mode=batch_mode, slots=slots, progress=progress)
     if any(p.collision is not None and p.collision.active for p in problems):
         problems, starts = batch_starts(problems)
 

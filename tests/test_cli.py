@@ -119,3 +119,15 @@ def test_every_help_text_prints(capsys):
     assert set(commands.choices) == {"solve", "sweep", "inspect", "plot", "crosscheck", "cache"}
     for name, sub in commands.choices.items():
         assert sub.format_help().startswith(f"usage: jaxocp {name}")
+
+
+def test_a_continuous_sweep_reports_its_progress():
+    res = run_cli(
+        "sweep", "r3m2", "--dynamics", "ref", "--nodes", "8", "--random", "3", "--batch-mode", "continuous",
+        "--slots", "2", "--json",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["batch_mode"] == "continuous" and len(out["results"]) == 3
+    # the first progress line (the compile) always shows; later rounds at most every few seconds
+    assert "jaxocp:   continuous: 3 tasks, 2 slots" in res.stderr, res.stderr

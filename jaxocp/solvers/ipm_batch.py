@@ -123,12 +123,13 @@ def run_ipm_members(
     batch_mode: str = "auto",
     lam0: np.ndarray | None = None,
     slots: int | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> list[RawResult]:
     """Solve tasks of one structure (start, goal, load, t_f bounds and effort weight may differ) in one
     compiled, batched call; one raw result per task, in input order.
 
-    ``devices``/``batch_mode``/``lam0``/``slots`` as in :func:`run_ipm_batch`. ``wall_s`` of each result is the
-    wall time of the whole batch; ``compile_s`` likewise.
+    ``devices``/``batch_mode``/``lam0``/``slots``/``progress`` as in :func:`run_ipm_batch`. ``wall_s`` of each
+    result is the wall time of the whole batch; ``compile_s`` likewise.
     """
     if not problems:
         raise JaxocpInputError("problems must be a non-empty list")
@@ -142,7 +143,9 @@ def run_ipm_members(
             )
     tr, tasks = member_tasks(build(first), problems)
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
-    res, compile_s, wall_s, how = run_ipm_batch(tr, tasks, z0, options, devices, batch_mode, lam0, slots)
+    res, compile_s, wall_s, how = run_ipm_batch(
+        tr, tasks, z0, options, devices, batch_mode, lam0, slots, progress=progress
+    )
     res = jax.device_get(res)
     counters = {"batch_size": len(problems), **how}
     return [
