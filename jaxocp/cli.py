@@ -114,12 +114,13 @@ PROGRESS_S = 5.0
 
 def _every(seconds: float):
     """A progress callback that logs the first line and then at most one line every ``seconds``."""
-    last = [-float("inf")]
+    last = -float("inf")
 
     def report(line: str) -> None:
+        nonlocal last
         now = time.perf_counter()
-        if now - last[0] >= seconds:
-            last[0] = now
+        if now - last >= seconds:
+            last = now
             _log(f"jaxocp:   {line}")
 
     return report

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solution import Solution
-from jaxocp.transcription import Task, Transcription, build, task_of
+from jaxocp.transcription import Task, Transcription, build, task_of, tasks_of
 from jaxocp.transcription.dense import dense_jacobian
 
 import jax
@@ -249,7 +249,7 @@ def sensitivities(solutions: list[Solution], wrt=("load_kg",), active_tol: float
     names, fields = parameter_names(first, wrt)
     tr = build(first)
     stack = lambda *xs: jnp.stack(xs)  # noqa: E731
-    tasks = jax.tree.map(stack, *[task_of(s.problem) for s in solutions])
+    tasks = tasks_of([s.problem for s in solutions])
     model = _mjmodel(first) if fields else None  # loaded once: the solutions share one model
     thetas = jax.tree.map(stack, *[nominal_theta(s.problem, fields, model) for s in solutions])
     z = jnp.asarray(np.stack([s.z if s.phase1_z is None else s.phase1_z for s in solutions]))

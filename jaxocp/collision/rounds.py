@@ -26,7 +26,7 @@ from jaxocp.collision.check import dips
 from jaxocp.collision.options import straight_path
 from jaxocp.trajectory import NodeTrajectory
 from jaxocp.transcription.clearance import node_intervals
-from jaxocp.transcription.layout import make_layout, task_of
+from jaxocp.transcription.layout import host_task, make_layout
 
 import numpy as np
 
@@ -76,7 +76,7 @@ def _guess(problem, mid) -> _Start:
     tf = problem.tf_initial
     t = mesh.node_times(tf * np.asarray(mesh.fractions))
     z = layout.initial_guess()
-    _, X, U = layout.unpack(z, task_of(problem))
+    _, X, U = layout.unpack(z, host_task(problem))
     X, U = np.array(X), np.array(U)
     nq = problem.dynamics.nq
     if mid is not None:
