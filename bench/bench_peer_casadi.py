@@ -1,19 +1,22 @@
 """Peer baseline: the same LGL NLP of the R3M2 Table 1 task in CasADi (SX, exact Hessian) + IPOPT, beside
 jaxocp in the same process, after compile, as time ratios.
 
-Usage: python bench/bench_peer_casadi.py [--nodes 20 40 60 100] [--repeats 3] [--out bench/results/peer_casadi_cpu.json]
+Usage: python bench/bench_peer_casadi.py [--nodes 20 40 60 100] [--repeats 3] [--solvers ipopt ipm]
+                                         [--out bench/results/peer_casadi_cpu.json]
 (needs ``pip install casadi``; not a jaxocp dependency).
 
 Both sides solve exactly one NLP: the variables scaled alike (t_f / 0.1, interior states and all controls to
 [-1, 1] by their bounds), the same LGL points and differentiation matrix (jaxocp.lgl), the same scaled
 defects and the paper's initial guess, IPOPT with tol = constr_viol_tol = 1e-10 and the adaptive barrier.
 The CasADi side evaluates the closed-form R3M2 (:func:`jaxocp.dynamics.reference.r3m2_terms`, the same
-formula) symbolically; jaxocp runs with the closed form (``--dynamics ref``) and with MuJoCo MJX.
+formula) symbolically; jaxocp runs with the closed form (``--dynamics ref``) and with MuJoCo MJX, through IPOPT
+and, with ``--solvers ipopt ipm``, also through its own jitted interior point (keys ``jaxocp_ipm_ref``, ...).
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 from pathlib import Path
@@ -104,7 +107,7 @@ def best_of(fn, repeats: int):
     return min(times), out
 
 
-def run(nodes: int, repeats: int) -> dict:
+def run(nodes: int, repeats: int, solvers: tuple[str, ...] = ("ipopt",)) -> dict:
     solver, args, build_s, tr = casadi_solver(nodes)
     peer_s, res = best_of(lambda: solver(**args), repeats)
     stats = solver.stats()
@@ -118,13 +121,15 @@ def run(nodes: int, repeats: int) -> dict:
             "status": stats["return_status"],
         },
     }
-    for dyn in ("ref", "mjx"):
+    for solver, dyn in itertools.product(solvers, ("ref", "mjx")):
         problem = jaxocp.preset("r3m2", nodes=nodes, dynamics=dyn)
-        jaxocp.solve(problem, open_loop=False)  # compile (or load) once
-        _, sol = best_of(lambda p=problem: jaxocp.solve(p, open_loop=False), repeats)
-        # the solver's own wall time (IPOPT with the JAX callbacks), as the peer's is CasADi's solver call
-        row[f"jaxocp_{dyn}"] = {"solve_s": sol.wall_s, "tf": sol.tf, "iterations": sol.iterations, "status": sol.status}
-        row[f"ratio_{dyn}_over_peer"] = sol.wall_s / peer_s
+        key = dyn if solver == "ipopt" else f"{solver}_{dyn}"
+        jaxocp.solve(problem, solver=solver, open_loop=False)  # compile (or load) once
+        _, sol = best_of(lambda p=problem, s=solver: jaxocp.solve(p, solver=s, open_loop=False), repeats)
+        # the solver's own wall time (IPOPT with the JAX callbacks, or the jitted ipm), as the peer's is
+        # CasADi's solver call
+        row[f"jaxocp_{key}"] = {"solve_s": sol.wall_s, "tf": sol.tf, "iterations": sol.iterations, "status": sol.status}
+        row[f"ratio_{key}_over_peer"] = sol.wall_s / peer_s
     print(json.dumps(row), flush=True)
     return row
 
@@ -133,13 +138,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 60, 100])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--solvers", nargs="+", default=["ipopt"], choices=["ipopt", "ipm"])
     ap.add_argument("--out", default="bench/results/peer_casadi_cpu.json")
     a = ap.parse_args()
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     result = {"casadi": ca.__version__, "machine": "cpu", "runs": []}
     for n in a.nodes:
-        result["runs"].append(run(n, a.repeats))
+        result["runs"].append(run(n, a.repeats, tuple(a.solvers)))
         out.write_text(json.dumps(result, indent=1))
     print("wrote", out)
 

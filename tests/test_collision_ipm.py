@@ -75,13 +75,16 @@ def post_cell():  # noqa: D103
 
 @pytest.mark.slow
 @SOLVES
-def test_a_batch_of_ipm_solves_goes_around_the_post(post_cell):
+@pytest.mark.parametrize("batch_mode", ["map", "continuous"])
+def test_a_batch_of_ipm_solves_goes_around_the_post(post_cell, batch_mode):
     """solve_batch with clearance rows (slack equalities in the ipm): every member from its best clear start,
     the rounds batched, each member converged by the ipm itself and clear along its 1 kHz export; the task IPOPT
-    solved gives its t_f to 1e-7 relative."""
+    solved gives its t_f to 1e-7 relative. Also through continuous batching on one slot, where the second
+    member (and each collision round's) waits in the queue for the first's slot."""
     problem, ref = post_cell
     tasks = [problem, problem.replace(q0=[1.0, 0.2, 1.0], qf=[-0.8, 0.4, 0.7])]
-    sols = jaxocp.solve_batch(tasks, batch_mode="map")
+    sols = jaxocp.solve_batch(tasks, batch_mode=batch_mode, slots=1 if batch_mode == "continuous" else None)
+    assert sols[0].timings["batch_mode"] == batch_mode
     for sol in sols:
         assert sol.converged and sol.solver == "ipm", sol.status
         report = sol.between_nodes["collision"]
