@@ -26,6 +26,7 @@ from jaxocp.transcription.dense import dense_hessian, dense_jacobian, jacobian_g
 import jax
 import jax.numpy as jnp
 import numpy as np
+from bench_common import device_header  # the script's folder is on sys.path
 
 
 def timed(fn, *args, repeats: int = 5) -> tuple[float, float, object]:
@@ -105,14 +106,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default="bench/results/ipm_parts.json")
     a = ap.parse_args()
-    result = {
-        "device": str(jax.devices()[0]),
-        "device_kind": jax.devices()[0].device_kind,
-        "jax": jax.__version__,
-        "robot": a.robot,
-        "nodes": a.nodes,
-        "runs": [],
-    }
+    result = device_header(robot=a.robot, nodes=a.nodes, runs=[])
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     base = jaxocp.preset(a.robot, nodes=a.nodes).replace(effort_weight=0.0)

@@ -3,8 +3,9 @@
 Usage: python bench/bench_ipm_single.py [--cases r3m2:20:ref:0 r3m2:20:mjx:0 r3m1:100:mjx:7] [--repeats 3]
                                         [--out bench/results/ipm_single_cpu.json]
 A case is ROBOT:NODES:DYNAMICS:LOAD_KG. Per case and solver: the first call's wall time (compile or cache load
-included), the best solve time of ``--repeats`` after it, iterations, t_f and status; phase 1 only (no effort
-phase), no open-loop check.
+included), the best solve time of ``--repeats`` after it, iterations, t_f, status and the solver that finished
+it ("ipm+ipopt": the ipm stopped short and IPOPT's warm restart finished; iterations are then both runs'); phase 1
+only (no effort phase), no open-loop check.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
 
-import jax
+from bench_common import device_header  # the script's folder is on sys.path
 
 
 def one_case(case: str, solver: str, repeats: int) -> dict:
@@ -27,8 +28,11 @@ def one_case(case: str, solver: str, repeats: int) -> dict:
     sol = run()
     first = time.perf_counter() - t0
     best = min(run().wall_s for _ in range(repeats))
-    return {"case": case, "solver": solver, "first_call_s": first, "solve_s": best, "iterations": sol.iterations,
-            "tf": sol.tf, "status": sol.status}  # fmt: skip
+    restart = sol.timings.get("restarted") or {}
+    return {"case": case, "solver": solver, "solved_by": sol.solver, "first_call_s": first, "solve_s": best,
+            "iterations": sol.iterations, "tf": sol.tf, "status": sol.status, "factorizations":
+            sol.timings.get("factorizations"), "before_restart": {k: restart.get(k) for k in
+            ("status_before", "iterations_before", "restart_iterations")} if restart else None}  # fmt: skip
 
 
 def main() -> None:
@@ -38,7 +42,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default="bench/results/ipm_single_cpu.json")
     a = ap.parse_args()
-    result = {"device": str(jax.devices()[0]), "jax": jax.__version__, "rows": []}
+    result = device_header(rows=[])
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for case in a.cases:

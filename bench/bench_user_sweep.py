@@ -21,8 +21,8 @@ from pathlib import Path
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
 from jaxocp.sweep import random_tasks
 
-import jax
 import numpy as np
+from bench_common import device_header  # the script's folder is on sys.path
 
 
 def one_run(problems, effort_phase: str) -> dict:
@@ -70,17 +70,8 @@ def main() -> None:
     base = jaxocp.preset(a.robot, nodes=a.nodes, effort_weight=a.effort_weight)
     t0 = time.perf_counter()
     problems = random_tasks(base, a.size, seed=a.seed)
-    result = {
-        "device": str(jax.devices()[0]),
-        "device_kind": jax.devices()[0].device_kind,
-        "jax": jax.__version__,
-        "robot": a.robot,
-        "nodes": a.nodes,
-        "size": a.size,
-        "effort_weight_s": a.effort_weight,
-        "tasks_s": time.perf_counter() - t0,
-        "runs": [],
-    }
+    result = device_header(robot=a.robot, nodes=a.nodes, size=a.size, effort_weight_s=a.effort_weight)
+    result |= {"tasks_s": time.perf_counter() - t0, "runs": []}
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for phase in a.effort_phase:

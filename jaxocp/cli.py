@@ -459,6 +459,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     problem = _problem(args, q0=args.q0, qf=args.qf)
     engine = args.engine or ("dask" if args.tasks or args.cluster or args.resume or args.workers else "batch")
     if engine == "dask":
+        if args.mu_strategy is not None:
+            raise JaxocpInputError("--mu-strategy works with --engine batch: leave it out on a Dask cluster")
         return _sweep_on_cluster(args, problem)
     if args.tasks:
         raise JaxocpInputError("--tasks runs on the Dask engine: leave out --engine batch")
@@ -472,6 +474,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     _log(f"jaxocp: sweep {args.robot or problem.name}, {problem.nodes} LGL nodes, {what}: one batched ipm solve...")
     sols = jaxocp.solve_batch(
         problems,
+        options=None if args.mu_strategy is None else jaxocp.IPMOptions(mu_strategy=args.mu_strategy),
         devices=args.devices,
         batch_mode=args.batch_mode,
         effort_phase=args.effort_phase,
@@ -890,6 +893,11 @@ def _solver(args: argparse.Namespace):
     from jaxocp.solvers.choices import as_solver
 
     solver = as_solver(args.solver)
+    mu_strategy = getattr(args, "mu_strategy", None)
+    if mu_strategy is not None:
+        if args.solver != "ipm":
+            raise JaxocpInputError(f"--mu-strategy (the ipm's barrier rule) needs --solver ipm, got {args.solver!r}")
+        solver = type(solver)(solver.options._replace(mu_strategy=mu_strategy))
     jacobian = getattr(args, "jacobian", None)
     if jacobian is not None:
         if args.solver not in ("ipopt", "ipm"):
@@ -906,6 +914,19 @@ def _solver(args: argparse.Namespace):
     if isinstance(options, tuple):  # a NamedTuple (IPMOptions)
         return type(solver)(options._replace(hessian=args.hessian))
     return type(solver)(dataclasses.replace(options, hessian=args.hessian))
+
+
+def _add_mu_strategy_arg(p: argparse.ArgumentParser, which: str) -> None:
+    from jaxocp.solvers.ipm import MU_STRATEGIES
+
+    p.add_argument(
+        "--mu-strategy",
+        default=None,
+        choices=MU_STRATEGIES,
+        help=f"{which} barrier rule: monotone (default, Fiacco-McCormick) or probing (Mehrotra's probing, as "
+        "IPOPT's adaptive mu oracle: about 0.7x the iterations on random tasks; a task with several local optima may "
+        "end in another one)",
+    )
 
 
 def _add_effort_phase_arg(p: argparse.ArgumentParser) -> None:
@@ -957,6 +978,7 @@ def _add_solve_parser(sub, presets: dict, solvers: dict) -> None:
         "executable on a model's first cold solve, one compile less; forward mode after), forward or reverse; ipm: "
         "forward (default) or reverse (a smaller compile, slower iterations on a CPU); the same solution either way",
     )
+    _add_mu_strategy_arg(s, "--solver ipm: the interior point's")
     s.add_argument("--warm-start", default=None, help="a solution.json to start from (any node count)")
     s.add_argument("--tasks", default=None, help="CSV or JSON-lines file of tasks (q0, qf, load, ...): one JSON each")
     s.add_argument(
@@ -1026,6 +1048,7 @@ def _add_sweep_parser(sub, presets: dict, solvers: dict) -> None:
         help="engine dask: ipopt or al per task, or ipm (each chunk one batched solve, --batch-mode)",
     )
     w.add_argument("--solutions", action="store_true", help="engine dask: also write each task's solution.json")
+    _add_mu_strategy_arg(w, "engine batch: the batched interior point's")
     w.add_argument("--json", action="store_true", help="print one JSON object with all results on stdout")
     _add_effort_phase_arg(w)
     _add_output_args(w)

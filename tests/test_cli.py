@@ -77,12 +77,24 @@ def test_overrides_reach_the_problem():
         (("solve", "r3m2", "--segments", "2", "--mesh-tol", "1e-3"), "--mesh-tol builds its own mesh"),
         (("solve", "r3m2", "--segments", "2", "--via", "0.5,-1.7,0.5"), "has one segment per leg already"),
         (("solve", "r3m2", "--segments", "2", "--solver", "ipm"), "multi-segment mesh needs solver 'ipopt'"),
+        (("solve", "r3m2", "--mu-strategy", "probing"), "--mu-strategy (the ipm's barrier rule) needs --solver ipm"),
+        (("sweep", "r3m2", "--engine", "dask", "--mu-strategy", "probing"), "--mu-strategy works with --engine batch"),
     ],
 )
 def test_bad_input_errors(args, message):
     res = run_cli(*args, timeout=120)
     assert res.returncode == 1
     assert message in res.stderr and "Traceback" not in res.stderr
+
+
+def test_the_probing_barrier_rule_from_the_cli():
+    """``--mu-strategy probing`` reaches the ipm: Table 1 in 19 iterations instead of the monotone rule's 30, at the
+    same t_f."""
+    res = run_cli("solve", "r3m2", "--dynamics", "ref", "--solver", "ipm", "--mu-strategy", "probing", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["status"] == "converged" and out["solver"] == "ipm" and out["iterations"] <= 24, out["iterations"]
+    assert abs(out["tf"] - 0.49805695) < 1e-8
 
 
 def test_tasks_file_one_json_per_task(tmp_path):

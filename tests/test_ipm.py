@@ -68,6 +68,26 @@ def test_a_larger_barrier_tolerance_factor_keeps_ipopts_floor():
     assert abs(sol.tf - ref.tf) <= 1e-9 * ref.tf
 
 
+def test_the_probing_barrier_rule_takes_fewer_iterations_to_the_same_optimum(tasks, batch_solutions):
+    """``mu_strategy="probing"`` (Mehrotra's probing, as IPOPT's adaptive mu oracle): the same t_f as the monotone
+    rule to 1e-9 relative on Table 1 and on the random tasks, every member converged by the ipm itself, in at most
+    0.8x the iterations (IPOPT's own probing takes 0.67x its monotone iterations on such tasks); batched it
+    follows its one-by-one iterations."""
+    from jaxocp import IPM
+    from jaxocp.solvers.ipm import IPMOptions
+
+    probing = IPMOptions(mu_strategy="probing")
+    sols = solve_batch(tasks, options=probing, batch_mode="vmap", ipopt_restart=False, effort_phase="off")
+    for mono, sol in zip(batch_solutions, sols, strict=True):
+        assert sol.converged and sol.solver == "ipm", sol.status
+        assert abs(sol.tf - mono.tf) <= 1e-9 * mono.tf, (sol.tf, mono.tf)
+    assert sum(s.iterations for s in sols) <= 0.8 * sum(s.iterations for s in batch_solutions)
+    single = solve(tasks[0], solver=IPM(probing), open_loop=False, effort_phase="off")
+    assert single.iterations == sols[0].iterations and abs(single.tf - sols[0].tf) <= 1e-12 * single.tf
+    with pytest.raises(JaxocpInputError, match="mu_strategy must be one of"):
+        IPM(IPMOptions(mu_strategy="adaptive"))
+
+
 @pytest.mark.parametrize(
     "task",
     [

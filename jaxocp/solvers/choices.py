@@ -15,7 +15,7 @@ from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers import phases
 from jaxocp.solvers.al import ALOptions, run_al
-from jaxocp.solvers.ipm import IPMOptions, run_ipm
+from jaxocp.solvers.ipm import MU_STRATEGIES, IPMOptions, run_ipm
 from jaxocp.solvers.ipopt import IpoptOptions, choose_jacobian, compile_ahead, run_ipopt
 from jaxocp.transcription import Transcription
 from jaxocp.verify import Outcome
@@ -59,6 +59,10 @@ class Solver(abc.ABC):
         if isinstance(self.options, IPMOptions) and self.options.jacobian not in ("forward", "reverse"):
             raise JaxocpInputError(f"IPMOptions.jacobian must be 'forward' or 'reverse', got {self.options.jacobian!r}")
         ipm = isinstance(self.options, IPMOptions)
+        if ipm and self.options.mu_strategy not in MU_STRATEGIES:
+            raise JaxocpInputError(
+                f"IPMOptions.mu_strategy must be one of {list(MU_STRATEGIES)}, got {self.options.mu_strategy!r}"
+            )
         if ipm and self.options.jacobian == "reverse" and self.options.hessian != "differences":
             raise JaxocpInputError("IPMOptions.jacobian 'reverse' needs hessian 'differences' (its lanes)")
 

@@ -144,6 +144,12 @@ class IPMOptions(NamedTuple):
     # lax.map), where a limit only adds calls (:func:`per_call_budgets`)
     batch_factorizations: int | None = None
     batch_trials: int | None = None
+    # the barrier rule: "monotone" (Fiacco-McCormick, above: kappa_mu, theta_mu, kappa_eps) or "probing"
+    # (Mehrotra's probing, IPOPT's adaptive mu_oracle "probing" in its free mode: each iteration's mu from the
+    # complementarity an affine-scaling step would reach, solved with the iteration's own factor; no fallback to
+    # the monotone rule). Measured with IPOPT on 16 tasks at 20 nodes (bench/bench_mu_strategy.py): 0.67x
+    # (R3M2) and 0.77x (R3M1) the iterations of the monotone rule
+    mu_strategy: str = "monotone"
     # how the node Hessians are taken (jaxocp.dynamics.base.HESSIANS): "differences" (forward differences of exact
     # gradients: R3M2's ipm compiled in 112 s instead of 182 s on 2 cores, the same t_f and iterations) or "exact"
     # (forward-over-reverse)
@@ -213,6 +219,9 @@ KAPPA_SIGMA = 1e10
 """IPOPT ``kappa_sigma``: bound multipliers stay within [mu / (kappa_sigma s), kappa_sigma mu / s]."""
 STALL_IMPROVEMENT = 0.9
 """A constraint violation below this fraction of the last recorded one counts as progress for ``stall_iter``."""
+PROBING_SIGMA_MAX = 100.0
+"""IPOPT ``sigma_max``: the probing rule's centring parameter (mu_aff / mu_avg)^3 is capped at this."""
+MU_STRATEGIES = ("monotone", "probing")
 BOUND_FRAC = 0.5
 """The initial point is pushed at most this fraction of a variable's range away from its bounds."""
 
@@ -322,6 +331,22 @@ def barrier_update(o: IPMOptions, mu: Array, error_at: Callable[[Array], Array],
     return jax.lax.while_loop(cond, body, (mu, 0))[0]
 
 
+def probing_mu(o: IPMOptions, ksolve, g, J, lam, c, dl, du, zl, zu) -> Array:
+    """Mehrotra's probing (IPOPT's mu oracle "probing"): the affine-scaling step (the Newton step at mu = 0, by
+    ``ksolve``, the iteration's own factor) taken to the boundary, and mu = sigma mu_avg with
+    sigma = (mu_aff / mu_avg)^3 (at most :data:`PROBING_SIGMA_MAX`), mu_avg the average complementarity now
+    and mu_aff the one the affine step reaches; never below the floor of mu."""
+    nz = dl.shape[0]
+    dz = ksolve(-jnp.concatenate([g + J.T @ lam, c]))[:nz]
+    dzl, dzu = -zl - (zl / dl) * dz, -zu + (zu / du) * dz
+    a_p = jnp.minimum(fraction_to_boundary(1.0, dl, dz), fraction_to_boundary(1.0, du, -dz))
+    a_d = jnp.minimum(fraction_to_boundary(1.0, zl, dzl), fraction_to_boundary(1.0, zu, dzu))
+    mu_avg = (jnp.dot(dl, zl) + jnp.dot(du, zu)) / (2 * nz)
+    mu_aff = (jnp.dot(dl + a_p * dz, zl + a_d * dzl) + jnp.dot(du - a_p * dz, zu + a_d * dzu)) / (2 * nz)
+    sigma = jnp.minimum(PROBING_SIGMA_MAX, (mu_aff / mu_avg) ** 3)
+    return jnp.maximum(mu_floor(o), sigma * mu_avg)
+
+
 def inertia_correction(o: IPMOptions, W, sigma, JtJ, delta_prev, d_start, k_start, active):
     """IPOPT's inertia-correction schedule by Cholesky factorisations only, resumable across calls.
 
@@ -362,10 +387,10 @@ def inertia_correction(o: IPMOptions, W, sigma, JtJ, delta_prev, d_start, k_star
     return jax.lax.while_loop(cond, body, start)
 
 
-def newton_step(o: IPMOptions, L, W, sigma, J, delta_w, rz, c):
-    """Primal-dual Newton step from the factor L of M = W + Sigma + delta_w I + J^T J / delta_c:
-    ``refine_steps`` of iterative refinement against the unregularised K recover it.
-    Returns (dz, dlam, solve_K(rhs))."""
+def kkt_solver(o: IPMOptions, L, W, sigma, J, delta_w):
+    """solve_K(rhs) for the primal-dual Newton system K = [[W + Sigma + delta_w I, J^T], [J, 0]] from the factor
+    L of M = W + Sigma + delta_w I + J^T J / delta_c: ``refine_steps`` of iterative refinement against the
+    unregularised K recover its solution."""
     nz = W.shape[0]
     H = W + jnp.diag(sigma) + delta_w * jnp.eye(nz)
 
@@ -392,8 +417,7 @@ def newton_step(o: IPMOptions, L, W, sigma, J, delta_w, rz, c):
             best, best_norm = jnp.where(better, sol, best), jnp.minimum(norm, best_norm)
         return best
 
-    sol = ksolve(-jnp.concatenate([rz, c]))
-    return sol[:nz], sol[nz:], ksolve
+    return ksolve
 
 
 def fraction_to_boundary(tau: Array, x: Array, dx: Array) -> Array:
@@ -515,14 +539,11 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
 
     # barrier update (possibly several at once, as IPOPT does), at the start of an iteration only
     mu = barrier_update(o, state.mu, lambda mu_: kkt_error(nlp, z, lam, zl, zu, c, J, mu_, task), fresh)
-    mu_changed = mu != state.mu
-    filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
 
     dl, du = z - lo, hi - z
     sigma = zl / dl + zu / du
     W = k.W
     g = nlp.objective_grad(z, task)
-    rz = g + J.T @ lam - mu / dl + mu / du
     L, ok, d_next, k_att, factorizations = inertia_correction(
         o,
         W,
@@ -536,7 +557,14 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     # the step exists once the schedule succeeded or ran out (a failed factor gives a non-finite step)
     direction_now = (~searching) & (ok | (k_att >= MAX_INERTIA_ATTEMPTS))
     delta_w = jnp.where(searching, state.delta_w, jnp.where(k_att == 0, 0.0, d_next))
-    dz_n, dlam_n, ksolve = newton_step(o, L, W, sigma, J, delta_w, rz, c)
+    ksolve = kkt_solver(o, L, W, sigma, J, delta_w)
+    if o.mu_strategy == "probing":  # mu from the affine step, once the iteration's factor exists
+        mu = jnp.where(direction_now, probing_mu(o, ksolve, g, J, lam, c, dl, du, zl, zu), state.mu)
+    mu_changed = mu != state.mu
+    filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
+    rz = g + J.T @ lam - mu / dl + mu / du
+    sol_n = ksolve(-jnp.concatenate([rz, c]))
+    dz_n, dlam_n = sol_n[: nlp.nz], sol_n[nlp.nz :]
     dz = jnp.where(searching, state.dz, dz_n)
     dlam = jnp.where(searching, state.dlam, dlam_n)
     dzl = mu / dl - zl - (zl / dl) * dz
