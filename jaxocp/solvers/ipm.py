@@ -537,8 +537,9 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     better = err0 < state.best_err
     improved = cmax0 < STALL_IMPROVEMENT * state.theta_best
 
-    # barrier update (possibly several at once, as IPOPT does), at the start of an iteration only
-    mu = barrier_update(o, state.mu, lambda mu_: kkt_error(nlp, z, lam, zl, zu, c, J, mu_, task), fresh)
+    mu = state.mu
+    if o.mu_strategy == "monotone":  # barrier update (possibly several at once, as IPOPT does) at an iteration's start
+        mu = barrier_update(o, mu, lambda mu_: kkt_error(nlp, z, lam, zl, zu, c, J, mu_, task), fresh)
 
     dl, du = z - lo, hi - z
     sigma = zl / dl + zu / du
@@ -559,7 +560,7 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     delta_w = jnp.where(searching, state.delta_w, jnp.where(k_att == 0, 0.0, d_next))
     ksolve = kkt_solver(o, L, W, sigma, J, delta_w)
     if o.mu_strategy == "probing":  # mu from the affine step, once the iteration's factor exists
-        mu = jnp.where(direction_now, probing_mu(o, ksolve, g, J, lam, c, dl, du, zl, zu), state.mu)
+        mu = jnp.where(direction_now, probing_mu(o, ksolve, g, J, lam, c, dl, du, zl, zu), mu)
     mu_changed = mu != state.mu
     filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
     rz = g + J.T @ lam - mu / dl + mu / du
