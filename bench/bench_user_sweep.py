@@ -6,8 +6,8 @@ Unlike ``bench_ipm_batch.py`` (the batched ipm call alone) this times what a use
 the host's judging of every member (verification at the nodes and between them), the IPOPT rescue of members that
 stalled, the effort phase where it runs, and the assembly of each Solution. Each ``--effort-phase`` entry is one
 run in this process; the first also compiles (or loads the executables from the cache). Per run: wall seconds,
-the progress lines with their times (the compile line and the rounds), status and solver counts, converged
-solves a minute, iterations and the slowest host-side members.
+the progress lines with their times (the first and last three), status and solver counts, converged solves a
+minute, iterations, the largest defect and the first unconverged tasks.
 """
 
 from __future__ import annotations
