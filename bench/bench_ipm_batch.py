@@ -34,7 +34,7 @@ from jaxocp.verify import verification_arrays
 import jax
 import jax.numpy as jnp
 import numpy as np
-from bench_ipm_options import parse_variant  # the script's folder is on sys.path
+from bench_common import parse_variant  # the script's folder is on sys.path
 
 
 def run(

@@ -34,22 +34,9 @@ from jaxocp.transcription import build, tasks_of
 import jax
 import jax.numpy as jnp
 import numpy as np
+from bench_common import parse_variant  # the script's folder is on sys.path
 
 ROUND_CALLS = 6  # calls per round of the continuous batch the fit comes from (jaxocp.solvers.continuous)
-
-
-def parse_variant(text: str) -> dict:
-    """``"a=1,b=2"`` -> {"a": 1, "b": 2} (ints, floats or names)."""
-    out = {}
-    for item in filter(None, text.split(",")):
-        key, value = item.split("=")
-        for kind in (int, float, str):
-            try:
-                out[key] = kind(value)
-                break
-            except ValueError:
-                continue
-    return out
 
 
 def solve_counting_calls(tr, tasks, z0, options: IPMOptions) -> dict:
@@ -65,12 +52,14 @@ def solve_counting_calls(tr, tasks, z0, options: IPMOptions) -> dict:
         res = fns.finish(state, task)
         return res.code, res.iterations, res.z[0], res.factorizations, res.trials, calls
 
-    run = jax.jit(lambda t, z: jax.lax.map(one, (t, z)))
+    t0 = time.perf_counter()
+    run = jax.jit(lambda t, z: jax.lax.map(one, (t, z))).lower(tasks, z0).compile()
+    compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     out = {k: np.asarray(v) for k, v in zip(("code", "iterations", "tf", "factorizations", "trials", "calls"),
                                              jax.block_until_ready(run(tasks, z0)), strict=True)}  # fmt: skip
     out["tf"] = out["tf"] * tr.tf_scale
-    out["wall_s"] = time.perf_counter() - t0
+    out["wall_s"], out["compile_s"] = time.perf_counter() - t0, compile_s
     return out
 
 
@@ -136,7 +125,8 @@ def main() -> None:
             "trials": int(r["trials"].sum()),
             "calls_max": int(r["calls"].max()),
             "calls_max_task": int(index[np.argmax(r["calls"])]),
-            "wall_s_cpu": r["wall_s"],
+            "wall_s_cpu": r["wall_s"],  # the solves, after compile (or the cache's load)
+            "compile_s_cpu": r["compile_s"],
         }
         if a.round_fit:
             full = calls / a.size * a.batch_tasks / a.slots  # calls of the full batch

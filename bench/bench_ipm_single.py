@@ -2,7 +2,8 @@
 
 Usage: python bench/bench_ipm_single.py [--cases r3m2:20:ref:0 r3m2:20:mjx:0 r3m1:100:mjx:7] [--repeats 3]
                                         [--out bench/results/ipm_single_cpu.json]
-A case is ROBOT:NODES:DYNAMICS:LOAD_KG. Per case and solver: the first call's wall time (compile or cache load
+A case is ROBOT:NODES:DYNAMICS:LOAD_KG; a solver "ipm", "ipopt" or one with options, "ipm:mu_strategy=adaptive".
+Per case and solver: the first call's wall time (compile or cache load
 included), the best solve time of ``--repeats`` after it, iterations, t_f, status and the solver that finished
 it ("ipm+ipopt": the ipm stopped short and IPOPT's warm restart finished; iterations are then both runs'); phase 1
 only (no effort phase), no open-loop check.
@@ -17,13 +18,13 @@ from pathlib import Path
 
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
 
-from bench_common import device_header  # the script's folder is on sys.path
+from bench_common import device_header, solver_of  # the script's folder is on sys.path
 
 
 def one_case(case: str, solver: str, repeats: int) -> dict:
     robot, nodes, dynamics, load = case.split(":")
     problem = jaxocp.preset(robot, nodes=int(nodes), dynamics=dynamics, load_kg=float(load))
-    run = lambda: jaxocp.solve(problem, solver=solver, open_loop=False, effort_phase="off")  # noqa: E731
+    run = lambda: jaxocp.solve(problem, solver=solver_of(solver), open_loop=False, effort_phase="off")  # noqa: E731
     t0 = time.perf_counter()
     sol = run()
     first = time.perf_counter() - t0

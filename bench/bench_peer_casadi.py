@@ -10,7 +10,8 @@ Both sides solve exactly one NLP: the variables scaled alike (t_f / 0.1, interio
 defects and the paper's initial guess, IPOPT with tol = constr_viol_tol = 1e-10 and the adaptive barrier.
 The CasADi side evaluates the closed-form R3M2 (:func:`jaxocp.dynamics.reference.r3m2_terms`, the same
 formula) symbolically; jaxocp runs with the closed form (``--dynamics ref``) and with MuJoCo MJX, through IPOPT
-and, with ``--solvers ipopt ipm``, also through its own jitted interior point (keys ``jaxocp_ipm_ref``, ...).
+and, with ``--solvers ipopt ipm``, also through its own jitted interior point (keys ``jaxocp_ipm_ref``, ...;
+``ipm:mu_strategy=adaptive`` gives it options, key ``jaxocp_ipm_mu_strategy=adaptive_ref``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from jaxocp.transcription import build
 
 import casadi as ca
 import numpy as np
+from bench_common import solver_of  # the script's folder is on sys.path
 
 
 class _CasadiOps:
@@ -123,9 +125,10 @@ def run(nodes: int, repeats: int, solvers: tuple[str, ...] = ("ipopt",)) -> dict
     }
     for solver, dyn in itertools.product(solvers, ("ref", "mjx")):
         problem = jaxocp.preset("r3m2", nodes=nodes, dynamics=dyn)
-        key = dyn if solver == "ipopt" else f"{solver}_{dyn}"
-        jaxocp.solve(problem, solver=solver, open_loop=False)  # compile (or load) once
-        _, sol = best_of(lambda p=problem, s=solver: jaxocp.solve(p, solver=s, open_loop=False), repeats)
+        key = dyn if solver == "ipopt" else f"{solver.replace(':', '_')}_{dyn}"
+        choice = solver_of(solver)
+        jaxocp.solve(problem, solver=choice, open_loop=False)  # compile (or load) once
+        _, sol = best_of(lambda p=problem, s=choice: jaxocp.solve(p, solver=s, open_loop=False), repeats)
         # the solver's own wall time (IPOPT with the JAX callbacks, or the jitted ipm), as the peer's is
         # CasADi's solver call
         row[f"jaxocp_{key}"] = {"solve_s": sol.wall_s, "tf": sol.tf, "iterations": sol.iterations, "status": sol.status}
@@ -138,7 +141,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 60, 100])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--solvers", nargs="+", default=["ipopt"], choices=["ipopt", "ipm"])
+    ap.add_argument("--solvers", nargs="+", default=["ipopt"], help='"ipopt", "ipm" or "ipm:mu_strategy=adaptive"')
     ap.add_argument("--out", default="bench/results/peer_casadi_cpu.json")
     a = ap.parse_args()
     out = Path(a.out)

@@ -923,9 +923,10 @@ def _add_mu_strategy_arg(p: argparse.ArgumentParser, which: str) -> None:
         "--mu-strategy",
         default=None,
         choices=MU_STRATEGIES,
-        help=f"{which} barrier rule: monotone (default, Fiacco-McCormick) or probing (Mehrotra's probing, as "
+        help=f"{which} barrier rule: monotone (default, Fiacco-McCormick), probing (Mehrotra's probing, as "
         "IPOPT's adaptive mu oracle: about 0.7x the iterations on random tasks; a task with several local optima may "
-        "end in another one)",
+        "end in another one) or adaptive (probing with IPOPT's fallback to the monotone rule when the error stops "
+        "falling)",
     )
 
 

@@ -6,6 +6,7 @@ from jaxocp import preset, solve, solve_batch
 from jaxocp.errors import JaxocpInputError
 from jaxocp.sweep import random_tasks
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -68,24 +69,59 @@ def test_a_larger_barrier_tolerance_factor_keeps_ipopts_floor():
     assert abs(sol.tf - ref.tf) <= 1e-9 * ref.tf
 
 
-def test_the_probing_barrier_rule_takes_fewer_iterations_to_the_same_optimum(tasks, batch_solutions):
-    """``mu_strategy="probing"`` (Mehrotra's probing, as IPOPT's adaptive mu oracle): the same t_f as the monotone
-    rule to 1e-9 relative on Table 1 and on the random tasks, every member converged by the ipm itself, in at most
-    0.8x the iterations (IPOPT's own probing takes 0.67x its monotone iterations on such tasks); batched it
-    follows its one-by-one iterations."""
+@pytest.mark.parametrize("rule", ["probing", "adaptive"])
+def test_the_adaptive_barrier_rules_take_fewer_iterations_to_the_same_optimum(tasks, batch_solutions, rule):
+    """``mu_strategy="probing"`` (Mehrotra's probing, one of IPOPT's adaptive mu oracles) and ``"adaptive"`` (IPOPT's
+    adaptive rule: the quality-function oracle with the fallback to the monotone rule): the same t_f as the
+    monotone rule to 1e-9 relative on Table 1 and on the random tasks, every member converged by the ipm itself, in
+    at most 0.8x the iterations (IPOPT's own take 0.67-0.69x its monotone iterations on such tasks); batched
+    they follow their one-by-one iterations."""
     from jaxocp import IPM
     from jaxocp.solvers.ipm import IPMOptions
 
-    probing = IPMOptions(mu_strategy="probing")
-    sols = solve_batch(tasks, options=probing, batch_mode="vmap", ipopt_restart=False, effort_phase="off")
+    options = IPMOptions(mu_strategy=rule)
+    sols = solve_batch(tasks, options=options, batch_mode="vmap", ipopt_restart=False, effort_phase="off")
     for mono, sol in zip(batch_solutions, sols, strict=True):
         assert sol.converged and sol.solver == "ipm", sol.status
         assert abs(sol.tf - mono.tf) <= 1e-9 * mono.tf, (sol.tf, mono.tf)
     assert sum(s.iterations for s in sols) <= 0.8 * sum(s.iterations for s in batch_solutions)
-    single = solve(tasks[0], solver=IPM(probing), open_loop=False, effort_phase="off")
+    single = solve(tasks[0], solver=IPM(options), open_loop=False, effort_phase="off")
     assert single.iterations == sols[0].iterations and abs(single.tf - sols[0].tf) <= 1e-12 * single.tf
     with pytest.raises(JaxocpInputError, match="mu_strategy must be one of"):
-        IPM(IPMOptions(mu_strategy="adaptive"))
+        IPM(IPMOptions(mu_strategy="quality-function"))
+    with pytest.raises(JaxocpInputError, match="mu_oracle must be one of"):
+        IPM(IPMOptions(mu_strategy="adaptive", mu_oracle="loqo"))
+
+
+def test_the_adaptive_rule_leaves_the_free_mode_without_progress_and_comes_back_with_it():
+    """IPOPT's "kkt-error" globalization (:func:`adaptive_mode`): the free mode stays while the primal-dual error
+    falls below REFS_RED_FACT times one of the last REFS_MAX references (always while fewer are recorded), and
+    records the error; no progress, or a failed line search, switches to the fixed mode with mu from the average
+    complementarity; progress there switches back. A resumed call keeps the mode."""
+    from jaxocp.solvers.ipm import REFS_MAX, REFS_RED_FACT, IPMOptions, adaptive_mode, init
+    from jaxocp.transcription import build, task_of
+    from jaxocp.transcription.slacks import SlackNLP
+
+    tr = build(preset("r3m2", nodes=5, dynamics="ref"))
+    task = task_of(tr.problem)
+    state = init(SlackNLP(tr), IPMOptions(), task, jnp.asarray(tr.initial_guess()), jnp.zeros(tr.ncon), 0.1)
+    fresh = jnp.asarray(True)
+    for k in range(REFS_MAX):  # no references yet: any error is progress, and becomes one
+        mode = adaptive_mode(state, jnp.asarray(10.0 + k), fresh)
+        assert bool(mode.free) and not bool(mode.to_fixed) and int(mode.n_refs) == k + 1
+        state = state._replace(free_mode=mode.free, refs=mode.refs, n_refs=mode.n_refs)
+    assert np.allclose(np.asarray(state.refs), [10.0, 11.0, 12.0, 13.0])
+    stuck = adaptive_mode(state, jnp.asarray(REFS_RED_FACT * 13.0 * 1.0001), fresh)  # not below any reference
+    assert not bool(stuck.free) and bool(stuck.to_fixed) and int(stuck.n_refs) == REFS_MAX
+    assert bool(adaptive_mode(state, jnp.asarray(12.9), fresh).free)  # below the largest reference
+    failed = adaptive_mode(state._replace(failed_searches=jnp.asarray(1)), jnp.asarray(1.0), fresh)
+    assert not bool(failed.free) and bool(failed.to_fixed)
+    fixed = state._replace(free_mode=jnp.asarray(False))
+    back = adaptive_mode(fixed, jnp.asarray(5.0), fresh)
+    assert bool(back.free) and not bool(back.to_fixed) and float(back.refs[0]) == 5.0  # the oldest replaced
+    assert not bool(adaptive_mode(fixed, jnp.asarray(50.0), fresh).free)
+    resumed = adaptive_mode(fixed, jnp.asarray(5.0), jnp.asarray(False))
+    assert not bool(resumed.free) and int(resumed.n_refs) == REFS_MAX
 
 
 @pytest.mark.parametrize(

@@ -15,7 +15,7 @@ from jaxocp.errors import JaxocpInputError
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers import phases
 from jaxocp.solvers.al import ALOptions, run_al
-from jaxocp.solvers.ipm import MU_STRATEGIES, IPMOptions, run_ipm
+from jaxocp.solvers.ipm import MU_ORACLES, MU_STRATEGIES, IPMOptions, run_ipm
 from jaxocp.solvers.ipopt import IpoptOptions, choose_jacobian, compile_ahead, run_ipopt
 from jaxocp.transcription import Transcription
 from jaxocp.verify import Outcome
@@ -62,6 +62,10 @@ class Solver(abc.ABC):
         if ipm and self.options.mu_strategy not in MU_STRATEGIES:
             raise JaxocpInputError(
                 f"IPMOptions.mu_strategy must be one of {list(MU_STRATEGIES)}, got {self.options.mu_strategy!r}"
+            )
+        if ipm and self.options.mu_oracle not in MU_ORACLES:
+            raise JaxocpInputError(
+                f"IPMOptions.mu_oracle must be one of {list(MU_ORACLES)}, got {self.options.mu_oracle!r}"
             )
         if ipm and self.options.jacobian == "reverse" and self.options.hessian != "differences":
             raise JaxocpInputError("IPMOptions.jacobian 'reverse' needs hessian 'differences' (its lanes)")

@@ -9,7 +9,8 @@ IPOPT's design, simplified to fixed shapes so that one compiled solve vmaps over
 * log barrier on the box bounds, bound multipliers zl, zu, monotone (Fiacco-McCormick) barrier updates
   mu <- max(mu_floor, min(kappa mu, mu^theta)) once the barrier problem is solved to kappa_eps mu, with IPOPT's
   floor at its default barrier tolerance factor, mu_floor = max(mu_min, tol / 11) (a smaller mu only pins
-  variables to their bounds);
+  variables to their bounds); opt-in, IPOPT's adaptive rule with its probing oracle, with or without the
+  fallback to the monotone rule (``IPMOptions.mu_strategy``);
 * Newton steps on the primal-dual system with the exact Lagrangian Hessian W (per-node blocks from the
   transcription, scattered dense), with
   delta_w from IPOPT's inertia-correction schedule until the KKT matrix has the inertia of a local minimiser,
@@ -147,9 +148,14 @@ class IPMOptions(NamedTuple):
     # the barrier rule: "monotone" (Fiacco-McCormick, above: kappa_mu, theta_mu, kappa_eps) or "probing"
     # (Mehrotra's probing, IPOPT's adaptive mu_oracle "probing" in its free mode: each iteration's mu from the
     # complementarity an affine-scaling step would reach, solved with the iteration's own factor; no fallback to
-    # the monotone rule). Measured with IPOPT on 16 tasks at 20 nodes (bench/bench_mu_strategy.py): 0.67x
-    # (R3M2) and 0.77x (R3M1) the iterations of the monotone rule
+    # the monotone rule) or "adaptive" (probing with IPOPT's "kkt-error" globalization: when the primal-dual error
+    # stops falling, or a line search fails, the monotone rule takes over until the error is below a recent free
+    # iterate's again; :func:`adaptive_mode`). Measured with IPOPT on 16 tasks at 20 nodes
+    # (bench/bench_mu_strategy.py): probing 0.67x (R3M2) and 0.77x (R3M1) the iterations of the monotone rule
     mu_strategy: str = "monotone"
+    # the adaptive rule's free-mode oracle (IPOPT's mu_oracle): "quality-function" (IPOPT's default: sigma minimises
+    # a linear model of the KKT error after the step, :func:`quality_function_mu`) or "probing" (:func:`probing_mu`)
+    mu_oracle: str = "quality-function"
     # how the node Hessians are taken (jaxocp.dynamics.base.HESSIANS): "differences" (forward differences of exact
     # gradients: R3M2's ipm compiled in 112 s instead of 182 s on 2 cores, the same t_f and iterations) or "exact"
     # (forward-over-reverse)
@@ -221,7 +227,22 @@ STALL_IMPROVEMENT = 0.9
 """A constraint violation below this fraction of the last recorded one counts as progress for ``stall_iter``."""
 PROBING_SIGMA_MAX = 100.0
 """IPOPT ``sigma_max``: the probing rule's centring parameter (mu_aff / mu_avg)^3 is capped at this."""
-MU_STRATEGIES = ("monotone", "probing")
+REFS_MAX = 4
+"""IPOPT ``adaptive_mu_kkterror_red_iters``: the adaptive rule's free mode compares the primal-dual error with the
+last this many accepted free-mode iterates."""
+REFS_RED_FACT = 0.9999
+"""IPOPT ``adaptive_mu_kkterror_red_fact``: progress is an error at most this times one of those references."""
+MONOTONE_INIT_FACTOR = 0.8
+"""IPOPT ``adaptive_mu_monotone_init_factor``: the fixed mode starts at this times the average complementarity."""
+QF_SIGMA_MIN = 1e-6
+"""IPOPT ``sigma_min``: the quality function's search for sigma starts no lower than this."""
+QF_SIGMA_TOL = 1e-2
+"""IPOPT ``quality_function_section_sigma_tol``: the golden-section search ends at this relative width."""
+QF_SECTION_STEPS = 8
+"""IPOPT ``quality_function_max_section_steps``: at most this many golden-section steps."""
+GOLDEN = (3.0 - 5.0**0.5) / 2.0
+MU_STRATEGIES = ("monotone", "probing", "adaptive")
+MU_ORACLES = ("quality-function", "probing")
 BOUND_FRAC = 0.5
 """The initial point is pushed at most this fraction of a variable's range away from its bounds."""
 
@@ -255,6 +276,9 @@ class IPMState(NamedTuple):
     dlam: Array
     ls_a: Array  # ... the next trial step size and the trials made
     ls_k: Array
+    free_mode: Array  # the adaptive rule: probing (True) or the monotone fallback (False) ...
+    refs: Array  # ... the primal-dual errors of the last REFS_MAX free-mode iterates (+inf: none yet) ...
+    n_refs: Array  # ... and how many were recorded (the ring's next slot)
 
 
 class IPMResult(NamedTuple):
@@ -341,10 +365,107 @@ def probing_mu(o: IPMOptions, ksolve, g, J, lam, c, dl, du, zl, zu) -> Array:
     dzl, dzu = -zl - (zl / dl) * dz, -zu + (zu / du) * dz
     a_p = jnp.minimum(fraction_to_boundary(1.0, dl, dz), fraction_to_boundary(1.0, du, -dz))
     a_d = jnp.minimum(fraction_to_boundary(1.0, zl, dzl), fraction_to_boundary(1.0, zu, dzu))
-    mu_avg = (jnp.dot(dl, zl) + jnp.dot(du, zu)) / (2 * nz)
+    mu_avg = average_complementarity(dl, du, zl, zu)
     mu_aff = (jnp.dot(dl + a_p * dz, zl + a_d * dzl) + jnp.dot(du - a_p * dz, zu + a_d * dzu)) / (2 * nz)
     sigma = jnp.minimum(PROBING_SIGMA_MAX, (mu_aff / mu_avg) ** 3)
     return jnp.maximum(mu_floor(o), sigma * mu_avg)
+
+
+def quality_function_mu(o: IPMOptions, ksolve, rhs_aff, rd, c, dl, du, zl, zu, tau) -> Array:
+    """IPOPT's mu oracle "quality-function": the Newton step for mu = sigma mu_avg is the affine-scaling step plus
+    sigma times the centring step (both by ``ksolve``, the iteration's factor); sigma minimises the quality
+    function q(sigma) = (1 - a_d)^2 |rd|^2 / nz + (1 - a_p)^2 |c|^2 / m + |complementarity after the step|^2 / (2 nz)
+    (the squared-2-norm linear model of the KKT error, a_p and a_d the fraction-to-the-boundary step sizes) by a
+    golden-section search on [1, sigma_max] where q falls beyond sigma = 1, else on [max(sigma_min, floor / mu_avg),
+    1 - sigma_tol], with IPOPT's section tolerance and step limit. ``rhs_aff``: -(g + J^T lam, c); ``rd``: the dual
+    infeasibility g + J^T lam - zl + zu."""
+    nz, m = dl.shape[0], c.shape[0]
+    avg = average_complementarity(dl, du, zl, zu)
+    aff = ksolve(rhs_aff)[:nz]
+    cen = ksolve(jnp.concatenate([avg / dl - avg / du, jnp.zeros(m)]))[:nz]
+    aff_l, aff_u = -zl - (zl / dl) * aff, -zu + (zu / du) * aff
+    cen_l, cen_u = avg / dl - (zl / dl) * cen, avg / du + (zu / du) * cen
+    dual2, primal2 = jnp.dot(rd, rd) / nz, jnp.dot(c, c) / max(m, 1)
+
+    def q(sigma):
+        dz, dzl, dzu = aff + sigma * cen, aff_l + sigma * cen_l, aff_u + sigma * cen_u
+        a_p = jnp.minimum(fraction_to_boundary(tau, dl, dz), fraction_to_boundary(tau, du, -dz))
+        a_d = jnp.minimum(fraction_to_boundary(tau, zl, dzl), fraction_to_boundary(tau, zu, dzu))
+        comp = jnp.concatenate([(dl + a_p * dz) * (zl + a_d * dzl), (du - a_p * dz) * (zu + a_d * dzu)])
+        return (1 - a_d) ** 2 * dual2 + (1 - a_p) ** 2 * primal2 + jnp.dot(comp, comp) / (2 * nz)
+
+    below_1 = 1.0 - QF_SIGMA_TOL
+    upward = q(below_1) > q(1.0)  # q falls beyond sigma = 1
+    lo_in = jnp.where(upward, 1.0, jnp.maximum(QF_SIGMA_MIN, mu_floor(o) / avg))
+    up_in = jnp.where(upward, PROBING_SIGMA_MAX, jnp.maximum(lo_in, below_1))
+
+    def cond(s):
+        lo, up, _, _, _, _, k = s
+        return (up - lo >= QF_SIGMA_TOL * up) & (k < QF_SECTION_STEPS)
+
+    def body(s):
+        lo, up, m1, q1, m2, q2, k = s
+        right = q1 > q2  # the minimum lies right of m1
+        lo, up = jnp.where(right, m1, lo), jnp.where(right, up, m2)
+        new = jnp.where(right, lo + (1 - GOLDEN) * (up - lo), lo + GOLDEN * (up - lo))
+        q_new = q(new)
+        m1, q1, m2, q2 = (
+            jnp.where(right, m2, new),
+            jnp.where(right, q2, q_new),
+            jnp.where(right, new, m1),
+            jnp.where(right, q_new, q1),
+        )
+        return lo, up, m1, q1, m2, q2, k + 1
+
+    m1, m2 = lo_in + GOLDEN * (up_in - lo_in), lo_in + (1 - GOLDEN) * (up_in - lo_in)
+    lo, up, m1, q1, m2, q2, _ = jax.lax.while_loop(cond, body, (lo_in, up_in, m1, q(m1), m2, q(m2), 0))
+    sigma, q_best = jnp.where(q1 < q2, m1, m2), jnp.minimum(q1, q2)
+    # an end of the interval the search never moved from is a candidate too
+    end = jnp.where(up == up_in, up, lo)
+    sigma = jnp.where(((up == up_in) | (lo == lo_in)) & (q(end) < q_best), end, sigma)
+    sigma = jnp.where(lo_in >= up_in, jnp.where(upward, up_in, lo_in), sigma)  # nothing to search
+    return jnp.maximum(mu_floor(o), sigma * avg)
+
+
+def pd_error(nlp: SlackNLP, z, lam, zl, zu, c, J, task: Task) -> Array:
+    """IPOPT's primal-dual error of the adaptive rule's globalization ("2-norm-squared"): the squared 2-norms of
+    the dual infeasibility, the defects and the complementarity (at mu = 0), each over its number of entries."""
+    lo, hi = nlp.z_bounds(task)
+    rd = nlp.objective_grad(z, task) + J.T @ lam - zl + zu
+    comp = jnp.concatenate([(z - lo) * zl, (hi - z) * zu])
+    return jnp.dot(rd, rd) / rd.size + jnp.dot(c, c) / max(c.size, 1) + jnp.dot(comp, comp) / comp.size
+
+
+class _Mode(NamedTuple):
+    """The adaptive rule's decision at an iteration's start (:func:`adaptive_mode`)."""
+
+    free: Array  # this iteration's mu comes from probing
+    to_fixed: Array  # it has just left the free mode: mu restarts from the average complementarity
+    refs: Array
+    n_refs: Array
+
+
+def adaptive_mode(state: IPMState, error: Array, fresh: Array) -> _Mode:
+    """IPOPT's "kkt-error" globalization of its adaptive barrier rule. Progress: the primal-dual ``error`` is at
+    most REFS_RED_FACT times one of the last REFS_MAX free-mode iterates' (always, before there are REFS_MAX).
+    In the free mode, no progress or a failed line search switches to the fixed (monotone) mode; in the fixed
+    mode, progress switches back. A free-mode iterate becomes a reference. Decided at an iteration's first
+    call (``fresh``); a resumed call keeps the mode."""
+    progress = jnp.any(error <= REFS_RED_FACT * state.refs)
+    stay = state.free_mode & progress & (state.failed_searches == 0)
+    free = jnp.where(fresh, stay | ((~state.free_mode) & progress), state.free_mode)
+    remember = fresh & free
+    slot = state.n_refs % REFS_MAX
+    return _Mode(
+        free=free,
+        to_fixed=fresh & state.free_mode & ~free,
+        refs=jnp.where(remember, state.refs.at[slot].set(error), state.refs),
+        n_refs=state.n_refs + remember,
+    )
+
+
+def average_complementarity(dl, du, zl, zu) -> Array:
+    return (jnp.dot(dl, zl) + jnp.dot(du, zu)) / (2 * dl.shape[0])
 
 
 def inertia_correction(o: IPMOptions, W, sigma, JtJ, delta_prev, d_start, k_start, active):
@@ -538,10 +659,17 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     improved = cmax0 < STALL_IMPROVEMENT * state.theta_best
 
     mu = state.mu
-    if o.mu_strategy == "monotone":  # barrier update (possibly several at once, as IPOPT does) at an iteration's start
-        mu = barrier_update(o, mu, lambda mu_: kkt_error(nlp, z, lam, zl, zu, c, J, mu_, task), fresh)
-
     dl, du = z - lo, hi - z
+    mode = (
+        adaptive_mode(state, pd_error(nlp, z, lam, zl, zu, c, J, task), fresh) if o.mu_strategy == "adaptive" else None
+    )
+    if o.mu_strategy != "probing":  # a monotone barrier update (possibly several at once, as IPOPT does) ...
+        monotone_now = fresh if mode is None else fresh & ~mode.free & ~mode.to_fixed  # ... at an iteration's start
+        mu = barrier_update(o, mu, lambda mu_: kkt_error(nlp, z, lam, zl, zu, c, J, mu_, task), monotone_now)
+    if mode is not None:  # the fixed mode starts from the average complementarity
+        mu = jnp.where(
+            mode.to_fixed, jnp.maximum(mu_floor(o), MONOTONE_INIT_FACTOR * average_complementarity(dl, du, zl, zu)), mu
+        )
     sigma = zl / dl + zu / du
     W = k.W
     g = nlp.objective_grad(z, task)
@@ -559,8 +687,15 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
     direction_now = (~searching) & (ok | (k_att >= MAX_INERTIA_ATTEMPTS))
     delta_w = jnp.where(searching, state.delta_w, jnp.where(k_att == 0, 0.0, d_next))
     ksolve = kkt_solver(o, L, W, sigma, J, delta_w)
-    if o.mu_strategy == "probing":  # mu from the affine step, once the iteration's factor exists
-        mu = jnp.where(direction_now, probing_mu(o, ksolve, g, J, lam, c, dl, du, zl, zu), mu)
+    if o.mu_strategy != "monotone":  # mu from the oracle, once the iteration's factor exists
+        free = direction_now if mode is None else direction_now & mode.free
+        if o.mu_strategy == "adaptive" and o.mu_oracle == "quality-function":
+            tau_free = jnp.maximum(o.tau_min, 1.0 - err0)  # IPOPT's free-mode tau
+            rd = g + J.T @ lam - zl + zu
+            rhs_aff = -jnp.concatenate([g + J.T @ lam, c])
+            mu = jnp.where(free, quality_function_mu(o, ksolve, rhs_aff, rd, c, dl, du, zl, zu, tau_free), mu)
+        else:
+            mu = jnp.where(free, probing_mu(o, ksolve, g, J, lam, c, dl, du, zl, zu), mu)
     mu_changed = mu != state.mu
     filt = jnp.where(mu_changed, jnp.full_like(state.filt, jnp.inf), state.filt)
     rz = g + J.T @ lam - mu / dl + mu / du
@@ -619,6 +754,8 @@ def step(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task) -> IPMState:
         trials=trials,
         complete=complete,
     )
+    if mode is not None:
+        state = state._replace(free_mode=mode.free, refs=mode.refs, n_refs=mode.n_refs)
     return accept(nlp, o, state, task, search, outcome)
 
 
@@ -776,6 +913,9 @@ def init(nlp: SlackNLP, o: IPMOptions, task: Task, z0: Array, lam0: Array, mu0: 
         dlam=jnp.zeros_like(lam0),
         ls_a=jnp.asarray(0.0),
         ls_k=jnp.asarray(0),
+        free_mode=jnp.asarray(True),
+        refs=jnp.full((REFS_MAX,), jnp.inf),
+        n_refs=jnp.asarray(0),
     )
 
 
