@@ -128,9 +128,10 @@ def run(nodes: int, repeats: int, solvers: tuple[str, ...] = ("ipopt",)) -> dict
         key = dyn if solver == "ipopt" else f"{solver.replace(':', '_')}_{dyn}"
         choice = solver_of(solver)
         jaxocp.solve(problem, solver=choice, open_loop=False)  # compile (or load) once
-        _, sol = best_of(lambda p=problem, s=choice: jaxocp.solve(p, solver=s, open_loop=False), repeats)
-        # the solver's own wall time (IPOPT with the JAX callbacks, or the jitted ipm), as the peer's is
-        # CasADi's solver call
+        sols = [jaxocp.solve(problem, solver=choice, open_loop=False) for _ in range(repeats)]
+        # the solver's own wall time (IPOPT with the JAX callbacks, or the jitted ipm), best of the repeats as
+        # the peer's is (CasADi's solver call)
+        sol = min(sols, key=lambda s: s.wall_s)
         row[f"jaxocp_{key}"] = {"solve_s": sol.wall_s, "tf": sol.tf, "iterations": sol.iterations, "status": sol.status}
         row[f"ratio_{key}_over_peer"] = sol.wall_s / peer_s
     print(json.dumps(row), flush=True)

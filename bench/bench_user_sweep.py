@@ -6,7 +6,8 @@ Unlike ``bench_ipm_batch.py`` (the batched ipm call alone) this times what a use
 the host's judging of every member (verification at the nodes and between them), the IPOPT rescue of members that
 stalled, the effort phase where it runs, and the assembly of each Solution. Each ``--effort-phase`` entry is one
 run in this process; the first also compiles (or loads the executables from the cache). Per run: wall seconds,
-the progress lines with their times (the first and last three), status and solver counts, converged solves a
+the progress lines with their times (the first and last three, and every one that is not a round's: the compile,
+the judging and the IPOPT rescue of each batch), status and solver counts, converged solves a
 minute, iterations, the largest defect and the first unconverged tasks.
 """
 
@@ -52,7 +53,7 @@ def one_run(problems, effort_phase: str) -> dict:
         "max_defect": float(max(s.max_defect for s in sols)),
         "tf_sum_s": float(sum(s.tf for s in sols)),
         "unconverged": [i for i, s in enumerate(sols) if not s.converged][:32],
-        "progress": lines[:3] + lines[-3:] if len(lines) > 6 else lines,
+        "progress": [x for i, x in enumerate(lines) if i < 3 or i >= len(lines) - 3 or not x[1].startswith("round")],
         "progress_lines": len(lines),
     }
 

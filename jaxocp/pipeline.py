@@ -269,7 +269,7 @@ def solve_batch(
     ``devices`` and ``batch_mode`` as in :func:`jaxocp.sweep` (sharding over devices; vmap, lax.map, or
     "continuous": ``slots`` tasks in flight, a stopped one's slot taking the next task from the queue; by
     default 1024 on an accelerator, 64 on a CPU; ``progress`` gets a line of text after its compile and each
-    round of a few iterations);
+    round of a few iterations, and after the host has judged each batch's members and rescued the stalled ones);
     ``effort_phase``/``effort_tol`` as in :func:`solve`: phase 2 runs as a second batch through the same
     executable (t_f bounds and effort weight are traced), for the members whose phase 1 qualifies.
     ``ipopt_restart``: members that stop at the acceptable level get one warm IPOPT restart on the host, and
@@ -280,8 +280,17 @@ def solve_batch(
     """
 
     def rescued(raws) -> list[Outcome]:
+        t0 = time.perf_counter()
         results = [judged(r) for r in raws]
-        return [ipm.rescue(r) for r in results] if ipopt_restart else results
+        if progress is not None:
+            progress(f"judged {len(results)} members in {time.perf_counter() - t0:.1f} s")
+        if not ipopt_restart:
+            return results
+        t0 = time.perf_counter()
+        results = [ipm.rescue(r) for r in results]
+        if progress is not None:
+            progress(f"IPOPT rescue of stalled members in {time.perf_counter() - t0:.1f} s")
+        return results
 
     problems = list(problems)
     ipm = IPM() if options is None else IPM(options)

@@ -148,10 +148,12 @@ class IPMOptions(NamedTuple):
     # the barrier rule: "monotone" (Fiacco-McCormick, above: kappa_mu, theta_mu, kappa_eps) or "probing"
     # (Mehrotra's probing, IPOPT's adaptive mu_oracle "probing" in its free mode: each iteration's mu from the
     # complementarity an affine-scaling step would reach, solved with the iteration's own factor; no fallback to
-    # the monotone rule) or "adaptive" (probing with IPOPT's "kkt-error" globalization: when the primal-dual error
-    # stops falling, or a line search fails, the monotone rule takes over until the error is below a recent free
-    # iterate's again; :func:`adaptive_mode`). Measured with IPOPT on 16 tasks at 20 nodes
-    # (bench/bench_mu_strategy.py): probing 0.67x (R3M2) and 0.77x (R3M1) the iterations of the monotone rule
+    # the monotone rule) or "adaptive" (IPOPT's adaptive rule: a free mode whose mu comes from ``mu_oracle``, with
+    # the "kkt-error" globalization: when the primal-dual error stops falling, or a line search fails, the
+    # monotone rule takes over until the error is below a recent free iterate's again; :func:`adaptive_mode`).
+    # On random tasks (effort weight 1e-3 s, bench/bench_ipm_options.py) "adaptive" takes 0.71x (1024 R3M2) and
+    # 0.72x (128 R3M1, MJX) the monotone rule's iterations, every task converged, and 249 instead of 334 on
+    # Table 2 with the effort phase; "probing" leaves one of those R3M1 tasks stalled
     mu_strategy: str = "monotone"
     # the adaptive rule's free-mode oracle (IPOPT's mu_oracle): "quality-function" (IPOPT's default: sigma minimises
     # a linear model of the KKT error after the step, :func:`quality_function_mu`) or "probing" (:func:`probing_mu`)
