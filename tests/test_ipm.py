@@ -247,7 +247,7 @@ def test_failed_line_searches_in_a_row_end_a_stalled_run():
     """A run whose line searches find no acceptable trial ``stall_searches`` times in a row, far from feasible,
     ends "infeasible" there instead of repeating every backtrack until ``stall_iter``; a run that converges after
     a shorter series of failed searches is untouched: of the two members of :func:`_stall_members` the first
-    stalls, the second converges after 7 failed searches in a row."""
+    stalls, the second converges after a series of failed searches in a row (7 on one CPU)."""
     from jaxocp.solvers.ipm import IPMOptions
 
     off, on, eager = _stall_members(stall_searches=0), _stall_members(), _stall_members(stall_searches=5)
@@ -255,7 +255,10 @@ def test_failed_line_searches_in_a_row_end_a_stalled_run():
     assert off[0] == ["infeasible", "converged"] and on[0] == off[0], (off[0], on[0])
     assert on[1][0] <= off[1][0] - 30 and 3 * on[2][0] <= off[2][0], (on[1], off[1], on[2], off[2])
     assert on[1][1] == off[1][1] and on[2][1] == off[2][1] and abs(on[3][1] - off[3][1]) <= 1e-12 * off[3][1]
-    assert eager[0] == ["infeasible", "infeasible"]  # 5 would end the converging run: the default keeps a margin
+    # 5 ends the stalled run sooner still; whether it also ends the converging one depends on the round-off of its
+    # path (its longest series of failed searches was 7 on one CPU, shorter on another): 15 keeps a margin
+    assert eager[0][0] == "infeasible" and eager[1][0] < on[1][0], (eager, on)
+    assert eager[0][1] == "infeasible" or (eager[1][1] == on[1][1] and eager[3][1] == on[3][1]), (eager, on)
 
 
 def test_minimal_step_follows_ipopt():

@@ -501,8 +501,9 @@ def inertia_correction(o: IPMOptions, W, sigma, JtJ, delta_prev, d_start, k_star
 
     def body(s):
         _, _, d, k, j = s
-        L = jnp.linalg.cholesky(base + d * jnp.eye(nz))
-        ok = jnp.all(jnp.isfinite(L))
+        # the lower triangle is factorised as it is (base is symmetric by construction: no symmetrising pass)
+        L = jax.lax.linalg.cholesky(base + d * jnp.eye(nz), symmetrize_input=False)
+        ok = jnp.all(jnp.isfinite(jnp.diag(L)))  # a failed factor is NaN throughout; a finite one is bounded
         grown = jnp.where(k < 0, d_first, jnp.where(delta_prev > 0, PERTURB_INC_FACT * d, PERTURB_INC_FACT_FIRST * d))
         return L, ok, jnp.where(ok, d, grown), k + 1, j + 1
 
@@ -515,7 +516,7 @@ def kkt_solver(o: IPMOptions, L, W, sigma, J, delta_w):
     L of M = W + Sigma + delta_w I + J^T J / delta_c: ``refine_steps`` of iterative refinement against the
     unregularised K recover its solution."""
     nz = W.shape[0]
-    H = W + jnp.diag(sigma) + delta_w * jnp.eye(nz)
+    h_diag = sigma + delta_w  # H = W + diag(h_diag), applied without forming it
 
     def solve_reg(rhs):
         r1, r2 = rhs[:nz], rhs[nz:]
@@ -523,7 +524,8 @@ def kkt_solver(o: IPMOptions, L, W, sigma, J, delta_w):
         return jnp.concatenate([dz, (J @ dz - r2) / o.delta_c])
 
     def residual(sol, rhs):
-        return rhs - jnp.concatenate([H @ sol[:nz] + J.T @ sol[nz:], J @ sol[:nz]])
+        dz = sol[:nz]
+        return rhs - jnp.concatenate([W @ dz + h_diag * dz + J.T @ sol[nz:], J @ dz])
 
     def ksolve(rhs):
         """Refine towards [[H, J^T], [J, 0]]; keep the iterate of least residual. Where K is nearly

@@ -34,10 +34,12 @@ def _build(tr: Transcription) -> dict:
     au, bu = np.arange(nu)[None, :, None], np.arange(nu)[None, None, :]
     xb = np.broadcast_to(tr.x_col(i, bx), (n - 2, nx, nx))
     ub = np.broadcast_to(tr.u_col(k, bu), (n, nx, nu))
+    at3 = A[:, 1 : 1 + (n - 2) * nx].T.reshape(-1, n, nx)  # x rows of A^T, by defect node
     return {
         "A": A,
         "AtA": A.T @ A,
-        "At3": A[:, 1 : 1 + (n - 2) * nx].T.reshape(-1, n, nx),  # x rows of A^T, by defect node
+        "At3": at3,
+        "At_diag": _same_state_part(at3, n, nx),
         "x_at": (np.broadcast_to(i * nx + ax, (n - 2, nx, nx)), xb),
         "u_at": (np.broadcast_to(k * nx + ax, (n, nx, nu)), ub),
         "xx_at": (np.broadcast_to(tr.x_col(i, ax), (n - 2, nx, nx)), xb),
@@ -47,6 +49,17 @@ def _build(tr: Transcription) -> dict:
         ),
         "uu_at": (np.broadcast_to(tr.u_col(k, au), (n, nu, nu)), np.broadcast_to(tr.u_col(k, bu), (n, nu, nu))),
     }
+
+
+def _same_state_part(at3: np.ndarray, n: int, nx: int) -> np.ndarray | None:
+    """A^T's x rows as (n - 2, nx, n) values [a, j, k] = A[(k, j), x(a, j)] where A couples each state only
+    with itself (the differentiation matrix acts per state): then A^T N needs products, not contractions. None
+    if A has any entry between different states."""
+    at4 = at3.reshape(n - 2, nx, n, nx)
+    same = np.einsum("ajkj->ajk", at4)
+    cross = at4.copy()
+    cross[:, np.arange(nx), :, np.arange(nx)] = 0.0
+    return same.copy() if not np.any(cross) else None
 
 
 def dense_jacobian(tr: Transcription, b: JacobianBlocks) -> Array:
@@ -66,8 +79,14 @@ def jacobian_gram(tr: Transcription, b: JacobianBlocks) -> Array:
     v = b.tf_col.reshape(n, nx)
     at3 = jnp.asarray(lay["At3"])
     c0 = jnp.einsum("ckj,kj->c", at3, v)
-    cx = jnp.einsum("cij,ijl->cil", at3[:, 1:-1], b.x_blocks).reshape(nxi, nxi)
-    cu = jnp.einsum("ckj,kjl->ckl", at3, b.u_blocks).reshape(nxi, n * nu)
+    same = lay["At_diag"]
+    if same is None:
+        cx = jnp.einsum("cij,ijl->cil", at3[:, 1:-1], b.x_blocks).reshape(nxi, nxi)
+        cu = jnp.einsum("ckj,kjl->ckl", at3, b.u_blocks).reshape(nxi, n * nu)
+    else:  # the same values: each contraction over j has one nonzero term (exact as a product)
+        same = jnp.asarray(same)[..., None]
+        cx = (same[:, :, 1:-1] * jnp.swapaxes(b.x_blocks, 0, 1)[None]).reshape(nxi, nxi)
+        cu = (same * jnp.swapaxes(b.u_blocks, 0, 1)[None]).reshape(nxi, n * nu)
     C = jnp.zeros((nz, nz)).at[1 : 1 + nxi].set(jnp.concatenate([c0[:, None], cx, cu], axis=1))  # A^T N
     # N^T N: only products within one node's rows and with the t_f column remain
     r0 = jnp.concatenate(
