@@ -167,6 +167,11 @@ class IPMOptions(NamedTuple):
     jacobian: str = "forward"
 
 
+ORACLE_REFINE_STEPS = 1
+"""Refinement steps of the mu oracles' solves (the affine-scaling and centring steps): they only choose mu, for which
+one step (a relative residual of 3e-8 or less on R3M2, measured) serves as well as the Newton step's four: 1024
+random R3M2 tasks took the same iterations with either, 0.8x the time an adaptive-rule solve."""
+
 LOCKSTEP_BUDGET = 1
 """Cholesky attempts and line-search trials per call of a lock-step batch member (the default budgets there).
 On one H100, 8192 random tasks (effort weight 1e-3 s, continuous batch of 1024 slots), against no limit on the
@@ -363,7 +368,7 @@ def probing_mu(o: IPMOptions, ksolve, g, J, lam, c, dl, du, zl, zu) -> Array:
     sigma = (mu_aff / mu_avg)^3 (at most :data:`PROBING_SIGMA_MAX`), mu_avg the average complementarity now
     and mu_aff the one the affine step reaches; never below the floor of mu."""
     nz = dl.shape[0]
-    dz = ksolve(-jnp.concatenate([g + J.T @ lam, c]))[:nz]
+    dz = ksolve(-jnp.concatenate([g + J.T @ lam, c]), ORACLE_REFINE_STEPS)[:nz]
     dzl, dzu = -zl - (zl / dl) * dz, -zu + (zu / du) * dz
     a_p = jnp.minimum(fraction_to_boundary(1.0, dl, dz), fraction_to_boundary(1.0, du, -dz))
     a_d = jnp.minimum(fraction_to_boundary(1.0, zl, dzl), fraction_to_boundary(1.0, zu, dzu))
@@ -383,8 +388,8 @@ def quality_function_mu(o: IPMOptions, ksolve, rhs_aff, rd, c, dl, du, zl, zu, t
     infeasibility g + J^T lam - zl + zu."""
     nz, m = dl.shape[0], c.shape[0]
     avg = average_complementarity(dl, du, zl, zu)
-    aff = ksolve(rhs_aff)[:nz]
-    cen = ksolve(jnp.concatenate([avg / dl - avg / du, jnp.zeros(m)]))[:nz]
+    aff = ksolve(rhs_aff, ORACLE_REFINE_STEPS)[:nz]
+    cen = ksolve(jnp.concatenate([avg / dl - avg / du, jnp.zeros(m)]), ORACLE_REFINE_STEPS)[:nz]
     aff_l, aff_u = -zl - (zl / dl) * aff, -zu + (zu / du) * aff
     cen_l, cen_u = avg / dl - (zl / dl) * cen, avg / du + (zu / du) * cen
     dual2, primal2 = jnp.dot(rd, rd) / nz, jnp.dot(c, c) / max(m, 1)
@@ -527,14 +532,14 @@ def kkt_solver(o: IPMOptions, L, W, sigma, J, delta_w):
         dz = sol[:nz]
         return rhs - jnp.concatenate([W @ dz + h_diag * dz + J.T @ sol[nz:], J @ dz])
 
-    def ksolve(rhs):
-        """Refine towards [[H, J^T], [J, 0]]; keep the iterate of least residual. Where K is nearly
-        singular (rank-deficient active Jacobian) refinement stalls and this stays near the regularised
-        step, which is IPOPT's step for a singular K."""
+    def ksolve(rhs, steps: int | None = None):
+        """Refine towards [[H, J^T], [J, 0]] (``steps`` times, by default ``o.refine_steps``); keep the iterate
+        of least residual. Where K is nearly singular (rank-deficient active Jacobian) refinement stalls and this
+        stays near the regularised step, which is IPOPT's step for a singular K."""
         sol = solve_reg(rhs)
         res = residual(sol, rhs)
         best, best_norm = sol, jnp.linalg.norm(res)
-        for _ in range(o.refine_steps):
+        for _ in range(o.refine_steps if steps is None else steps):
             sol = sol + solve_reg(res)
             res = residual(sol, rhs)
             norm = jnp.linalg.norm(res)
