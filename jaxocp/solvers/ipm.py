@@ -9,8 +9,8 @@ IPOPT's design, simplified to fixed shapes so that one compiled solve vmaps over
 * log barrier on the box bounds, bound multipliers zl, zu, monotone (Fiacco-McCormick) barrier updates
   mu <- max(mu_floor, min(kappa mu, mu^theta)) once the barrier problem is solved to kappa_eps mu, with IPOPT's
   floor at its default barrier tolerance factor, mu_floor = max(mu_min, tol / 11) (a smaller mu only pins
-  variables to their bounds); opt-in, IPOPT's adaptive rule with its probing oracle, with or without the
-  fallback to the monotone rule (``IPMOptions.mu_strategy``);
+  variables to their bounds); opt-in, IPOPT's adaptive rule (its quality-function or probing oracle, with the
+  fallback to the monotone rule) or probing alone (``IPMOptions.mu_strategy``);
 * Newton steps on the primal-dual system with the exact Lagrangian Hessian W (per-node blocks from the
   transcription, scattered dense), with
   delta_w from IPOPT's inertia-correction schedule until the KKT matrix has the inertia of a local minimiser,
@@ -152,7 +152,7 @@ class IPMOptions(NamedTuple):
     # the "kkt-error" globalization: when the primal-dual error stops falling, or a line search fails, the
     # monotone rule takes over until the error is below a recent free iterate's again; :func:`adaptive_mode`).
     # On random tasks (effort weight 1e-3 s, bench/bench_ipm_options.py) "adaptive" takes 0.71x (1024 R3M2) and
-    # 0.72x (128 R3M1, MJX) the monotone rule's iterations, every task converged, and 249 instead of 334 on
+    # 0.73x (128 R3M1, MJX) the monotone rule's iterations, every task converged, and 249 instead of 334 on
     # Table 2 with the effort phase; "probing" leaves one of those R3M1 tasks stalled
     mu_strategy: str = "monotone"
     # the adaptive rule's free-mode oracle (IPOPT's mu_oracle): "quality-function" (IPOPT's default: sigma minimises
@@ -283,7 +283,7 @@ class IPMState(NamedTuple):
     dlam: Array
     ls_a: Array  # ... the next trial step size and the trials made
     ls_k: Array
-    free_mode: Array  # the adaptive rule: probing (True) or the monotone fallback (False) ...
+    free_mode: Array  # the adaptive rule: the free mode (True, mu from the oracle) or the monotone fallback ...
     refs: Array  # ... the primal-dual errors of the last REFS_MAX free-mode iterates (+inf: none yet) ...
     n_refs: Array  # ... and how many were recorded (the ring's next slot)
 
@@ -446,7 +446,7 @@ def pd_error(nlp: SlackNLP, z, lam, zl, zu, c, J, task: Task) -> Array:
 class _Mode(NamedTuple):
     """The adaptive rule's decision at an iteration's start (:func:`adaptive_mode`)."""
 
-    free: Array  # this iteration's mu comes from probing
+    free: Array  # this iteration's mu comes from the oracle
     to_fixed: Array  # it has just left the free mode: mu restarts from the average complementarity
     refs: Array
     n_refs: Array

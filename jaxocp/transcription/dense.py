@@ -39,7 +39,7 @@ def _build(tr: Transcription) -> dict:
         "A": A,
         "AtA": A.T @ A,
         "At3": at3,
-        "At_diag": _same_state_part(at3, n, nx),
+        "At_same": _same_state_part(at3, n, nx),
         "x_at": (np.broadcast_to(i * nx + ax, (n - 2, nx, nx)), xb),
         "u_at": (np.broadcast_to(k * nx + ax, (n, nx, nu)), ub),
         "xx_at": (np.broadcast_to(tr.x_col(i, ax), (n - 2, nx, nx)), xb),
@@ -79,7 +79,7 @@ def jacobian_gram(tr: Transcription, b: JacobianBlocks) -> Array:
     v = b.tf_col.reshape(n, nx)
     at3 = jnp.asarray(lay["At3"])
     c0 = jnp.einsum("ckj,kj->c", at3, v)
-    same = lay["At_diag"]
+    same = lay["At_same"]
     if same is None:
         cx = jnp.einsum("cij,ijl->cil", at3[:, 1:-1], b.x_blocks).reshape(nxi, nxi)
         cu = jnp.einsum("ckj,kjl->ckl", at3, b.u_blocks).reshape(nxi, n * nu)
