@@ -55,8 +55,9 @@ def test_the_traced_rows_equal_ipopts():
     y = nlp.extend(jnp.asarray(z), task)
     assert y.shape == (tr.nz + rows.m,) and nlp.ncon == tr.ncon + rows.m
     c, J = nlp.first(y, task)
+    J = np.asarray(J.todense())
     assert np.max(np.abs(np.asarray(c)[tr.ncon :])) == 0.0  # the slacks start at the rows' values
-    assert np.array_equal(np.asarray(J)[tr.ncon :, tr.nz :], -np.eye(rows.m))
+    assert np.array_equal(J[tr.ncon :, tr.nz :], -np.eye(rows.m))
     lo, hi = (np.asarray(b)[tr.nz :] for b in nlp.z_bounds(task))
     assert np.array_equal(lo[on], rows.lower[on]) and np.all(lo[~on] == -1.0) and np.all(hi > lo)
 

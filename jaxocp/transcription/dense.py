@@ -1,6 +1,7 @@
 """Dense forms of the defect Jacobian and the Lagrangian Hessian for dense KKT solvers (the JAX interior point):
 J = A + N with A, D's off-diagonal part, constant, and N the t_f column and the node blocks; J^T J from that
-structure; the Hessian scattered from its lower triangle."""
+structure; the Hessian scattered from its lower triangle; J as a linear operator (products without the dense
+matrix)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import weakref
 from jaxocp.dynamics.base import Array
 from jaxocp.transcription.nlp import JacobianBlocks, Transcription
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -35,8 +37,17 @@ def _build(tr: Transcription) -> dict:
     xb = np.broadcast_to(tr.x_col(i, bx), (n - 2, nx, nx))
     ub = np.broadcast_to(tr.u_col(k, bu), (n, nx, nu))
     at3 = A[:, 1 : 1 + (n - 2) * nx].T.reshape(-1, n, nx)  # x rows of A^T, by defect node
+    x_cols = tr.x_col(np.arange(1, n - 1)[:, None], np.arange(nx)[None])
+    u_cols = tr.u_col(np.arange(n)[:, None], np.arange(nu)[None])
     return {
         "A": A,
+        # the operator's reshapes need the t_f column first, then the interior states and the controls in order
+        "contiguous": tr.segments == 1
+        and np.array_equal(x_cols.ravel(), 1 + np.arange((n - 2) * nx))
+        and np.array_equal(u_cols.ravel(), 1 + (n - 2) * nx + np.arange(n * nu))
+        and nz == 1 + (n - 2) * nx + n * nu
+        and not np.any(A[:, 0])
+        and not np.any(A[:, 1 + (n - 2) * nx :]),
         "AtA": A.T @ A,
         "At3": at3,
         "At_same": _same_state_part(at3, n, nx),
@@ -108,3 +119,78 @@ def dense_hessian(tr: Transcription, vals: Array) -> Array:
     """The symmetric Lagrangian Hessian (nz, nz) from its lower-triangle values at (hess_rows, hess_cols)."""
     low = jnp.zeros((tr.nz, tr.nz)).at[tr.sparsity.hess_rows, tr.sparsity.hess_cols].add(vals)
     return low + low.T - jnp.diag(jnp.diag(low))
+
+
+@jax.tree_util.register_pytree_node_class
+class DefectJacobian:
+    """The scaled defect Jacobian J = A + N as a linear operator: ``J @ v`` (nz,) -> (n nx,) and ``J.T @ w``
+    (n nx,) -> (nz,), equal to the products with :func:`dense_jacobian`'s matrix without forming it. A acts per
+    state where it couples each state only with itself (the differentiation matrix), else through its x columns;
+    N through its t_f column and node blocks. Only for one-segment layouts (``_layout(tr)["contiguous"]``)."""
+
+    def __init__(self, tr: Transcription, blocks: JacobianBlocks):
+        self.tr, self.blocks = tr, blocks
+
+    def tree_flatten(self):
+        return (self.blocks,), self.tr
+
+    @classmethod
+    def tree_unflatten(cls, tr, children):
+        return cls(tr, *children)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.tr.ncon, self.tr.nz)
+
+    @property
+    def T(self) -> _Transposed:  # noqa: N802 (the matrix's name)
+        return _Transposed(self)
+
+    def todense(self) -> Array:
+        """The matrix (for checks)."""
+        return dense_jacobian(self.tr, self.blocks)
+
+    def __matmul__(self, v: Array) -> Array:
+        tr, b = self.tr, self.blocks
+        lay = _layout(tr)
+        n, nx, nu = tr.n, tr.nx, tr.nu
+        nxi = (n - 2) * nx
+        vx, vu = v[1 : 1 + nxi].reshape(n - 2, nx), v[1 + nxi :].reshape(n, nu)
+        same = lay["At_same"]
+        if same is None:
+            out = jnp.einsum("ckj,c->kj", jnp.asarray(lay["At3"]), v[1 : 1 + nxi])
+        else:
+            out = jnp.einsum("ajk,aj->kj", jnp.asarray(same), vx)
+        out = out + jnp.einsum("kjl,kl->kj", b.u_blocks, vu)
+        out = out.at[1:-1].add(jnp.einsum("ijl,il->ij", b.x_blocks, vx))
+        return out.reshape(-1) + b.tf_col * v[0]
+
+    def rmatvec(self, w: Array) -> Array:
+        """J^T w."""
+        tr, b = self.tr, self.blocks
+        lay = _layout(tr)
+        n, nx = tr.n, tr.nx
+        w2 = w.reshape(n, nx)
+        same = lay["At_same"]
+        if same is None:
+            ax = jnp.einsum("ckj,kj->c", jnp.asarray(lay["At3"]), w2).reshape(n - 2, nx)
+        else:
+            ax = jnp.einsum("ajk,kj->aj", jnp.asarray(same), w2)
+        ax = ax + jnp.einsum("ijl,ij->il", b.x_blocks, w2[1:-1])
+        au = jnp.einsum("kjl,kj->kl", b.u_blocks, w2)
+        return jnp.concatenate([jnp.dot(b.tf_col, w)[None], ax.reshape(-1), au.reshape(-1)])
+
+
+class _Transposed:
+    """``J.T`` of a :class:`DefectJacobian`: only its product."""
+
+    def __init__(self, op: DefectJacobian):
+        self.op = op
+
+    def __matmul__(self, w: Array) -> Array:
+        return self.op.rmatvec(w)
+
+
+def defect_jacobian(tr: Transcription, b: JacobianBlocks) -> DefectJacobian | Array:
+    """J as a :class:`DefectJacobian` where the layout allows it, else :func:`dense_jacobian`'s matrix."""
+    return DefectJacobian(tr, b) if _layout(tr)["contiguous"] else dense_jacobian(tr, b)

@@ -11,7 +11,7 @@ every method returns exactly what the transcription's own does (the same operati
 
 Dense forms, from the structured ones of :mod:`jaxocp.transcription.dense`: with G = dg/dz,
 
-    J = [[J_d, 0], [G, -I]],   J^T J = [[J_d^T J_d + G^T G, -G^T], [-G, I]],
+    J = [[J_d, 0], [G, -I]]  (an operator: :class:`StackedJacobian`),   J^T J = [[J_d^T J_d + G^T G, -G^T], [-G, I]],
     W = [[W_d + sum_i lam_i g_i'', 0], [0, 0]].
 """
 
@@ -21,10 +21,11 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from jaxocp.dynamics.base import Array
-from jaxocp.transcription.dense import dense_hessian, dense_jacobian, jacobian_gram
+from jaxocp.transcription.dense import DefectJacobian, defect_jacobian, dense_hessian, jacobian_gram
 from jaxocp.transcription.layout import Task
 from jaxocp.transcription.nlp import Transcription
 
+import jax
 import jax.numpy as jnp
 
 ROW_RANGE_M = 10.0
@@ -32,12 +33,57 @@ ROW_RANGE_M = 10.0
 apart, so the bound never binds."""
 
 
+@jax.tree_util.register_pytree_node_class
+class StackedJacobian:
+    """[[J_d, 0], [G, -I]] as a linear operator (``J @ v``, ``J.T @ w``): the defects' J_d (an operator or a
+    matrix) and the inequality rows' dense G (m, nz of the transcription)."""
+
+    def __init__(self, Jd: DefectJacobian | Array, G: Array):
+        self.Jd, self.G = Jd, G
+
+    def tree_flatten(self):
+        return (self.Jd, self.G), None
+
+    @classmethod
+    def tree_unflatten(cls, _, children):
+        return cls(*children)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        m = self.G.shape[0]
+        return (self.Jd.shape[0] + m, self.Jd.shape[1] + m)
+
+    @property
+    def T(self) -> _StackedTransposed:  # noqa: N802 (the matrix's name)
+        return _StackedTransposed(self)
+
+    def __matmul__(self, v: Array) -> Array:
+        nz0 = self.Jd.shape[1]
+        return jnp.concatenate([self.Jd @ v[:nz0], self.G @ v[:nz0] - v[nz0:]])
+
+    def todense(self) -> Array:
+        """The matrix (for checks)."""
+        Jd = self.Jd.todense() if isinstance(self.Jd, DefectJacobian) else self.Jd
+        m = self.G.shape[0]
+        return jnp.block([[Jd, jnp.zeros((Jd.shape[0], m))], [self.G, -jnp.eye(m)]])
+
+
+class _StackedTransposed:
+    def __init__(self, op: StackedJacobian):
+        self.op = op
+
+    def __matmul__(self, w: Array) -> Array:
+        Jd, G = self.op.Jd, self.op.G
+        nc0 = Jd.shape[0]
+        return jnp.concatenate([Jd.T @ w[:nc0] + G.T @ w[nc0:], -w[nc0:]])
+
+
 class DenseKKT(NamedTuple):
-    """The parts of one Newton system at (y, lam): constraints (ncon,), their Jacobian (ncon, nz), J^T J and the
-    Lagrangian Hessian with the objective's (nz, nz)."""
+    """The parts of one Newton system at (y, lam): constraints (ncon,), their Jacobian (an operator of shape
+    (ncon, nz): ``J @ v``, ``J.T @ w``), J^T J and the Lagrangian Hessian with the objective's (nz, nz)."""
 
     c: Array
-    J: Array
+    J: DefectJacobian | StackedJacobian | Array
     JtJ: Array
     W: Array
 
@@ -113,12 +159,11 @@ class SlackNLP:
             return lam0
         return jnp.concatenate([lam0, jnp.zeros(self.m)])
 
-    def _stacked(self, z: Array, s: Array, task: Task, c: Array, J: Array) -> tuple[Array, Array, Array]:
+    def _stacked(self, z: Array, s: Array, task: Task, c: Array, J) -> tuple[Array, StackedJacobian, Array]:
         """The defects' c and J with the slack rows below them, and the rows' own Jacobian G (J P, nz)."""
-        rows, m = self.rows, self.m
-        G = rows.traced_jacobian(z, task, self.tr.nz)
-        c = jnp.concatenate([c, rows.traced_values(z, task) - s])
-        return c, jnp.block([[J, jnp.zeros((J.shape[0], m))], [G, -jnp.eye(m)]]), G
+        G = self.rows.traced_jacobian(z, task, self.tr.nz)
+        c = jnp.concatenate([c, self.rows.traced_values(z, task) - s])
+        return c, StackedJacobian(J, G), G
 
     def kkt(self, y: Array, lam: Array, task: Task, hessian: str, jacobian: str = "forward") -> DenseKKT:
         """Constraints, Jacobian, J^T J and the Lagrangian Hessian (with the objective's diagonal) at (y, lam);
@@ -126,7 +171,7 @@ class SlackNLP:
         tr = self.tr
         z, s = self.split(y)
         d = tr.derivatives(z, lam if s is None else lam[: tr.ncon], task, hessian, jacobian)
-        J = dense_jacobian(tr, d.jac)
+        J = defect_jacobian(tr, d.jac)
         JtJ = jacobian_gram(tr, d.jac)
         W = dense_hessian(tr, d.hess_vals) + jnp.diag(tr.objective_hess_diag(task))
         if s is None:
@@ -138,12 +183,12 @@ class SlackNLP:
         W = jnp.block([[W, jnp.zeros((nz0, m))], [jnp.zeros((m, nz0)), jnp.zeros((m, m))]])
         return DenseKKT(c, J, JtJ, W)
 
-    def first(self, y: Array, task: Task, jacobian: str = "forward") -> tuple[Array, Array]:
-        """Constraints and their dense Jacobian at y (node Jacobians as ``jacobian`` says)."""
+    def first(self, y: Array, task: Task, jacobian: str = "forward") -> tuple[Array, DefectJacobian | StackedJacobian]:
+        """Constraints and their Jacobian (as :class:`DenseKKT` has it) at y (node Jacobians as ``jacobian`` says)."""
         tr = self.tr
         z, s = self.split(y)
         c, jac = tr.first_derivatives(z, task, jacobian)
-        J = dense_jacobian(tr, jac)
+        J = defect_jacobian(tr, jac)
         if s is None:
             return c, J
         return self._stacked(z, s, task, c, J)[:2]
