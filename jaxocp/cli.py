@@ -923,10 +923,10 @@ def _add_mu_strategy_arg(p: argparse.ArgumentParser, which: str) -> None:
         "--mu-strategy",
         default=None,
         choices=MU_STRATEGIES,
-        help=f"{which} barrier rule: monotone (default, Fiacco-McCormick), probing (Mehrotra's probing, as "
-        "IPOPT's adaptive mu oracle: about 0.7x the iterations on random tasks; a task with several local optima may "
-        "end in another one) or adaptive (IPOPT's adaptive rule: the quality-function oracle, with the fallback to the "
-        "monotone rule when the error stops falling: about 0.7x the iterations, every random task converged)",
+        help=f"{which} barrier rule: adaptive (default: IPOPT's adaptive rule, the quality-function oracle with "
+        "the fallback to the monotone rule when the error stops falling: about 0.7x the monotone rule's iterations on "
+        "random tasks, every one converged), monotone (Fiacco-McCormick) or probing (Mehrotra's probing alone, as "
+        "IPOPT's adaptive mu oracle: a task with several local optima may end in another one)",
     )
 
 

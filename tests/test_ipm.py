@@ -69,22 +69,24 @@ def test_a_larger_barrier_tolerance_factor_keeps_ipopts_floor():
     assert abs(sol.tf - ref.tf) <= 1e-9 * ref.tf
 
 
-@pytest.mark.parametrize("rule", ["probing", "adaptive"])
-def test_the_adaptive_barrier_rules_take_fewer_iterations_to_the_same_optimum(tasks, batch_solutions, rule):
-    """``mu_strategy="probing"`` (Mehrotra's probing, one of IPOPT's adaptive mu oracles) and ``"adaptive"`` (IPOPT's
-    adaptive rule: the quality-function oracle with the fallback to the monotone rule): the same t_f as the
-    monotone rule to 1e-9 relative on Table 1 and on the random tasks, every member converged by the ipm itself, in
-    at most 0.8x the iterations (IPOPT's own take 0.67-0.69x its monotone iterations on such tasks); batched
-    they follow their one-by-one iterations."""
+@pytest.mark.parametrize("rule", ["monotone", "probing"])
+def test_the_barrier_rules_reach_the_same_optimum_and_the_default_takes_fewer_iterations(tasks, batch_solutions, rule):
+    """The default ``mu_strategy="adaptive"`` (IPOPT's adaptive rule: the quality-function oracle with the fallback
+    to the monotone rule), ``"monotone"`` (Fiacco-McCormick) and ``"probing"`` (Mehrotra's probing alone): the same
+    t_f to 1e-9 relative on Table 1 and on the random tasks, every member converged by the ipm itself; the default
+    in at most 0.8x the monotone rule's iterations (IPOPT's own take 0.67-0.69x its monotone iterations on such
+    tasks); batched, a rule follows its one-by-one iterations."""
     from jaxocp import IPM
     from jaxocp.solvers.ipm import IPMOptions
 
+    assert IPMOptions().mu_strategy == "adaptive"
     options = IPMOptions(mu_strategy=rule)
     sols = solve_batch(tasks, options=options, batch_mode="vmap", ipopt_restart=False, effort_phase="off")
-    for mono, sol in zip(batch_solutions, sols, strict=True):
-        assert sol.converged and sol.solver == "ipm", sol.status
-        assert abs(sol.tf - mono.tf) <= 1e-9 * mono.tf, (sol.tf, mono.tf)
-    assert sum(s.iterations for s in sols) <= 0.8 * sum(s.iterations for s in batch_solutions)
+    for default, sol in zip(batch_solutions, sols, strict=True):
+        assert sol.converged and sol.solver == "ipm" and default.solver == "ipm", (sol.status, default.solver)
+        assert abs(sol.tf - default.tf) <= 1e-9 * default.tf, (sol.tf, default.tf)
+    if rule == "monotone":
+        assert sum(s.iterations for s in batch_solutions) <= 0.8 * sum(s.iterations for s in sols)
     single = solve(tasks[0], solver=IPM(options), open_loop=False, effort_phase="off")
     assert single.iterations == sols[0].iterations and abs(single.tf - sols[0].tf) <= 1e-12 * single.tf
     with pytest.raises(JaxocpInputError, match="mu_strategy must be one of"):
@@ -152,11 +154,12 @@ def test_iteration_budget_is_honest():
 
 def test_acceptable_ipm_result_is_restarted_with_ipopt(capsys):
     """An ipm run stopped at the acceptable level (here forced: a loose acceptable tolerance and a short
-    budget) gets one warm IPOPT restart; the restart converges to IPOPT's own t_f and says what it came from."""
+    budget, under the monotone rule, which needs 30 iterations here) gets one warm IPOPT restart; the restart
+    converges to IPOPT's own t_f and says what it came from."""
     from jaxocp.solvers.ipm import IPMOptions
 
     p = preset("r3m2", nodes=20, dynamics="ref")
-    at_cap = IPMOptions(max_iter=24, acceptable_tol=1e-3, acceptable_iter=0)  # judged at the cap only
+    at_cap = IPMOptions(mu_strategy="monotone", max_iter=24, acceptable_tol=1e-3, acceptable_iter=0)  # at the cap
     sol = solve(p, solver="ipm", options=at_cap, open_loop=False)
     ref = solve(p, solver="ipopt", open_loop=False)
     assert sol.solver == "ipm+ipopt" and sol.converged and sol.verification.meets()
@@ -227,7 +230,8 @@ def test_the_model_runs_only_inside_the_step():
 
 def _stall_members(**options):
     """Members 2372 and 3239 of 4096 random R3M2 tasks (effort weight 1e-3 s), one by one under
-    ``IPMOptions(**options)``: (statuses, iterations, line-search trial points, t_f in the z scale)."""
+    ``IPMOptions(**options)`` with the monotone rule (the figures below are that rule's):
+    (statuses, iterations, line-search trial points, t_f in the z scale)."""
     from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions
     from jaxocp.solvers.ipm_batch import run_ipm_batch
     from jaxocp.transcription import build, tasks_of
@@ -238,7 +242,8 @@ def _stall_members(**options):
     problems = [every[2372], every[3239]]
     tr = build(problems[0])
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]))
-    res = run_ipm_batch(tr, tasks_of(problems), z0, IPMOptions(**options), batch_mode="map")[0]
+    options = IPMOptions(**{"mu_strategy": "monotone", **options})
+    res = run_ipm_batch(tr, tasks_of(problems), z0, options, batch_mode="map")[0]
     status = [STATUS_CODES[int(c)] for c in res.code]
     return status, np.asarray(res.iterations), np.asarray(res.trials), np.asarray(res.z[:, 0])
 

@@ -6,11 +6,11 @@
 :mod:`jaxocp.transcription.slacks`)
 
 IPOPT's design, simplified to fixed shapes so that one compiled solve vmaps over tasks:
-* log barrier on the box bounds, bound multipliers zl, zu, monotone (Fiacco-McCormick) barrier updates
-  mu <- max(mu_floor, min(kappa mu, mu^theta)) once the barrier problem is solved to kappa_eps mu, with IPOPT's
-  floor at its default barrier tolerance factor, mu_floor = max(mu_min, tol / 11) (a smaller mu only pins
-  variables to their bounds); opt-in, IPOPT's adaptive rule (its quality-function or probing oracle, with the
-  fallback to the monotone rule) or probing alone (``IPMOptions.mu_strategy``);
+* log barrier on the box bounds, bound multipliers zl, zu; by default IPOPT's adaptive barrier rule (each
+  iteration's mu from its quality-function oracle, with the fallback to the monotone rule), or the monotone
+  (Fiacco-McCormick) updates alone, mu <- max(mu_floor, min(kappa mu, mu^theta)) once the barrier problem is
+  solved to kappa_eps mu, or probing alone (``IPMOptions.mu_strategy``); IPOPT's floor at its default barrier
+  tolerance factor, mu_floor = max(mu_min, tol / 11) (a smaller mu only pins variables to their bounds);
 * Newton steps on the primal-dual system with the exact Lagrangian Hessian W (per-node blocks from the
   transcription, scattered dense), with
   delta_w from IPOPT's inertia-correction schedule until the KKT matrix has the inertia of a local minimiser,
@@ -153,8 +153,9 @@ class IPMOptions(NamedTuple):
     # monotone rule takes over until the error is below a recent free iterate's again; :func:`adaptive_mode`).
     # On random tasks (effort weight 1e-3 s, bench/bench_ipm_options.py) "adaptive" takes 0.71x (1024 R3M2) and
     # 0.73x (128 R3M1, MJX) the monotone rule's iterations, every task converged, and 249 instead of 334 on
-    # Table 2 with the effort phase; "probing" leaves one of those R3M1 tasks stalled
-    mu_strategy: str = "monotone"
+    # Table 2 with the effort phase; on a GPU batch of 8192 R3M1 tasks 18,226 verified solves a minute against
+    # 14,335, all converged (bench/bench_ipm_batch.py); "probing" leaves one of those R3M1 tasks stalled
+    mu_strategy: str = "adaptive"
     # the adaptive rule's free-mode oracle (IPOPT's mu_oracle): "quality-function" (IPOPT's default: sigma minimises
     # a linear model of the KKT error after the step, :func:`quality_function_mu`) or "probing" (:func:`probing_mu`)
     mu_oracle: str = "quality-function"
