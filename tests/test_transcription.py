@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from jaxocp import lgl, preset
 from jaxocp.transcription import build, task_of
-from jaxocp.transcription.dense import dense_jacobian, jacobian_gram
+from jaxocp.transcription.dense import DefectJacobian, defect_jacobian, dense_jacobian, jacobian_gram
 
 import jax
 import jax.numpy as jnp
@@ -73,6 +73,11 @@ def test_fused_derivatives_and_dense_forms_equal_dense_autodiff(dense_reference)
     J = np.asarray(dense_jacobian(tr, d.jac))
     np.testing.assert_allclose(J, J_ref, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(jacobian_gram(tr, d.jac), J_ref.T @ J_ref, rtol=1e-11, atol=1e-10)
+    op = defect_jacobian(tr, d.jac)  # the interior point's operator: the same products without the matrix
+    v, w = np.linspace(-1.0, 1.0, tr.nz), np.cos(np.arange(tr.ncon))
+    assert isinstance(op, DefectJacobian)
+    np.testing.assert_allclose(op @ v, J_ref @ v, rtol=1e-12, atol=1e-11)
+    np.testing.assert_allclose(op.T @ w, J_ref.T @ w, rtol=1e-12, atol=1e-11)
     H = _dense(tr.sparsity.hess_rows, tr.sparsity.hess_cols, d.hess_vals, (tr.nz, tr.nz))
     np.testing.assert_allclose(H, np.tril(H_ref), rtol=1e-11, atol=1e-11)
 

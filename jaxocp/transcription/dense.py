@@ -143,8 +143,8 @@ class DefectJacobian:
         return (self.tr.ncon, self.tr.nz)
 
     @property
-    def T(self) -> _Transposed:  # noqa: N802 (the matrix's name)
-        return _Transposed(self)
+    def T(self) -> TransposedJacobian:  # noqa: N802 (the matrix's name)
+        return TransposedJacobian(self)
 
     def todense(self) -> Array:
         """The matrix (for checks)."""
@@ -181,10 +181,10 @@ class DefectJacobian:
         return jnp.concatenate([jnp.dot(b.tf_col, w)[None], ax.reshape(-1), au.reshape(-1)])
 
 
-class _Transposed:
-    """``J.T`` of a :class:`DefectJacobian`: only its product."""
+class TransposedJacobian:
+    """``J.T`` of a Jacobian operator (one with ``rmatvec``): only its product."""
 
-    def __init__(self, op: DefectJacobian):
+    def __init__(self, op):
         self.op = op
 
     def __matmul__(self, w: Array) -> Array:

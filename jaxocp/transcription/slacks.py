@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from jaxocp.dynamics.base import Array
-from jaxocp.transcription.dense import DefectJacobian, defect_jacobian, dense_hessian, jacobian_gram
+from jaxocp.transcription.dense import DefectJacobian, TransposedJacobian, defect_jacobian, dense_hessian, jacobian_gram
 from jaxocp.transcription.layout import Task
 from jaxocp.transcription.nlp import Transcription
 
@@ -54,28 +54,23 @@ class StackedJacobian:
         return (self.Jd.shape[0] + m, self.Jd.shape[1] + m)
 
     @property
-    def T(self) -> _StackedTransposed:  # noqa: N802 (the matrix's name)
-        return _StackedTransposed(self)
+    def T(self) -> TransposedJacobian:  # noqa: N802 (the matrix's name)
+        return TransposedJacobian(self)
 
     def __matmul__(self, v: Array) -> Array:
         nz0 = self.Jd.shape[1]
         return jnp.concatenate([self.Jd @ v[:nz0], self.G @ v[:nz0] - v[nz0:]])
+
+    def rmatvec(self, w: Array) -> Array:
+        """J^T w."""
+        nc0 = self.Jd.shape[0]
+        return jnp.concatenate([self.Jd.T @ w[:nc0] + self.G.T @ w[nc0:], -w[nc0:]])
 
     def todense(self) -> Array:
         """The matrix (for checks)."""
         Jd = self.Jd.todense() if isinstance(self.Jd, DefectJacobian) else self.Jd
         m = self.G.shape[0]
         return jnp.block([[Jd, jnp.zeros((Jd.shape[0], m))], [self.G, -jnp.eye(m)]])
-
-
-class _StackedTransposed:
-    def __init__(self, op: StackedJacobian):
-        self.op = op
-
-    def __matmul__(self, w: Array) -> Array:
-        Jd, G = self.op.Jd, self.op.G
-        nc0 = Jd.shape[0]
-        return jnp.concatenate([Jd.T @ w[:nc0] + G.T @ w[nc0:], -w[nc0:]])
 
 
 class DenseKKT(NamedTuple):
