@@ -2,7 +2,7 @@
 
 Usage: python bench/bench_ipm_batch.py [--robot r3m2|r3m1|rocr6] [--sizes 1 64 1024 8192] [--nodes 20]
                                        [--dynamics mjx|ref] [--devices 1 2 4 8] [--batch-mode auto|vmap|map|continuous]
-                                       [--effort-weight 0 [1e-4 ...]] [--slots 64]
+                                       [--effort-weight 0 [1e-4 ...]] [--slots 64] [--tail-slots N]
                                        [--out bench/results/ipm_batch.json]
 For each device count and batch size: compile time, wall time after compile, solves per second, the converged and
 verified fractions (verified: converged, defect <= 1e-8 and bounds to 1e-9 at the nodes), verified solves per
@@ -48,6 +48,7 @@ def run(
     effort: float,
     slots: int = 64,
     runs: int = 2,
+    tail_slots: int | None = None,
 ) -> dict:
     started = time.perf_counter()
     base = jaxocp.preset(robot, nodes=nodes, dynamics=dynamics).replace(effort_weight=effort)
@@ -59,12 +60,11 @@ def run(
     def progress(line: str) -> None:  # a run cut short by its time limit still shows how far it came
         print(f"[{time.perf_counter() - started:.1f} s] {line}", file=sys.stderr, flush=True)
 
-    res, compile_s, first_s, how = run_ipm_batch(
-        tr, batch, z0, options, devices, mode, slots=slots, progress=progress
-    )  # compiles
+    kw = dict(slots=slots, tail_slots=tail_slots, progress=progress)
+    res, compile_s, first_s, how = run_ipm_batch(tr, batch, z0, options, devices, mode, **kw)  # compiles
     wall_s = first_s
     if runs > 1:  # the figure is the second run (the first one's wall time already excludes the compile)
-        res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode, slots=slots, progress=progress)
+        res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode, **kw)
     check = jax.jit(jax.vmap(lambda z, t: verification_arrays(tr, z, t)))
     jax.block_until_ready(check(res.z, batch))  # compile
     t0 = time.perf_counter()
@@ -136,6 +136,7 @@ def main() -> None:
     ap.add_argument("--devices", type=int, nargs="+", default=[1], help="device counts to shard over")
     ap.add_argument("--batch-mode", default="auto", choices=("auto", "vmap", "map", "continuous"))
     ap.add_argument("--slots", type=int, default=64, help="members in flight with --batch-mode continuous")
+    ap.add_argument("--tail-slots", type=int, default=None, help="continuous: the tail batch's slots (0: none)")
     ap.add_argument("--runs", type=int, default=2, help="1: report the first run after the compile (big batches)")
     ap.add_argument("--effort-weight", type=float, nargs="+", default=[0.0], help="effort weights (s), in turn")
     ap.add_argument("--acceptable-iter", type=int, default=0, help="IPMOptions.acceptable_iter (0: off)")
@@ -185,7 +186,8 @@ def main() -> None:
             first = None
             for effort in args.effort_weight:
                 a = args
-                tasks, r = run(a.robot, size, a.nodes, a.dynamics, options, ndev, a.batch_mode, effort, a.slots, a.runs)
+                how = (a.batch_mode, effort, a.slots, a.runs, a.tail_slots)
+                tasks, r = run(a.robot, size, a.nodes, a.dynamics, options, ndev, *how)
                 if len(variants) > 1:
                     r["set"], r["options"] = text, options._asdict()
                 same = (size, 1, effort)

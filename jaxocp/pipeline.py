@@ -18,11 +18,11 @@ from jaxocp.collision.rounds import avoid, batch_rounds, batch_starts, share_pai
 from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import interpolate
 from jaxocp.problem import TF_BOUNDS, TimeOptimalProblem
-from jaxocp.solution import Solution, assemble
+from jaxocp.solution import Solution, assemble, assemble_many
 from jaxocp.solvers import phases
 from jaxocp.solvers.choices import IPM, SOLVERS, Solver, as_solver
 from jaxocp.solvers.ipm_batch import run_ipm_members
-from jaxocp.solvers.phases import EFFORT_PHASES, judged
+from jaxocp.solvers.phases import EFFORT_PHASES, judged, judged_many
 from jaxocp.trajectory import NodeTrajectory, sample_states
 from jaxocp.transcription import Transcription, build
 from jaxocp.transcription.layout import make_layout
@@ -281,7 +281,7 @@ def solve_batch(
 
     def rescued(raws) -> list[Outcome]:
         t0 = time.perf_counter()
-        results = [judged(r) for r in raws]
+        results = judged_many(raws)
         if progress is not None:
             progress(f"judged {len(results)} members in {time.perf_counter() - t0:.1f} s")
         if not ipopt_restart:
@@ -328,7 +328,7 @@ def solve_batch(
                 reports[i] = phases.phase2_report(reports[i], second)
                 out[i] = second if second.converged else firsts[i]
         out = [phases.combined(f, o, r) for f, o, r in zip(firsts, out, reports, strict=True)]
-    return [assemble(o, open_loop) for o in out]
+    return assemble_many(out, open_loop)
 
 
 def _check_effort_args(effort_phase, effort_tol) -> None:

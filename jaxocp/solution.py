@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from jaxocp import io, plotting
+from jaxocp.members import MEMBER_CHUNK, batched_by_default, per_member
 from jaxocp.simulate import simulate
 from jaxocp.trajectory import interpolate_nodes, sample
 from jaxocp.transcription import host_task
@@ -165,16 +166,41 @@ class Solution:
         return out
 
 
-def assemble(outcome: Outcome, open_loop: bool = True) -> Solution:
+def _torque_args(outcome: Outcome) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """X (n, nx), U (n, nu) and the load (kg) the joint torques of a judged result are evaluated at."""
+    traj = outcome.verdict.trajectory
+    load = host_task(outcome.raw.transcription.problem).load_kg
+    return np.concatenate([traj.q, traj.qd], axis=1), traj.u, load
+
+
+def assemble_many(
+    outcomes: list[Outcome], open_loop: bool = True, batched: bool | None = None, chunk: int = MEMBER_CHUNK
+) -> list[Solution]:
+    """:func:`assemble` of each judged result, the joint torques at all their nodes evaluated together where
+    ``batched`` (default: on an accelerator, for a batch of :data:`~jaxocp.members.MIN_MEMBERS` or more; see
+    :mod:`jaxocp.members`), ``chunk`` members a call."""
+    outcomes = list(outcomes)
+    if not (batched_by_default(len(outcomes)) if batched is None else batched):
+        return [assemble(o, open_loop) for o in outcomes]
+    torques = per_member(outcomes, _torque_args, lambda o: o.raw.problem.dynamics.members_torques, chunk)
+    return [assemble(o, open_loop, t) for o, t in zip(outcomes, torques, strict=True)]
+
+
+def assemble(outcome: Outcome, open_loop: bool = True, torques: tuple[np.ndarray, float] | None = None) -> Solution:
     """The :class:`Solution` of a judged result: its nodes, the joint torques there, the verdict's checks and,
-    with ``open_loop``, the plan simulated (every node interval integrated, and the whole motion in MuJoCo)."""
+    with ``open_loop``, the plan simulated (every node interval integrated, and the whole motion in MuJoCo).
+    ``torques``: the joint torques at the nodes (n, nq) and the seconds they took, where evaluated already
+    (see :func:`assemble_many`)."""
     raw, verdict = outcome.raw, outcome.verdict
     traj = verdict.trajectory
     tr = raw.transcription
-    X, U = np.concatenate([traj.q, traj.qd], axis=1), traj.u
     t0 = time.perf_counter()
-    tau = tr.at_nodes(raw.problem.dynamics.node_torques, jnp.asarray(X), jnp.asarray(U), host_task(tr.problem).load_kg)
-    timings = {**raw.counters, "verification_s": verdict.verification_s + time.perf_counter() - t0}
+    if torques is None:
+        X, U, load = _torque_args(outcome)
+        tau, spent = tr.at_nodes(raw.problem.dynamics.node_torques, jnp.asarray(X), jnp.asarray(U), load), 0.0
+    else:
+        tau, spent = torques
+    timings = {**raw.counters, "verification_s": verdict.verification_s + spent + time.perf_counter() - t0}
     between = dict(verdict.between_nodes)
     ol = None
     if open_loop:

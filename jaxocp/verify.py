@@ -8,11 +8,13 @@ phase and the restarts read its :class:`Verdict`, and :func:`jaxocp.solution.ass
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
 from jaxocp.collision.check import clearance_check
 from jaxocp.hints import infeasibility_hints
+from jaxocp.members import MEMBER_CHUNK, batched_by_default, per_member
 from jaxocp.solvers.result import RawResult
 from jaxocp.tolerances import BOUND_TOL, DEFECT_TOL
 from jaxocp.trajectory import NodeTrajectory, between_nodes_check, sample_states
@@ -65,14 +67,15 @@ def verification_arrays(tr: Transcription, z, task: Task) -> tuple:
     return defect, viol, bnd
 
 
-def verify(tr: Transcription, z: np.ndarray, task: Task) -> Verification:
+def verify(tr: Transcription, z: np.ndarray, task: Task, F: np.ndarray | None = None) -> Verification:
     """Evaluate the raw defects and bound violations of z: :func:`verification_arrays` in NumPy around the
     model's compiled node function (eager JAX would compile each of its ~50 small operations in a fresh
-    process: ~0.8 s on 2 cores)."""
+    process: ~0.8 s on 2 cores). ``F``: f at z's nodes (n, nx) where the caller evaluated it already."""
     prob = tr.problem
     z = np.asarray(z, dtype=np.float64)
     tf, X, U = tr.unpack(z, task)
-    F = np.asarray(tr.node_rhs(jnp.asarray(X), jnp.asarray(U), task.load_kg))
+    if F is None:
+        F = np.asarray(tr.node_rhs(jnp.asarray(X), jnp.asarray(U), task.load_kg))
     T = tr.stage_durations(z)
     defect = float(np.max(np.abs(tr.mesh.D @ X - 0.5 * (T if np.ndim(T) == 0 else T[:, None]) * F)))
     viol = max(
@@ -147,14 +150,35 @@ def leg_report(traj: NodeTrajectory) -> tuple[dict, ...]:
     return tuple(legs)
 
 
-def judge(raw: RawResult) -> Verdict:
-    """Verify ``raw`` on its own transcription and decide its status."""
+def node_arrays(raw: RawResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """X (n, nx), U (n, nu) and the load (kg) of a result's nodes: what the model is evaluated at to judge it."""
+    task = host_task(raw.transcription.problem)
+    _, X, U = raw.transcription.unpack(np.asarray(raw.z, dtype=np.float64), task)
+    return X, U, task.load_kg
+
+
+def judge_many(raws: list[RawResult], batched: bool | None = None, chunk: int = MEMBER_CHUNK) -> list[Verdict]:
+    """:func:`judge` of each result, f at all their nodes evaluated together where ``batched`` (default: on an
+    accelerator, for a batch of :data:`~jaxocp.members.MIN_MEMBERS` or more; see :mod:`jaxocp.members`),
+    ``chunk`` members a call. The same verdicts as one by one; each verdict's ``verification_s`` includes its
+    share of the batched call."""
+    raws = list(raws)
+    if not (batched_by_default(len(raws)) if batched is None else batched):
+        return [judge(r) for r in raws]
+    values = per_member(raws, node_arrays, lambda r: r.transcription.problem.dynamics.members_rhs, chunk)
+    verdicts = [(judge(r, f), share) for r, (f, share) in zip(raws, values, strict=True)]
+    return [dataclasses.replace(v, verification_s=v.verification_s + share) for v, share in verdicts]
+
+
+def judge(raw: RawResult, F: np.ndarray | None = None) -> Verdict:
+    """Verify ``raw`` on its own transcription and decide its status (``F``: f at its nodes, if evaluated
+    already, see :func:`judge_many`)."""
     t0 = time.perf_counter()
     tr = raw.transcription
     prob = tr.problem
     task = host_task(prob)
     tf, X, U = tr.unpack(np.asarray(raw.z, dtype=np.float64), task)
-    check = verify(tr, raw.z, task)
+    check = verify(tr, raw.z, task, F)
     if raw.solved and check.meets():
         status = "converged"
     elif raw.solved:

@@ -234,6 +234,18 @@ class Dynamics:
     def _node_torques_make(self) -> Callable:
         return jax.vmap(lambda x, u, load: self.joint_torque(x, u, Params(load)), in_axes=(0, 0, None))
 
+    def members_rhs(self, X: Array, U: Array, load_kg: Array) -> Array:
+        """f at the nodes of B members in one call: X (B, n, nx), U (B, n, nu), load_kg (B,) (kg) -> (B, n, nx)."""
+        return self._cached_jit("members_rhs", lambda: jax.vmap(self._node_rhs_jit().make(), in_axes=(0, 0, 0)))(
+            X, U, load_kg
+        )
+
+    def members_torques(self, X: Array, U: Array, load_kg: Array) -> Array:
+        """Joint torques (N m) at the nodes of B members in one call: as :meth:`members_rhs`, -> (B, n, nq)."""
+        return self._cached_jit("members_torques", lambda: jax.vmap(self._node_torques_make(), in_axes=(0, 0, 0)))(
+            X, U, load_kg
+        )
+
     def node_jacobians(self, X: Array, U: Array, load_kg: Array) -> tuple[Array, Array, Array]:
         """f (n, nx), df/dx (n, nx, nx) and df/du (n, nx, nu) at n nodes (jit-compiled once per shape)."""
         return self._node_jacobians_jit()(X, U, load_kg)

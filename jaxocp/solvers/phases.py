@@ -10,7 +10,7 @@ import dataclasses
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers.ipopt import run_ipopt
 from jaxocp.transcription import build
-from jaxocp.verify import Outcome, judge
+from jaxocp.verify import Outcome, judge, judge_many
 
 import numpy as np
 
@@ -42,6 +42,13 @@ STARTUP_KEYS = ("build_s", "traced_s", "export_loaded_s", "compiled_s", "executa
 def judged(raw) -> Outcome:
     """A backend's raw result with its verdict."""
     return Outcome(raw, judge(raw))
+
+
+def judged_many(raws) -> list[Outcome]:
+    """:func:`judged` of a batch's results (the model evaluated for all of them together where that pays, see
+    :func:`jaxocp.verify.judge_many`)."""
+    raws = list(raws)
+    return [Outcome(r, v) for r, v in zip(raws, judge_many(raws), strict=True)]
 
 
 # ---- the warm IPOPT restart -------------------------------------------------------------------------------------
