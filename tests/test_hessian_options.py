@@ -63,6 +63,29 @@ def test_reverse_node_jacobians_equal_forward_ones_and_probe_the_same_pattern():
     assert by_forward[3] == by_reverse[3] == tuple(range(tr.nx))
 
 
+@pytest.mark.parametrize("dynamics", ["mjx", "ref"])
+def test_the_values_probe_finds_the_pattern_from_f_alone(dynamics):
+    # what the ipm's transcription takes: no derivative executable, the Jacobian pattern and the cover of the
+    # Jacobian probe, and its Hessian pattern less the entries the Jacobians' round-off alone put there
+    problem = jaxocp.preset("r3m2", nodes=20, dynamics=dynamics)
+    tr = build(problem)
+    fresh = dataclasses.replace(problem.dynamics, cache_key=None, _jitted={})
+    args = (tr.x_center, tr.x_scale, tr.u_center, tr.u_scale)
+    jx, ju, h, cover = probe_patterns(fresh, problem.node_batch, *args, "values")
+    assert set(fresh._jitted) <= {"node_rhs", "rhs_graph"}  # f only
+    by_jacobians = probe_patterns(dataclasses.replace(fresh, _jitted={}), problem.node_batch, *args, "forward")
+    np.testing.assert_array_equal(jx, by_jacobians[0])
+    np.testing.assert_array_equal(ju, by_jacobians[1])
+    assert cover == by_jacobians[3] and len(cover) >= tr.nx - 1  # the states: f is affine in the controls
+    assert h.sum() > 20 and not (h & ~by_jacobians[2]).any()
+    if dynamics == "ref":  # the closed form: exact zeros either way, the same pattern
+        np.testing.assert_array_equal(h, by_jacobians[2])
+    else:  # MJX: the base joint's angle (a vertical axis) enters f at round-off only; Jacobians see that noise
+        base = np.zeros_like(h)
+        base[0, :] = base[:, 0] = True
+        np.testing.assert_array_equal(h, by_jacobians[2] & ~base)
+
+
 def test_auto_jacobian_is_reverse_for_a_cold_first_solve_then_forward():
     problem = jaxocp.preset("r3m2", nodes=20)
     fresh = problem.replace(dynamics=dataclasses.replace(problem.dynamics, cache_key=None, _jitted={}))

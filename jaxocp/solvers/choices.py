@@ -147,6 +147,11 @@ class IPM(
 
     options: IPMOptions = field(default_factory=IPMOptions)
 
+    @property
+    def probe_jacobian(self) -> str:
+        """The ipm's step holds its own derivatives: the probe reads f alone (no other executable compiled)."""
+        return "values"
+
     def run(self, tr, z0, lam0):
         return run_ipm(tr, z0=z0, lam0=lam0, options=self.options)
 

@@ -141,7 +141,7 @@ def run_ipm_members(
                 "shares them (only q0, qf, qd0, qdf, load_kg, tf_guess, tf_bounds, effort_weight and collision "
                 "margins may vary)"
             )
-    tr, tasks = member_tasks(build(first), problems)
+    tr, tasks = member_tasks(build(first, jacobian="values"), problems)  # the ipm compiles no node Jacobians
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
     res, compile_s, wall_s, how = run_ipm_batch(
         tr, tasks, z0, options, devices, batch_mode, lam0, slots, progress=progress

@@ -252,9 +252,10 @@ class Transcription(Layout):
 
 
 def build(problem: TimeOptimalProblem, tf_scale: float = TF_SCALE, jacobian: str = "forward") -> Transcription:
-    """The NLP of ``problem`` (probes the RHS sparsity once, with the node Jacobians ``jacobian`` names, see
-    :data:`~jaxocp.dynamics.base.JACOBIANS`: the ones the solver will compile anyway), built in one constructor
-    call: its layout, the derivatives' sparsity, the path rows and the clearance rows."""
+    """The NLP of ``problem`` (probes the RHS sparsity once, the way ``jacobian`` names, see
+    :data:`~jaxocp.transcription.sparsity.PROBES`: with the node Jacobians the solver will compile anyway, or
+    from f alone), built in one constructor call: its layout, the derivatives' sparsity, the path rows and the
+    clearance rows."""
     from jaxocp.transcription.clearance import build_clearance_rows
     from jaxocp.transcription.paths import build_path_rows
 

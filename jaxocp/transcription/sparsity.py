@@ -36,15 +36,26 @@ class Sparsity(NamedTuple):
     two nodes share a state); None when none repeat."""
 
 
+PROBES = ("forward", "reverse", "values")
+"""How the sparsity probe reads the model: its forward-mode node Jacobians, reverse-mode rows of the lanes
+executable, or f alone (finite moves: no derivative executable; what the ipm takes, as it compiles none)."""
+
+CURVATURE_TOL = 1e-8
+"""A second difference of f counts as curvature where it exceeds this fraction of the values it is formed from
+(round-off leaves ~1e-15 of them; the arms' couplings leave more than 1e-4)."""
+
+
 def probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale, jacobian: str = "forward"):
     """Structural nonzeros of df/dx (nx, nx), df/du (nx, nu) and of the Hessian of mu . f over w = (x, u), and
     the Hessian's cover (the directions its node executable pushes through the model).
 
-    Probed at n random nodes with the compiled node Jacobians alone, forward mode or reverse-mode rows from the
-    lanes executable (``jacobian``; the two give the same pattern; no other second-order executable is compiled
-    for it: the ipm and al never use IPOPT's node Hessian): an entry of df/dw is kept if it is nonzero at any
-    node, and H[a, b] if df/dw_a changes (bitwise) when w_b moves, or df/dw_b when w_a moves; a pair whose
-    second derivative vanishes leaves the other's tangent computed from unchanged values. The cover is every
+    Probed at n random nodes (``jacobian``, see :data:`PROBES`). With node Jacobians (forward mode or
+    reverse-mode rows from the lanes executable; the two give the same pattern; no other second-order executable
+    is compiled for it: the ipm and al never use IPOPT's node Hessian): an entry of df/dw is kept if it is
+    nonzero at any node, and H[a, b] if df/dw_a changes (bitwise) when w_b moves, or df/dw_b when w_a moves; a
+    pair whose second derivative vanishes leaves the other's tangent computed from unchanged values. With
+    "values": an entry of df/dw where f changes (bitwise) when w moves, and H[a, b] where f's second difference
+    over moves of w_a and w_b exceeds :data:`CURVATURE_TOL` of its terms at some node. The cover is every
     variable f depends on, less the controls that f is affine in (no control's df/du column moves when a
     control moves: a control's tangent meets only linear operations, whose coefficients depend on x); for a
     rigid arm it is the states. Kept on disk beside the traced functions.
@@ -55,37 +66,77 @@ def probe_patterns(dyn: Dynamics, n: int, x_center, x_scale, u_center, u_scale, 
     U = u_center + rng.uniform(-0.9, 0.9, (n, nu)) * u_scale
     load = rng.uniform(0.5, 10.0)
     key, probe = (dyn.cache_key if dyn.exact_hessian else None), (X, U, load)
-    stored = arrays.load("pattern", key, probe)
+    kind = "pattern-values" if jacobian == "values" else "pattern"  # the methods' patterns are kept apart
+    stored = arrays.load(kind, key, probe)
     if stored is not None:
         return stored["jx"], stored["ju"], stored["h"], tuple(int(i) for i in stored["cover"])
-    X, U, load = jnp.asarray(X), jnp.asarray(U), jnp.float64(load)
-
-    node_jacobians = dyn.node_jacobians_reverse if jacobian == "reverse" else dyn.node_jacobians
-
-    def jacobian(X, U):
-        _, JX, JU = node_jacobians(X, U, load)
-        return np.concatenate([np.asarray(JX), np.asarray(JU)], axis=2)  # (n, nx, nx + nu)
-
-    J = jacobian(X, U)
-    px, pu = (J[:, :, :nx] != 0).any(0), (J[:, :, nx:] != 0).any(0)
+    scale = np.r_[x_scale, u_scale]
+    if jacobian == "values":
+        px, pu, moves = _probe_by_values(dyn, X, U, load, 0.37 * scale)
+    else:
+        px, pu, moves = _probe_by_jacobians(dyn, X, U, load, 0.37 * scale, jacobian)
     if not dyn.exact_hessian:  # no second derivatives: dense node blocks (unused by quasi-Newton solvers)
         return px, pu, np.ones((nx + nu, nx + nu), bool), tuple(range(nx + nu))
-    moves = np.zeros((nx + nu, nx + nu), bool)  # moves[a, b]: df/dw_a changed when w_b moved
-    scale = np.r_[x_scale, u_scale]
-    for b in range(nx + nu):
-        step = 0.37 * scale[b]
-        Jb = jacobian(X.at[:, b].add(step), U) if b < nx else jacobian(X, U.at[:, b - nx].add(step))
-        moves[:, b] = (Jb != J).any(axis=(0, 1))
     curved = moves[nx:, nx:].any(axis=0) | moves[nx:, nx:].any(axis=1)  # controls with a second derivative
     cover = tuple(int(i) for i in np.nonzero(np.r_[px.any(0), pu.any(0) & curved])[0])
     ph = moves | moves.T
-    arrays.save("pattern", key, probe, {"jx": px, "ju": pu, "h": ph, "cover": np.asarray(cover, int)})
+    arrays.save(kind, key, probe, {"jx": px, "ju": pu, "h": ph, "cover": np.asarray(cover, int)})
     return px, pu, ph, cover
 
 
+def _probe_by_jacobians(dyn: Dynamics, X, U, load, steps, jacobian: str):
+    """(df/dx pattern, df/du pattern, moves): moves[a, b] where df/dw_a changed (bitwise) when w_b moved by
+    steps[b]; None for moves without second derivatives."""
+    nx, nu = dyn.nx, dyn.nu
+    X, U, load = jnp.asarray(X), jnp.asarray(U), jnp.float64(load)
+    node_jacobians = dyn.node_jacobians_reverse if jacobian == "reverse" else dyn.node_jacobians
+
+    def jacobian_at(X, U):
+        _, JX, JU = node_jacobians(X, U, load)
+        return np.concatenate([np.asarray(JX), np.asarray(JU)], axis=2)  # (n, nx, nx + nu)
+
+    J = jacobian_at(X, U)
+    px, pu = (J[:, :, :nx] != 0).any(0), (J[:, :, nx:] != 0).any(0)
+    moves = np.zeros((nx + nu, nx + nu), bool)  # moves[a, b]: df/dw_a changed when w_b moved
+    if dyn.exact_hessian:
+        for b in range(nx + nu):
+            Jb = jacobian_at(X.at[:, b].add(steps[b]), U) if b < nx else jacobian_at(X, U.at[:, b - nx].add(steps[b]))
+            moves[:, b] = (Jb != J).any(axis=(0, 1))
+    return px, pu, moves
+
+
+def _probe_by_values(dyn: Dynamics, X, U, load, steps):
+    """:func:`_probe_by_jacobians` from f alone: df/dw_b's pattern where f changes (bitwise) when w_b moves by
+    steps[b]; moves[a, b] where the second difference f(w + s_a + s_b) - f(w + s_a) - f(w + s_b) + f(w) exceeds
+    :data:`CURVATURE_TOL` of the sum of its terms' magnitudes (a = b: moves of s_a and 2 s_a)."""
+    nx, nu = dyn.nx, dyn.nu
+    W = np.concatenate([X, U], axis=1)
+    load = jnp.float64(load)
+
+    def f(shift):  # f at every node, w moved by shift (nx + nu,)
+        Wm = W + shift
+        return np.asarray(dyn.node_rhs(jnp.asarray(Wm[:, :nx]), jnp.asarray(Wm[:, nx:]), load))
+
+    m = nx + nu
+    e = np.eye(m) * steps
+    F0 = f(np.zeros(m))
+    F1 = [f(e[a]) for a in range(m)]
+    changed = np.stack([(Fa != F0).any(axis=0) for Fa in F1], axis=1)  # (nx outputs, m inputs)
+    px, pu = changed[:, :nx], changed[:, nx:]
+    moves = np.zeros((m, m), bool)
+    if dyn.exact_hessian:
+        for a in range(m):
+            for b in range(a, m):
+                Fab = f(e[a] + e[b])
+                second = Fab - F1[a] - F1[b] + F0
+                size = np.abs(Fab) + np.abs(F1[a]) + np.abs(F1[b]) + np.abs(F0)
+                moves[a, b] = moves[b, a] = bool((np.abs(second) > CURVATURE_TOL * size).any())
+    return px, pu, moves
+
+
 def make_sparsity(layout: Layout, effort_weight: float, jacobian: str = "forward") -> Sparsity:
-    """The patterns of ``layout``'s NLP (probes the model once, with the node Jacobians ``jacobian`` names; the
-    effort term adds the control diagonal)."""
+    """The patterns of ``layout``'s NLP (probes the model once, the way ``jacobian`` names, see :data:`PROBES`;
+    the effort term adds the control diagonal)."""
     tr = layout
     problem, mesh, dyn = layout.problem, layout.mesh, layout.problem.dynamics
     n, nx, nu = mesh.n, dyn.nx, dyn.nu
