@@ -17,6 +17,7 @@ off.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pickle
@@ -132,6 +133,21 @@ def _on_event(event: str, **_) -> None:
         _THREAD.cache_hit = True
 
 
+def _read_only_xla_cache(stored_here: bool):
+    """While an executable that this store keeps is compiled (``stored_here``), XLA's persistent cache is read but
+    not written for it: one serialisation of the executable instead of two (XLA's write, a second
+    ``executable.serialize()`` of the same executable, crashed a long-lived test process now and then on XLA:CPU).
+    A thread-local setting of jax's own configuration; without it (another jax) the cache is written as before."""
+    if stored_here:
+        try:
+            from jax._src import config as jax_config
+
+            return jax_config.persistent_cache_min_compile_time_secs(float("inf"))
+        except (ImportError, AttributeError, TypeError):
+            pass
+    return contextlib.nullcontext()
+
+
 def compile_and_save(digest: str, fn, args):
     """Compile ``fn`` for ``args`` and store the executable under ``digest``.
 
@@ -147,7 +163,8 @@ def compile_and_save(digest: str, fn, args):
 
     named.__name__ = named.__qualname__ = f"jaxocp_{digest[:16]}"
     _THREAD.cache_hit = False
-    compiled = jax.jit(named).lower(*args).compile()
+    with _read_only_xla_cache(_path(digest) is not None):
+        compiled = jax.jit(named).lower(*args).compile()
     if not _THREAD.cache_hit:
         _save(digest, compiled)
     return compiled
