@@ -103,9 +103,11 @@ def test_cli_prefetches_what_its_last_run_used_and_agrees_bit_for_bit(tmp_path):
     assert all(runs[1][k] == runs[0][k] for k in ("tf", "q", "qd", "u", "tau"))
 
 
-def test_store_never_keeps_an_executable_xla_served_from_its_cache(tmp_path):
-    """XLA:CPU re-serialises an executable it loaded from its persistent cache without the object code; such a
-    file would fail when run, so it is not stored. A damaged file is dropped and compiled again."""
+def test_store_never_keeps_an_executable_xla_served_from_its_cache(tmp_path, monkeypatch):
+    """An executable the store keeps is not written to XLA's persistent cache as well, so compiling it again
+    (its file gone) compiles and keeps it again. XLA:CPU re-serialises an executable it loaded from its cache
+    without the object code; such a file would fail when run, so an executable XLA's cache does serve (an entry
+    written while the store was off) is not stored. A damaged file is dropped and compiled again."""
     from jaxocp._cache import executables as executable_store
 
     import jax
@@ -118,6 +120,14 @@ def test_store_never_keeps_an_executable_xla_served_from_its_cache(tmp_path):
     stored = executable_store._path(digest)
     assert stored.is_file()  # a fresh compile is kept
     stored.unlink()
+    jax.clear_caches()
+    executable_store.compile_and_save(digest, fn, (x,))
+    assert stored.is_file()  # not in XLA's cache: compiled afresh and kept again
+    stored.unlink()
+    with monkeypatch.context() as m:  # the store off: XLA's cache keeps this compile
+        m.setattr(executable_store, "_path", lambda digest: None)
+        jax.clear_caches()
+        executable_store.compile_and_save(digest, fn, (x,))
     jax.clear_caches()  # the next compile is served by XLA's persistent cache
     second = executable_store.compile_and_save(digest, fn, (x,))
     assert not stored.is_file()
