@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import jaxocp  # noqa: I001  (first: float64 and XLA flags before jax)
+from jaxocp._cache import stats as cache_stats
 from jaxocp.solvers.ipm import STATUS_CODES, IPMOptions
 from jaxocp.solvers.ipm_batch import run_ipm_batch
 from jaxocp.sweep import random_tasks
@@ -61,7 +62,10 @@ def run(
         print(f"[{time.perf_counter() - started:.1f} s] {line}", file=sys.stderr, flush=True)
 
     kw = dict(slots=slots, tail_slots=tail_slots, progress=progress)
+    before = cache_stats.snapshot()
     res, compile_s, first_s, how = run_ipm_batch(tr, batch, z0, options, devices, mode, **kw)  # compiles
+    # the compile's parts: seconds tracing and exporting, and compiling (trace included), summed over executables
+    parts = {k: cache_stats.STATS[k] - before[k] for k in ("trace_s", "compile_s", "stored_loaded")}
     wall_s = first_s
     if runs > 1:  # the figure is the second run (the first one's wall time already excludes the compile)
         res, _, wall_s, _ = run_ipm_batch(tr, batch, z0, options, devices, mode, **kw)
@@ -81,6 +85,7 @@ def run(
         "effort_weight_s": effort,
         **how,
         "compile_s": compile_s,
+        "compile_parts": parts,
         "first_run_s": first_s,
         "wall_s": wall_s,
         "solves_per_s": size / wall_s,

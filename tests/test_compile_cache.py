@@ -136,6 +136,48 @@ def test_store_never_keeps_an_executable_xla_served_from_its_cache(tmp_path, mon
     assert executable_store.load(digest) is None and not stored.is_file()
 
 
+def test_traced_event_is_set_before_xla_compiles_and_on_every_path(tmp_path, monkeypatch):
+    """``executable(..., traced=event)`` sets the event once the trace exists and before XLA's compile runs (the
+    continuous batch traces its tail batch's step meanwhile), on a hit in this process, and when the trace
+    fails, so a thread waiting on it never hangs."""
+    import threading
+
+    from jaxocp._cache import executables as executable_store
+    from jaxocp._cache import solves
+
+    import jax.numpy as jnp
+
+    monkeypatch.setenv("JAXOCP_CACHE_DIR", str(tmp_path))
+    seen = []
+    real = executable_store.compile_and_save
+
+    def watched(digest, fn, args):
+        seen.append(event.is_set())
+        return real(digest, fn, args)
+
+    monkeypatch.setattr(executable_store, "compile_and_save", watched)
+    x = jnp.linspace(0.0, 1.0, 7)
+    key = ("test-traced-event", tmp_path.name)
+    event = threading.Event()
+    exe, compile_s = solves.executable(key, lambda: lambda v: jnp.cos(v) * 2.0, x, traced=event)
+    assert seen == [True] and event.is_set() and compile_s > 0.0
+    np.testing.assert_allclose(exe(x), 2.0 * np.cos(np.asarray(x)), rtol=1e-15)
+    event = threading.Event()
+    again, compile_s = solves.executable(key, lambda: lambda v: jnp.cos(v) * 2.0, x, traced=event)
+    assert again is exe and compile_s == 0.0 and event.is_set() and seen == [True]
+
+    def broken():
+        def f(v):
+            raise ValueError("no trace")
+
+        return f
+
+    event = threading.Event()
+    with pytest.raises(ValueError, match="no trace"):
+        solves.executable(key + ("broken",), broken, x, traced=event)
+    assert event.is_set()
+
+
 def test_code_key_ignores_comments_and_docstrings_but_not_code():
     from jaxocp._cache.keys import source_hash
 

@@ -3,6 +3,7 @@ the problem's content: model hash, node count, bounds, options and batch shape (
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 
@@ -14,15 +15,21 @@ import jax
 _EXECUTABLES: dict = {}
 
 
-def executable(key: tuple, make: Callable[[], Callable], *args) -> tuple[Callable, float]:
-    """Compiled ``jax.jit(make())`` for ``args``' shapes; returns (executable, compile seconds, 0 on a hit)."""
+def executable(
+    key: tuple, make: Callable[[], Callable], *args, traced: threading.Event | None = None
+) -> tuple[Callable, float]:
+    """Compiled ``jax.jit(make())`` for ``args``' shapes; returns (executable, compile seconds, 0 on a hit).
+    ``traced``, if given, is set as soon as the trace is done (XLA's compile, which runs outside Python's lock,
+    may still be under way), or the executable is at hand."""
     shapes = tuple((a.shape, str(a.dtype)) for a in jax.tree.leaves(args))
     full = (key, shapes)
     if full in _EXECUTABLES:
+        if traced is not None:
+            traced.set()
         return _EXECUTABLES[full], 0.0
     t0 = time.perf_counter()
     fn = CachedFunction(repr(key) if is_content(key) else None, make)
-    exe = fn.compile(*args)
+    exe = fn.compile(*args, traced=traced)
     _EXECUTABLES[full] = exe
     return exe, time.perf_counter() - t0
 

@@ -116,10 +116,21 @@ class CachedFunction:
                 call = self._calls[sig] = self._compiled(args, sig, traced)
         return call
 
-    def compile(self, *args) -> Callable:
-        """Ahead-of-time compiled executable for these (concrete, strongly typed) arguments."""
+    def compile(self, *args, traced: threading.Event | None = None) -> Callable:
+        """Ahead-of-time compiled executable for these (concrete, strongly typed) arguments. ``traced``, if
+        given, is set once the trace is done (before XLA's compile) or the call failed."""
         t0 = time.perf_counter()
-        exe = self._plain().lower(*args).compile() if self.key is None else self._compiled(args, _signature(args))
+        try:
+            if self.key is None:
+                lowered = self._plain().lower(*args)
+                if traced is not None:
+                    traced.set()
+                exe = lowered.compile()
+            else:
+                exe = self._compiled(args, _signature(args), traced)
+        finally:
+            if traced is not None:
+                traced.set()
         STATS["compile_s"] += time.perf_counter() - t0
         return exe
 

@@ -20,6 +20,7 @@ member-iteration against 47 us for a lock-step batch of 1024 (NOTES.md).
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -80,35 +81,55 @@ def _pieces(tr: Transcription, o: IPMOptions):
 class _Batch:
     """Compiled pieces for one slot count (compiled on construction, so rounds time only the run). With
     ``start_args`` (tasks, z0, lam0, mu0 of the first tasks) it also starts tasks (init, merge) and holds their
-    first state; without (the tail batch, which only finishes what runs) ``state`` is an example state."""
+    first state; without (the tail batch, which only finishes what runs) ``state`` is an example state.
+    ``advance_traced``, if given, is set once the round's step is traced (or construction failed)."""
 
-    def __init__(self, key: tuple, pieces: dict, tasks: Task, k: Array, start_args=None, state=None):
-        if start_args is not None:
-            self.init = executable(key + ("init",), pieces["init"], *start_args)[0]
-            state = self.first_state = self.init(*start_args)
-            mask = jnp.zeros(start_args[1].shape[0], bool)
-            self.merge = executable(key + ("merge",), pieces["merge"], state, state, mask)[0]
-        self.advance = executable(key + ("advance",), pieces["advance"], state, tasks, k)[0]
-        self.finish = executable(key + ("finish",), pieces["finish"], state, tasks)[0]
+    def __init__(
+        self,
+        key: tuple,
+        pieces: dict,
+        tasks: Task,
+        k: Array,
+        start_args=None,
+        state=None,
+        advance_traced: threading.Event | None = None,
+    ):
+        try:
+            if start_args is not None:
+                self.init = executable(key + ("init",), pieces["init"], *start_args)[0]
+                state = self.first_state = self.init(*start_args)
+                mask = jnp.zeros(start_args[1].shape[0], bool)
+                self.merge = executable(key + ("merge",), pieces["merge"], state, state, mask)[0]
+            step = (key + ("advance",), pieces["advance"], state, tasks, k)
+            self.advance = executable(*step, traced=advance_traced)[0]
+            self.finish = executable(key + ("finish",), pieces["finish"], state, tasks)[0]
+        finally:
+            if advance_traced is not None:
+                advance_traced.set()
 
 
 def _compile(tr: Transcription, options: IPMOptions, first: tuple, k: Array, tail: int) -> tuple:
     """The main batch, started on ``first`` (tasks, z0, lam0, mu0 of its slots), and the tail batch of ``tail``
-    slots (None unless 0 < tail < slots), which runs without the per-call budgets; compiled side by side (XLA
-    compiles outside Python's lock)."""
+    slots (None unless 0 < tail < slots), which runs without the per-call budgets. The tail's step is traced
+    while XLA compiles the main one (XLA compiles outside Python's lock; two traces side by side only take
+    turns at it: on an H100 host, R3M2, each took 17 s instead of 10 s)."""
     pieces = _pieces(tr, options)
     key = ipm_key("ipm-continuous", tr, options)
+    if not 0 < tail < first[1].shape[0]:
+        return _Batch(key, pieces, first[0], k, start_args=first), None
+    init = executable(key + ("init",), pieces["init"], *first)[0]  # the main batch's, kept
+    example = _rows((init(*first), first[0]), np.arange(tail))
     tail_options = options._replace(batch_factorizations=0, batch_trials=0)
-    tail_batch = None
-    with ThreadPoolExecutor(1, thread_name_prefix="jaxocp-tail") as pool:
-        if 0 < tail < first[1].shape[0]:
-            init = executable(key + ("init",), pieces["init"], *first)[0]  # the main batch's, kept
-            example = _rows((init(*first), first[0]), np.arange(tail))
-            tail_pieces = _pieces(tr, tail_options) if tail_options != options else pieces
-            tail_key = ipm_key("ipm-continuous", tr, tail_options)
-            tail_batch = pool.submit(_Batch, tail_key, tail_pieces, example[1], k, state=example[0])
-        main = _Batch(key, pieces, first[0], k, start_args=first)
-    return main, None if tail_batch is None else tail_batch.result()
+    tail_pieces = _pieces(tr, tail_options) if tail_options != options else pieces
+    tail_key = ipm_key("ipm-continuous", tr, tail_options)
+    traced = threading.Event()
+    with ThreadPoolExecutor(1, thread_name_prefix="jaxocp-main") as pool:
+        main = pool.submit(_Batch, key, pieces, first[0], k, start_args=first, advance_traced=traced)
+        traced.wait()
+        if main.done():
+            main.result()  # raises what stopped it
+        small = _Batch(tail_key, tail_pieces, example[1], k, state=example[0])
+        return main.result(), small
 
 
 def _rows(tree, idx: np.ndarray):
