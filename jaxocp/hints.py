@@ -22,19 +22,37 @@ def speed_limit_time(problem) -> tuple[float, int]:
     return float(times[j]), j
 
 
+HOLD_STEP = 1e-3
+"""Central-difference step of :func:`holding_controls`, per unit of a control's half range (at least 1): f is
+affine in the controls of a rigid arm, so the difference is exact up to round-off (~1e-13 / 1e-3 relative)."""
+
+
 def holding_controls(problem) -> np.ndarray:
     """Controls (2, nu) that hold the start and the goal state with zero acceleration (least squares).
 
-    Evaluated on the problem's own node count, so the model's compiled node Jacobians are reused (forward mode
-    where compiled or stored, else the reverse rows of the lanes executable a cold solve compiled).
+    df/du comes from central differences of f itself at the two states, evaluated in batches of the problem's
+    node count on the f executable every solve compiles for its verification: no Jacobian executable is
+    compiled for a hint (a cold one costs 10-20 s on two cores).
     """
-    dyn, n, nq = problem.dynamics, problem.node_batch, problem.dynamics.nq
-    X = np.repeat(np.stack([problem.x0, problem.xf]), [n // 2, n - n // 2], axis=0)
-    forward = not dyn.exact_hessian or dyn.forward_jacobians_ready(n)
-    jacobians = dyn.node_jacobians if forward else dyn.node_jacobians_reverse
-    F, _, JU = (np.asarray(a) for a in jacobians(jnp.asarray(X), jnp.zeros((n, dyn.nu)), jnp.float64(problem.load_kg)))
-    rows = (0, n - 1)
-    return np.stack([np.linalg.lstsq(JU[k, nq:], -F[k, nq:], rcond=None)[0] for k in rows])
+    dyn, n, nq, nu = problem.dynamics, problem.node_batch, problem.dynamics.nq, problem.dynamics.nu
+    lo, hi = np.asarray(problem.u_bounds, float).T
+    half = np.where(np.isfinite(hi - lo), 0.5 * (hi - lo), 1.0)
+    h = HOLD_STEP * np.maximum(1.0, half)
+    U = np.concatenate([np.zeros((1, nu)), np.diag(h), -np.diag(h)])  # u = 0, then +h_j e_j, then -h_j e_j
+    X = np.repeat(np.stack([problem.x0, problem.xf]), len(U), axis=0)
+    U = np.tile(U, (2, 1))
+    pad = -len(X) % n
+    X, U = (np.concatenate([a, np.repeat(a[:1], pad, axis=0)]) for a in (X, U))
+    load = jnp.float64(problem.load_kg)
+    F = np.concatenate(
+        [
+            np.asarray(dyn.node_rhs(jnp.asarray(X[i : i + n]), jnp.asarray(U[i : i + n]), load))
+            for i in range(0, len(X), n)
+        ]
+    )
+    F = F[: 2 * (2 * nu + 1), nq:].reshape(2, 2 * nu + 1, -1)  # (state, evaluation, nq): the accelerations
+    B = (F[:, 1 : 1 + nu] - F[:, 1 + nu :]) / (2.0 * h)[None, :, None]  # (state, nu, nq): d qdd / du_j
+    return np.stack([np.linalg.lstsq(B[k].T, -F[k, 0], rcond=None)[0] for k in range(2)])
 
 
 def infeasibility_hints(problem) -> list[str]:

@@ -7,6 +7,7 @@ import jaxocp
 from jaxocp.hints import holding_controls, infeasibility_hints
 from jaxocp.sweep import random_tasks
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -61,6 +62,26 @@ def test_a_weak_actuator_is_named():
     hints = infeasibility_hints(p.replace(u_bounds=weak))
     assert any("holding the start at rest" in h and p.dynamics.actuator_names[k] in h for h in hints), hints
     assert infeasibility_hints(p) == []
+
+
+@pytest.mark.parametrize("robot, dynamics, load", [("r3m2", "ref", 0.0), ("r3m2", "mjx", 0.0), ("r3m1", "mjx", 7.0)])
+def test_holding_controls_from_f_alone_match_the_jacobians(robot, dynamics, load):
+    # the hint differences f itself (no Jacobian executable compiled for it); the controls equal the least
+    # squares of the forward-mode Jacobian df/du, and with them the accelerations at both states vanish
+    p = jaxocp.preset(robot, nodes=5, dynamics=dynamics, load_kg=load)
+    dyn = p.dynamics
+    before = set(dyn._jitted)
+    held = holding_controls(p)
+    assert set(dyn._jitted) - before <= {"node_rhs", "rhs_graph"}  # f and its traced graph, nothing else
+    X = jnp.asarray(np.stack([p.x0, p.xf] + [p.x0] * 3))
+    F, _, JU = (np.asarray(a) for a in dyn.node_jacobians(X, jnp.zeros((5, dyn.nu)), jnp.float64(load)))
+    nq = dyn.nq
+    for k in range(2):
+        want = np.linalg.lstsq(JU[k, nq:], -F[k, nq:], rcond=None)[0]
+        np.testing.assert_allclose(held[k], want, rtol=1e-7, atol=1e-9 * np.abs(want).max())
+    U = np.concatenate([held, np.zeros((3, dyn.nu))])
+    acc = np.asarray(dyn.node_rhs(X, jnp.asarray(U), jnp.float64(load)))[:2, nq:]
+    assert np.abs(acc).max() < 1e-7
 
 
 def test_batch_modes_and_repeats_agree_to_the_last_digit():
