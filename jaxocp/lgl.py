@@ -76,16 +76,18 @@ def weights(n: int) -> np.ndarray:
 
 
 def barycentric_weights(x: np.ndarray) -> np.ndarray:
-    """Barycentric weights lambda_j = 1 / prod_{k != j} (x_j - x_k), normalised to max |lambda| = 1.
+    """Barycentric weights lambda_j = 1 / prod_{k != j} (x_j - x_k), normalised to max |lambda| = 1, of the
+    points x (..., n): leading axes are independent point sets.
 
     Computed in log space so that several hundred points neither overflow nor underflow.
     """
     x = np.asarray(x, dtype=np.float64)
-    diff = x[:, None] - x[None, :]
-    np.fill_diagonal(diff, 1.0)
-    log_mag = -np.sum(np.log(np.abs(diff)), axis=1)
-    sign = np.prod(np.sign(diff), axis=1)
-    return sign * np.exp(log_mag - np.max(log_mag))
+    diff = x[..., :, None] - x[..., None, :]
+    diag = np.arange(x.shape[-1])
+    diff[..., diag, diag] = 1.0
+    log_mag = -np.sum(np.log(np.abs(diff)), axis=-1)
+    sign = np.prod(np.sign(diff), axis=-1)
+    return sign * np.exp(log_mag - np.max(log_mag, axis=-1, keepdims=True))
 
 
 def differentiation_matrix(n: int) -> np.ndarray:
@@ -101,16 +103,17 @@ def differentiation_matrix(n: int) -> np.ndarray:
 
 
 def interpolation_matrix(x_nodes: np.ndarray, x_eval: np.ndarray) -> np.ndarray:
-    """Matrix L (m x n) with L @ values = Lagrange interpolant of node values at x_eval (barycentric form 2)."""
+    """Matrix L (m x n) with L @ values = Lagrange interpolant of node values at x_eval (barycentric form 2).
+    Leading axes of ``x_nodes`` (..., n) and ``x_eval`` (..., m) are independent sets: L (..., m, n)."""
     x_nodes = np.asarray(x_nodes, dtype=np.float64)
     x_eval = np.atleast_1d(np.asarray(x_eval, dtype=np.float64))
     lam = barycentric_weights(x_nodes)
-    diff = x_eval[:, None] - x_nodes[None, :]
+    diff = x_eval[..., :, None] - x_nodes[..., None, :]
     exact = diff == 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
-        terms = lam[None, :] / diff
-        L = terms / terms.sum(axis=1, keepdims=True)
-    hit = exact.any(axis=1)
+        terms = lam[..., None, :] / diff
+        L = terms / terms.sum(axis=-1, keepdims=True)
+    hit = exact.any(axis=-1)
     L[hit] = exact[hit].astype(np.float64)
     return L
 

@@ -72,16 +72,23 @@ def _intervals(t_nodes: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarr
 def piecewise_linear(t_nodes: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Linear interpolation of node values (n, m) at times t (s), (len(t), m)."""
     k, _, s = _intervals(t_nodes, t)
-    return values[k] * (1 - s)[:, None] + values[k + 1] * s[:, None]
+    return _linear_blend(s[:, None], values[k], values[k + 1])
 
 
 def hermite(t_nodes: np.ndarray, q: np.ndarray, qd: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Cubic Hermite interpolant of positions q (n, m) with slopes qd (n, m): (q(t), dq/dt(t))."""
     k, h, s = _intervals(t_nodes, t)
-    s, h = s[:, None], h[:, None]
+    return _hermite_blend(s[:, None], h[:, None], q[k], q[k + 1], qd[k], qd[k + 1])
+
+
+def _linear_blend(s: np.ndarray, v0: np.ndarray, v1: np.ndarray) -> np.ndarray:
+    return v0 * (1 - s) + v1 * s
+
+
+def _hermite_blend(s, h, q0, q1, v0, v1) -> tuple[np.ndarray, np.ndarray]:
+    """Position and velocity at s in [0, 1] of the interval of length h (s) from (q0, v0) to (q1, v1)."""
     h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
     d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
-    q0, q1, v0, v1 = q[k], q[k + 1], qd[k], qd[k + 1]
     pos = h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
     vel = (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1
     return pos, vel
@@ -125,10 +132,15 @@ def sample_states(sol, t: np.ndarray, interp: str = "auto") -> dict[str, np.ndar
             for k, b in (("q", prob.q_bounds), ("qd", prob.qd_bounds), ("u", prob.u_bounds))
         }
     q, qd = hermite(sol.t, sol.q, sol.qd, t)
+    return _clamped(prob, q, qd, piecewise_linear(sol.t, sol.u, t))
+
+
+def _clamped(prob: TimeOptimalProblem, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+    """The exported trajectory's samples: q, qd, u clamped to the problem's bounds (last axis: the joints)."""
     return {
         "q": np.clip(q, prob.q_bounds[:, 0], prob.q_bounds[:, 1]),
         "qd": np.clip(qd, prob.qd_bounds[:, 0], prob.qd_bounds[:, 1]),
-        "u": np.clip(piecewise_linear(sol.t, sol.u, t), prob.u_bounds[:, 0], prob.u_bounds[:, 1]),
+        "u": np.clip(u, prob.u_bounds[:, 0], prob.u_bounds[:, 1]),
     }
 
 
@@ -177,26 +189,83 @@ def export_times(sol, rate_hz: float) -> np.ndarray:
     return np.union1d(t, sol.t[mesh.starts[1:]])
 
 
-def bound_violations(sol, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> dict[str, float]:
-    """Worst violation of each bound kind over samples (rad, rad/s, control units; 0 inside) and the worst
-    excursion |value - centre| / half-width of each (<= 1 inside; for symmetric bounds |value| / bound)."""
-    prob = sol.problem
-    out = {}
-    for key, vals, b in (("q", q, prob.q_bounds), ("qd", qd, prob.qd_bounds), ("u", u, prob.u_bounds)):
-        over = np.maximum(vals - b[:, 1], b[:, 0] - vals)
-        out[f"max_{key}_violation"] = float(max(np.max(over), 0.0))
-        centre, half = b.mean(axis=1), 0.5 * (b[:, 1] - b[:, 0])
-        out[f"max_{key}_ratio"] = float(np.max(np.abs(vals - centre) / half))
+def between_nodes_check(sol, per_interval: int = 20) -> dict:
+    """Bound violations of the exported (Hermite) trajectory and of the LGL polynomial, sampled at
+    ``per_interval`` points inside every node interval (see :func:`between_nodes_many`)."""
+    return between_nodes_many([sol], per_interval)[0]
+
+
+def between_nodes_many(sols: list, per_interval: int = 20) -> list[dict]:
+    """:func:`between_nodes_check` of each plan. Plans of one shape (node count, mesh, bounds) are sampled
+    together along a leading member axis: the same operations, element by element, as one plan alone (so the
+    same figures), at a fraction of the per-plan cost of many small NumPy calls (a batch's judging)."""
+    out: list[dict | None] = [None] * len(sols)
+    groups: dict = {}
+    for i, sol in enumerate(sols):
+        p = sol.problem
+        bounds = (np.asarray(b).tobytes() for b in (p.q_bounds, p.qd_bounds, p.u_bounds))
+        groups.setdefault((len(sol.t), p.node_mesh.segments, *bounds), []).append(i)
+    for members in groups.values():
+        for i, report in zip(members, _between_group([sols[i] for i in members], per_interval), strict=True):
+            out[i] = report
     return out
 
 
-def between_nodes_check(sol, per_interval: int = 20) -> dict:
-    """Bound violations of the exported (Hermite) trajectory and of the LGL polynomial, sampled at
-    ``per_interval`` points inside every node interval."""
+def _between_group(group: list, per_interval: int) -> list[dict]:
+    """:func:`between_nodes_check` of plans of one shape, stacked: node times T (M, n), samples t (M, S)."""
+    prob = group[0].problem
     s = np.linspace(0.0, 1.0, per_interval + 2)[1:-1]
-    t = (sol.t[:-1, None] + s[None] * np.diff(sol.t)[:, None]).ravel()
-    report = {"samples": int(t.size)}
-    for interp in ("hermite", "lgl"):
-        v = sample_states(sol, t, interp)
-        report[interp] = bound_violations(sol, v["q"], v["qd"], v["u"])
-    return report
+    T = np.stack([sol.t for sol in group])
+    tf = np.array([sol.tf for sol in group])[:, None]
+    Q, QD, U = (np.stack([getattr(sol, k) for sol in group]) for k in ("q", "qd", "u"))
+    t = (T[:, :-1, None] + s[None, None] * np.diff(T, axis=1)[:, :, None]).reshape(len(group), -1)
+    t = np.clip(t, 0.0, tf)  # as sample_states clips
+    rows, h, frac = _member_intervals(T, t)
+
+    def at(A, shift):  # node values A (M, n, m) at each sample's interval start (shift 0) or end (1): (M, S, m)
+        return np.take(A.reshape(-1, A.shape[-1]), rows + shift, axis=0)
+
+    q, qd = _hermite_blend(frac[..., None], h[..., None], at(Q, 0), at(Q, 1), at(QD, 0), at(QD, 1))
+    exported = _clamped(prob, q, qd, _linear_blend(frac[..., None], at(U, 0), at(U, 1)))
+    if prob.node_mesh.segments == 1:  # the collocation polynomial of each plan, as interpolate_nodes has it
+        L = interpolation_matrix(2.0 * T / tf - 1.0, 2.0 * t / tf - 1.0)  # (M, S, n)
+        poly = {"q": L @ Q, "qd": L @ QD, "u": L @ U}
+    else:  # one polynomial per segment: plan by plan
+        each = [sol.interpolate(t[j]) for j, sol in enumerate(group)]
+        poly = {key: np.stack([e[key] for e in each]) for key in ("q", "qd", "u")}
+    reports = zip(_violations(prob, exported), _violations(prob, poly), strict=True)
+    return [{"samples": int(t.shape[1]), "hermite": a, "lgl": b} for a, b in reports]
+
+
+def _member_intervals(T: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_intervals` of each member (node times T (M, n), times t (M, S)): the interval's first node as a
+    row of the members' nodes stacked (member * n + k), its length h (s) and s = (t - t_k) / h."""
+    n = T.shape[1]
+    k = np.clip(np.sum(T[:, None, :] <= t[:, :, None], axis=2) - 1, 0, n - 2)  # searchsorted(T, t, "right") - 1
+    rows = k + n * np.arange(T.shape[0])[:, None]
+    flat = T.ravel()
+    tk = flat[rows]
+    h = flat[rows + 1] - tk
+    return rows, h, (t - tk) / h
+
+
+def _violations(prob, values: dict) -> list[dict[str, float]]:
+    """:func:`bound_violations` of each member: ``values`` q, qd, u of shape (M, samples, m)."""
+    out = [{} for _ in range(values["q"].shape[0])]
+    for key, b in (("q", prob.q_bounds), ("qd", prob.qd_bounds), ("u", prob.u_bounds)):
+        # the extremes over the samples first: rounding is monotone, so max(v - hi) = max(v) - hi and
+        # max |v - c| = max(|max(v) - c|, |min(v) - c|) hold exactly
+        top, low = np.max(values[key], axis=1), np.min(values[key], axis=1)  # (M, m)
+        over = np.max(np.maximum(top - b[:, 1], b[:, 0] - low), axis=1)
+        centre, half = b.mean(axis=1), 0.5 * (b[:, 1] - b[:, 0])
+        ratio = np.max(np.maximum(np.abs(top - centre), np.abs(low - centre)) / half, axis=1)
+        for j, o in enumerate(out):
+            o[f"max_{key}_violation"] = float(max(over[j], 0.0))
+            o[f"max_{key}_ratio"] = float(ratio[j])
+    return out
+
+
+def bound_violations(sol, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> dict[str, float]:
+    """Worst violation of each bound kind over samples (rad, rad/s, control units; 0 inside) and the worst
+    excursion |value - centre| / half-width of each (<= 1 inside; for symmetric bounds |value| / bound)."""
+    return _violations(sol.problem, {"q": q[None], "qd": qd[None], "u": u[None]})[0]

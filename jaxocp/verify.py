@@ -17,7 +17,7 @@ from jaxocp.hints import infeasibility_hints
 from jaxocp.members import MEMBER_CHUNK, batched_by_default, per_member
 from jaxocp.solvers.result import RawResult
 from jaxocp.tolerances import BOUND_TOL, DEFECT_TOL
-from jaxocp.trajectory import NodeTrajectory, between_nodes_check, sample_states
+from jaxocp.trajectory import NodeTrajectory, between_nodes_check, between_nodes_many, sample_states
 from jaxocp.transcription import Task, Transcription, host_task
 from jaxocp.transcription.paths import path_check
 
@@ -163,21 +163,37 @@ def judge_many(raws: list[RawResult], batched: bool | None = None, chunk: int = 
     ``chunk`` members a call. The same verdicts as one by one; each verdict's ``verification_s`` includes its
     share of the batched call."""
     raws = list(raws)
+    t0 = time.perf_counter()
+    trajs = [node_trajectory(r) for r in raws]
+    betweens = between_nodes_many(trajs)  # sampled together: a share of the time each
+    shares = [(time.perf_counter() - t0) / max(1, len(raws))] * len(raws)
     if not (batched_by_default(len(raws)) if batched is None else batched):
-        return [judge(r) for r in raws]
-    values = per_member(raws, node_arrays, lambda r: r.transcription.problem.dynamics.members_rhs, chunk)
-    verdicts = [(judge(r, f), share) for r, (f, share) in zip(raws, values, strict=True)]
+        values = [(None, share) for share in shares]
+    else:
+        values = per_member(raws, node_arrays, lambda r: r.transcription.problem.dynamics.members_rhs, chunk)
+        values = [(f, share + s) for (f, share), s in zip(values, shares, strict=True)]
+    verdicts = [(judge(r, f, t, b), share) for r, t, b, (f, share) in zip(raws, trajs, betweens, values, strict=True)]
     return [dataclasses.replace(v, verification_s=v.verification_s + share) for v, share in verdicts]
 
 
-def judge(raw: RawResult, F: np.ndarray | None = None) -> Verdict:
-    """Verify ``raw`` on its own transcription and decide its status (``F``: f at its nodes, if evaluated
+def node_trajectory(raw: RawResult) -> NodeTrajectory:
+    """The node trajectory (t_f, node times, q, qd, u) of a result's point."""
+    tr = raw.transcription
+    tf, X, U = tr.unpack(np.asarray(raw.z, dtype=np.float64), host_task(tr.problem))
+    nq = tr.problem.dynamics.nq
+    return NodeTrajectory(problem=tr.problem, tf=float(tf), t=tr.node_times(raw.z), q=X[:, :nq], qd=X[:, nq:], u=U)
+
+
+def judge(
+    raw: RawResult, F: np.ndarray | None = None, traj: NodeTrajectory | None = None, between: dict | None = None
+) -> Verdict:
+    """Verify ``raw`` on its own transcription and decide its status (``F``: f at its nodes, ``traj`` its
+    :func:`node_trajectory` and ``between`` its :func:`~jaxocp.trajectory.between_nodes_check`, where evaluated
     already, see :func:`judge_many`)."""
     t0 = time.perf_counter()
     tr = raw.transcription
     prob = tr.problem
     task = host_task(prob)
-    tf, X, U = tr.unpack(np.asarray(raw.z, dtype=np.float64), task)
     check = verify(tr, raw.z, task, F)
     if raw.solved and check.meets():
         status = "converged"
@@ -185,9 +201,8 @@ def judge(raw: RawResult, F: np.ndarray | None = None) -> Verdict:
         status = "tolerance_not_met"
     else:
         status = raw.status_word
-    nq = prob.dynamics.nq
-    traj = NodeTrajectory(problem=prob, tf=float(tf), t=tr.node_times(raw.z), q=X[:, :nq], qd=X[:, nq:], u=U)
-    between = between_nodes_check(traj)
+    traj = node_trajectory(raw) if traj is None else traj
+    between = between_nodes_check(traj) if between is None else dict(between)
     legs = leg_report(traj) if prob.via else None
     if legs is not None and status == "converged":
         worst = max(max(g["q_error_rad"], g["qd_error_rad_s"] or 0.0) for g in legs)
