@@ -156,3 +156,41 @@ def test_mjx_rhs_and_derivatives_call_no_lapack(r3m2_mjx):
     hlo = fn.lower(X, U, MU).as_text()
     assert "lapack" not in hlo.lower()
     assert "lapack" not in jax.jit(r3m2_mjx.rhs).lower(X[0], U[0], Params(0.0)).as_text().lower()
+
+
+@pytest.mark.parametrize("preset, fewer, with_derivatives", [("r3m2", 3000, True), ("r3m1", 500, False)])
+def test_graph_without_empty_equations_gives_f_and_its_derivatives_bit_for_bit(preset, fewer, with_derivatives):
+    # the model's cached graph drops the equations that only make empty arrays (MJX's stages for features the
+    # model lacks: R3M2's one fixed tendon runs the spatial-tendon code on zero wraps); f, a Jacobian column and
+    # a vector-Jacobian product are those of the graph traced whole, to the last bit
+    import jaxocp
+    from jaxocp.dynamics.base import without_empty_equations
+
+    from jax.extend.core import jaxpr_as_fun
+
+    dyn = jaxocp.preset(preset).dynamics
+    whole = jax.make_jaxpr(lambda x, u, m: dyn.rhs(x, u, Params(m)))(jnp.zeros(dyn.nx), jnp.zeros(dyn.nu), 0.0)
+    pruned = without_empty_equations(whole)
+    assert len(pruned.jaxpr.eqns) <= len(whole.jaxpr.eqns) - fewer
+    assert without_empty_equations(pruned) is pruned  # nothing left to drop
+
+    def derivatives(graph):
+        def f(x, u):
+            return jaxpr_as_fun(graph)(x, u, 7.0)[0]
+
+        def all_three(x, u, dx, c):
+            if not with_derivatives:  # (R3M1's derivative graphs take a minute to compile here)
+                return (f(x, u),)
+            fx, column = jax.jvp(f, (x, u), (dx, jnp.zeros_like(u)))
+            return fx, column, *jax.vjp(f, x, u)[1](c)
+
+        return jax.jit(all_three)
+
+    rng = np.random.default_rng(1)
+    ways = [derivatives(whole), derivatives(pruned)]
+    for _ in range(2):
+        args = [rng.standard_normal(n) for n in (dyn.nx, dyn.nu, dyn.nx, dyn.nx)]
+        a, b = ([np.asarray(v) for v in way(*args)] for way in ways)
+        assert all(np.abs(v).max() > 0 for v in a)
+        for left, right in zip(a, b, strict=True):
+            np.testing.assert_array_equal(left, right)

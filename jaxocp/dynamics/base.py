@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from jax.extend.core import jaxpr_as_fun
+from jax.extend.core import ClosedJaxpr, Jaxpr, Var, check_jaxpr, jaxpr_as_fun
 
 Array = jax.Array
 TRACE_COUNTS = {"second_order": 0}
@@ -41,6 +41,37 @@ JACOBIANS = ("auto", "forward", "reverse")
 :mod:`jaxocp.dynamics.lanes`: no executable of its own to compile, slower to run), or "auto": reverse for a
 process's first solve of a model whose forward executable is neither compiled nor stored, forward from then on
 (with the "differences" Hessian only; the exact Hessian takes forward Jacobians)."""
+
+
+def without_empty_equations(graph: ClosedJaxpr) -> ClosedJaxpr:
+    """``graph`` without the equations whose outputs are all empty arrays, nor those that only feed them (an
+    empty array is replaced by a constant of its shape). MJX's general stages emit many for features a model
+    does not have: 2,675 of R3M2's 6,333 (its one fixed tendon runs the spatial-tendon code on zero wraps),
+    172 of R3M1's 4,729. Every other equation runs as before on the same inputs, so f is the same to the last
+    bit; its derivatives' traces and graphs are smaller. The graph as it was where the rebuilt one is not valid."""
+    jaxpr = graph.jaxpr
+
+    def empty(v) -> bool:
+        return isinstance(v, Var) and int(np.prod(v.aval.shape)) == 0
+
+    live = {v for v in jaxpr.outvars if isinstance(v, Var) and not empty(v)}
+    kept = []
+    for eqn in reversed(jaxpr.eqns):
+        if eqn.effects or any(v in live for v in eqn.outvars):
+            kept.append(eqn)
+            live.update(v for v in eqn.invars if isinstance(v, Var) and not empty(v))
+    kept.reverse()
+    if len(kept) == len(jaxpr.eqns):
+        return graph
+    made = {v for eqn in kept for v in eqn.outvars} | set(jaxpr.invars) | set(jaxpr.constvars)
+    needed = [*(v for eqn in kept for v in eqn.invars), *jaxpr.outvars]
+    zeros = list(dict.fromkeys(v for v in needed if empty(v) and v not in made))
+    try:
+        pruned = Jaxpr([*jaxpr.constvars, *zeros], jaxpr.invars, jaxpr.outvars, kept, jaxpr.effects, jaxpr.debug_info)
+        check_jaxpr(pruned)
+    except Exception:  # noqa: BLE001  (another jax's Jaxpr: keep the graph whole)
+        return graph
+    return ClosedJaxpr(pruned, [*graph.consts, *(np.zeros(v.aval.shape, v.aval.dtype) for v in zeros)])
 
 
 def check_hessian(method: str, field: str = "hessian") -> None:
@@ -150,7 +181,8 @@ class Dynamics:
                 x0, u0 = jnp.zeros(self.nx), jnp.zeros(self.nu)
                 rhs = lambda x, u, load: self.rhs(x, u, Params(load))  # noqa: E731
                 # kept beside the jitted node functions: one graph per model and process
-                graph = self._jitted["rhs_graph"] = jax.make_jaxpr(rhs)(x0, u0, jnp.float64(0.0))
+                graph = jax.make_jaxpr(rhs)(x0, u0, jnp.float64(0.0))
+                graph = self._jitted["rhs_graph"] = without_empty_equations(graph)
         return jaxpr_as_fun(graph)(x, u, jnp.asarray(params.load_kg, jnp.float64))[0]
 
     def _cached_jit(self, key: str | tuple, make: Callable) -> Callable:
