@@ -12,7 +12,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from jaxocp._cache.traces import CachedFunction
 from jaxocp.dynamics import lanes as lanes_of
@@ -24,7 +24,10 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from jax.extend.core import ClosedJaxpr, Jaxpr, Var, check_jaxpr, jaxpr_as_fun
+from jax.extend.core import jaxpr_as_fun
+
+if TYPE_CHECKING:
+    from jax.extend.core import ClosedJaxpr
 
 Array = jax.Array
 TRACE_COUNTS = {"second_order": 0}
@@ -48,7 +51,12 @@ def without_empty_equations(graph: ClosedJaxpr) -> ClosedJaxpr:
     empty array is replaced by a constant of its shape). MJX's general stages emit many for features a model
     does not have: 2,675 of R3M2's 6,333 (its one fixed tendon runs the spatial-tendon code on zero wraps),
     172 of R3M1's 4,729. Every other equation runs as before on the same inputs, so f is the same to the last
-    bit; its derivatives' traces and graphs are smaller. The graph as it was where the rebuilt one is not valid."""
+    bit; its derivatives' traces and graphs are smaller. The graph as it was where the rebuilt one is not valid
+    (or this jax has no such public graph types)."""
+    try:
+        from jax.extend.core import ClosedJaxpr, Jaxpr, Var, check_jaxpr
+    except ImportError:
+        return graph
     jaxpr = graph.jaxpr
 
     def empty(v) -> bool:
