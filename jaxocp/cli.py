@@ -83,7 +83,9 @@ def _problem(args: argparse.Namespace, **task):
     if args.mjcf is not None:
         for key in ("q0", "qf"):
             if task.get(key) is None:
-                raise JaxocpInputError(f"--{key} is required with --mjcf: {'{'}comma-separated rad{'}'} or key:NAME")
+                raise JaxocpInputError(
+                    f"--{key} is required with --mjcf or --urdf: {'{'}comma-separated rad{'}'} or key:NAME"
+                )
         extra = {} if args.effort_weight is None else {"effort_weight": args.effort_weight}
         return jaxocp.TimeOptimalProblem.from_mjcf(
             args.mjcf,

@@ -7,6 +7,7 @@ below what the speed limits allow, and a start or goal at rest that the actuator
 
 from __future__ import annotations
 
+from jaxocp.mesh import in_batches
 from jaxocp.problem import TF_BOUNDS
 
 import jax.numpy as jnp
@@ -40,17 +41,8 @@ def holding_controls(problem) -> np.ndarray:
     h = HOLD_STEP * np.maximum(1.0, half)
     U = np.concatenate([np.zeros((1, nu)), np.diag(h), -np.diag(h)])  # u = 0, then +h_j e_j, then -h_j e_j
     X = np.repeat(np.stack([problem.x0, problem.xf]), len(U), axis=0)
-    U = np.tile(U, (2, 1))
-    pad = -len(X) % n
-    X, U = (np.concatenate([a, np.repeat(a[:1], pad, axis=0)]) for a in (X, U))
-    load = jnp.float64(problem.load_kg)
-    F = np.concatenate(
-        [
-            np.asarray(dyn.node_rhs(jnp.asarray(X[i : i + n]), jnp.asarray(U[i : i + n]), load))
-            for i in range(0, len(X), n)
-        ]
-    )
-    F = F[: 2 * (2 * nu + 1), nq:].reshape(2, 2 * nu + 1, -1)  # (state, evaluation, nq): the accelerations
+    F = np.asarray(in_batches(dyn.node_rhs, (X, np.tile(U, (2, 1))), jnp.float64(problem.load_kg), n))
+    F = F[:, nq:].reshape(2, 2 * nu + 1, -1)  # (state, evaluation, nq): the accelerations
     B = (F[:, 1 : 1 + nu] - F[:, 1 + nu :]) / (2.0 * h)[None, :, None]  # (state, nu, nq): d qdd / du_j
     return np.stack([np.linalg.lstsq(B[k].T, -F[k, 0], rcond=None)[0] for k in range(2)])
 
