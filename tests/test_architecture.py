@@ -100,7 +100,8 @@ BACKENDS = ["jaxocp.solvers.ipopt", "jaxocp.solvers.ipm", "jaxocp.solvers.ipm_ba
 TRANSCRIPTION_LOW = ["jaxocp.transcription.layout", "jaxocp.transcription.sparsity", "jaxocp.transcription.paths"]
 RULES = [
     # (modules, what they must not import): the layers below never reach up
-    (["jaxocp._cache." + m for m in ("folders", "keys", "stats", "traces", "executables", "solves", "arrays")],
+    (["jaxocp._cache." + m for m in ("folders", "keys", "stats", "loaded", "traces", "executables", "solves",
+                                     "arrays")],
      [m for m in MODULES if not m.startswith("jaxocp._cache") and m != "jaxocp.errors"]),
     (BACKENDS, ["jaxocp.verify", "jaxocp.solution", "jaxocp.simulate", "jaxocp.pipeline", "jaxocp.solvers.phases"]),
     (["jaxocp.verify", "jaxocp.simulate", "jaxocp.trajectory", "jaxocp.problem"]

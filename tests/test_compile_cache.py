@@ -143,11 +143,11 @@ def test_traced_event_is_set_before_xla_compiles_and_on_every_path(tmp_path, mon
     import threading
 
     from jaxocp._cache import executables as executable_store
-    from jaxocp._cache import solves
+    from jaxocp._cache import folders, solves
 
     import jax.numpy as jnp
 
-    monkeypatch.setenv("JAXOCP_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(folders, "XLA_DIR", str(tmp_path / "xla"))  # an empty store (the folder is read at import)
     seen = []
     real = executable_store.compile_and_save
 
@@ -187,3 +187,76 @@ def test_code_key_ignores_comments_and_docstrings_but_not_code():
     assert source_hash(base) == source_hash(same)
     assert source_hash(base) != source_hash(other)
     assert source_hash('X = "a"\n') != source_hash('X = "b"\n')  # a string that is not a docstring counts
+
+
+def test_make_room_releases_the_least_recently_used_until_below_the_low_water(monkeypatch):
+    """With more mappings than HIGH_WATER of the limit, executables go oldest use first, down to LOW_WATER; one
+    used since it was kept stays. What no table holds goes with jax's own caches when that is not enough."""
+    import weakref
+
+    from jaxocp._cache import loaded
+
+    import jax
+
+    monkeypatch.setattr(loaded, "_TABLES", weakref.WeakSet())
+    a, b = loaded.ExecutableTable(), loaded.ExecutableTable()
+    extra = {"maps": 0}  # mappings no table holds
+    monkeypatch.setattr(loaded, "map_count", lambda: 10 * (len(a) + len(b)) + extra["maps"])
+    monkeypatch.setattr(loaded, "map_limit", lambda: 100)  # high water 50, low water 30
+    cleared = []
+    monkeypatch.setattr(jax, "clear_caches", lambda: cleared.append(True))
+    for i in range(8):
+        (a if i % 2 else b).put(i, f"executable {i}")
+    assert loaded.make_room() == 5
+    kept = {k for t in (a, b) for k in t._items}
+    assert kept == {5, 6, 7} and not cleared  # 80 -> 30: the five oldest went
+    for i in range(5):
+        a.put(10 + i, "new")
+    assert b.get(6) == "executable 6"  # used again: now the newest
+    released = loaded.make_room()  # 80 mappings: down to 30
+    assert released == 5 and {k for t in (a, b) for k in t._items} == {6, 13, 14}
+    extra["maps"] = 60
+    assert loaded.make_room() == 3 and len(a) + len(b) == 0 and cleared == [True]
+    assert loaded.make_room() == 0 and cleared == [True, True]
+
+
+_RELEASE = """
+import json
+import numpy as np
+import jaxocp
+from jaxocp._cache import loaded
+from jaxocp._cache.stats import STATS
+dyn = jaxocp.preset("r3m2", dynamics="ref").dynamics
+f = lambda n: np.asarray(dyn.node_rhs(np.full((n, 6), 0.1), np.full((n, 3), 0.5), 0.0))
+f(3)
+base, limit = loaded.map_count(), loaded.map_limit()
+first = f(4)
+one = loaded.map_count() - base  # the mappings of one small executable
+loaded.HIGH_WATER, loaded.LOW_WATER = (base + 4 * one) / limit, (base + 2 * one) / limit
+counts = []
+for n in range(5, 17):
+    f(n)
+    counts.append(loaded.map_count())
+table = dyn._jitted["node_rhs"]._calls
+shapes = sorted(sig[1][0][0] for sig in table._items)
+loads = STATS["stored_loaded"]
+again = f(4)
+print(json.dumps({"base": base, "one": one, "counts": counts, "released": STATS["executables_released"],
+                  "kept": shapes, "reloaded": STATS["stored_loaded"] - loads, "same": bool((again == first).all()),
+                  "peak": STATS["map_count_peak"]}))
+"""
+
+
+def test_a_long_process_releases_executables_before_it_runs_out_of_mappings(tmp_path):
+    """Twelve node counts' f in one process, with the release thresholds set a few executables above what the
+    process held: the mapping count stays near the high water instead of growing with every executable (on
+    Linux each compiled kernel is mappings of its own, and past vm.max_map_count a process segfaults), the last
+    used stay, and one released is loaded again from the store, bit for bit."""
+    if not os.path.exists("/proc/self/maps"):
+        pytest.skip("no /proc: the mapping count is Linux's")
+    got = _fresh_process(str(tmp_path / "c"), code=_RELEASE)
+    one, high = got["one"], got["base"] + 4 * got["one"]
+    assert one > 0 and got["released"] >= 6
+    assert max(got["counts"]) <= high + 3 * one, got  # without the release: base + 13 executables
+    assert 16 in got["kept"] and 5 not in got["kept"] and len(got["kept"]) < 6
+    assert got["reloaded"] == 1 and got["same"] and got["peak"] > high

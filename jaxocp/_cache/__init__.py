@@ -6,6 +6,8 @@
 * :mod:`~jaxocp._cache.traces`: jitted functions whose traces are stored (``jax.export``);
 * :mod:`~jaxocp._cache.executables`: their compiled executables, and the CLI's prefetch of them;
 * :mod:`~jaxocp._cache.solves`: compiled solver executables of this process;
+* :mod:`~jaxocp._cache.loaded`: the executables a process keeps, released least recently used first before it
+  runs out of memory mappings;
 * :mod:`~jaxocp._cache.arrays`: small arrays computed once per model (the probed sparsity patterns);
 * :mod:`~jaxocp._cache.stats`: one record of the seconds and counts of all of these.
 

@@ -135,9 +135,9 @@ def _on_event(event: str, **_) -> None:
 
 def _read_only_xla_cache(stored_here: bool):
     """While an executable that this store keeps is compiled (``stored_here``), XLA's persistent cache is read but
-    not written for it: one serialisation of the executable instead of two (XLA's write, a second
-    ``executable.serialize()`` of the same executable, crashed a long-lived test process now and then on XLA:CPU).
-    A thread-local setting of jax's own configuration; without it (another jax) the cache is written as before."""
+    not written for it: one serialisation of the executable and one copy on disk instead of two (XLA's write is a
+    second ``executable.serialize()`` of the same executable). A thread-local setting of jax's own configuration;
+    without it (another jax) the cache is written as before."""
     if stored_here:
         try:
             from jax._src import config as jax_config

@@ -8,11 +8,12 @@ import time
 from collections.abc import Callable
 
 from jaxocp._cache.keys import is_content
+from jaxocp._cache.loaded import ExecutableTable, make_room
 from jaxocp._cache.traces import CachedFunction
 
 import jax
 
-_EXECUTABLES: dict = {}
+_EXECUTABLES = ExecutableTable()
 
 
 def executable(
@@ -23,14 +24,16 @@ def executable(
     may still be under way), or the executable is at hand."""
     shapes = tuple((a.shape, str(a.dtype)) for a in jax.tree.leaves(args))
     full = (key, shapes)
-    if full in _EXECUTABLES:
+    exe = _EXECUTABLES.get(full)
+    if exe is not None:
         if traced is not None:
             traced.set()
-        return _EXECUTABLES[full], 0.0
+        return exe, 0.0
     t0 = time.perf_counter()
+    make_room()
     fn = CachedFunction(repr(key) if is_content(key) else None, make)
     exe = fn.compile(*args, traced=traced)
-    _EXECUTABLES[full] = exe
+    _EXECUTABLES.put(full, exe)
     return exe, time.perf_counter() - t0
 
 

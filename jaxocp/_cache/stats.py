@@ -13,12 +13,16 @@ STATS = {
     "prefetched": 0,
     "prefetch_used": 0,
     "prefetch_wait_s": 0.0,
+    "executables_released": 0,
+    "map_count_peak": 0,
 }
 """Seconds spent exporting traces (trace + lower), loading stored traces and compiling (first call of each
 executable, XLA's persistent-cache lookup included; summed over executables, so loads side by side count each);
 counts of traces exported and loaded, of calls traced under a transformation (not stored: ``jax.export`` has no
 batching rule), of stored executables loaded (prefetched ones included), of loads a prefetch queued and of those a
-function used, and the seconds spent waiting for a prefetch to finish."""
+function used, the seconds spent waiting for a prefetch to finish, and the executables released before the process ran
+out of memory mappings, with the highest mapping count seen before a compile or load
+(:mod:`jaxocp._cache.loaded`)."""
 
 STARTUP = {
     "traced_s": "trace_s",
@@ -27,6 +31,7 @@ STARTUP = {
     "executables_loaded": "stored_loaded",
     "prefetched_used": "prefetch_used",
     "prefetch_wait_s": "prefetch_wait_s",
+    "executables_released": "executables_released",
 }
 """The start-up entries of ``Solution.timings`` and the counters they are differences of."""
 

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from jaxocp._cache import executables
 from jaxocp._cache.folders import store_dir, write_atomic
 from jaxocp._cache.keys import digest
+from jaxocp._cache.loaded import ExecutableTable, make_room
 from jaxocp._cache.stats import STATS
 
 import jax
@@ -67,7 +68,7 @@ class CachedFunction:
     def __init__(self, key: str | None, make: Callable[[], Callable]):
         self.key, self.make = key, make
         self._jit: Callable | None = None
-        self._calls: dict[tuple, Callable] = {}
+        self._calls = ExecutableTable()  # signature -> executable
         self._lock = threading.Lock()  # one compile per signature, also with a background warm-up under way
 
     def _plain(self) -> Callable:
@@ -113,7 +114,9 @@ class CachedFunction:
         with self._lock:
             call = self._calls.get(sig)
             if call is None:
-                call = self._calls[sig] = self._compiled(args, sig, traced)
+                make_room()
+                call = self._compiled(args, sig, traced)
+                self._calls.put(sig, call)
         return call
 
     def compile(self, *args, traced: threading.Event | None = None) -> Callable:

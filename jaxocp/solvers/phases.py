@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from jaxocp._cache.stats import STARTUP
 from jaxocp.problem import TimeOptimalProblem
 from jaxocp.solvers.ipopt import run_ipopt
 from jaxocp.transcription import build
@@ -34,8 +35,7 @@ nodes: 300 iterations, KKT error stuck at 1.3e-5, also with the lower t_f bound 
 within 1e-4 it converges in 61 iterations. IPOPT converges at 1e-6 (26 iterations)."""
 ACCEPTABLE_DEFECT = 1e-5
 """Largest raw defect of an "acceptable" phase 1 that phase 2 may start from (phase 2 restores feasibility)."""
-STARTUP_KEYS = ("build_s", "traced_s", "export_loaded_s", "compiled_s", "executables_loaded", "prefetched_used",
-                "prefetch_wait_s")  # fmt: skip
+STARTUP_KEYS = ("build_s", *STARTUP)
 """``Solution.timings`` entries of start-up work: a two-phase solve reports their sums over both phases."""
 
 
