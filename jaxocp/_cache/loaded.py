@@ -82,10 +82,6 @@ class ExecutableTable:
         with _LOCK:
             self._items[key] = [exe, next(_CLOCK)]
 
-    def clear(self) -> None:
-        with _LOCK:
-            self._items.clear()
-
     def _release(self, key: Hashable, stamp: int) -> bool:
         """Drop ``key`` unless it was used since ``stamp``."""
         item = self._items.get(key)
@@ -116,7 +112,8 @@ def make_room() -> int:
     with _LOCK:
         entries = _by_last_use()
         while entries and count > LOW_WATER * limit:
-            batch, entries = entries[: max(1, len(entries) // 4)], entries[max(1, len(entries) // 4) :]
+            cut = max(1, len(entries) // 4)
+            batch, entries = entries[:cut], entries[cut:]
             released += sum(table._release(key, stamp) for stamp, table, key in batch)
             gc.collect()
             count = map_count() or 0
@@ -125,11 +122,3 @@ def make_room() -> int:
             gc.collect()
     STATS["executables_released"] += released
     return released
-
-
-def clear() -> None:
-    """Release every executable jaxocp keeps in this process (each reloads from the store when used again)."""
-    with _LOCK:
-        for table in list(_TABLES):
-            table.clear()
-    gc.collect()
