@@ -240,13 +240,9 @@ def _between_group(group: list, per_interval: int) -> list[dict]:
 def _member_intervals(T: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_intervals` of each member (node times T (M, n), times t (M, S)): the interval's first node as a
     row of the members' nodes stacked (member * n + k), its length h (s) and s = (t - t_k) / h."""
-    n = T.shape[1]
-    k = np.clip(np.sum(T[:, None, :] <= t[:, :, None], axis=2) - 1, 0, n - 2)  # searchsorted(T, t, "right") - 1
-    rows = k + n * np.arange(T.shape[0])[:, None]
-    flat = T.ravel()
-    tk = flat[rows]
-    h = flat[rows + 1] - tk
-    return rows, h, (t - tk) / h
+    parts = [_intervals(Tj, tj) for Tj, tj in zip(T, t, strict=True)]
+    k, h, s = (np.stack([part[i] for part in parts]) for i in range(3))
+    return k + T.shape[1] * np.arange(T.shape[0])[:, None], h, s
 
 
 def _violations(prob, values: dict) -> list[dict[str, float]]:
