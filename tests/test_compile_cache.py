@@ -136,6 +136,28 @@ def test_store_never_keeps_an_executable_xla_served_from_its_cache(tmp_path, mon
     assert executable_store.load(digest) is None and not stored.is_file()
 
 
+def test_accelerator_compiles_take_llvm_level_1_unless_xla_flags_name_it(tmp_path, monkeypatch):
+    """XLA:CPU keeps its defaults; an accelerator's compile gets LLVM's level 1 (the measured faster run), and a
+    user's ``XLA_FLAGS`` that names the option wins. jax takes the option (here on the CPU, as a stand-in
+    accelerator) and the executable computes the same numbers."""
+    from jaxocp._cache import executables as executable_store
+
+    import jax
+    import jax.numpy as jnp
+
+    assert executable_store.compiler_options("cpu") is None
+    assert executable_store.compiler_options("gpu") == {"xla_backend_optimization_level": 1}
+    monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=2")
+    assert executable_store.compiler_options("gpu") is None
+    monkeypatch.delenv("XLA_FLAGS")
+    monkeypatch.setattr(executable_store, "_path", lambda digest: None)
+    monkeypatch.setattr(executable_store.jax, "default_backend", lambda: "gpu")
+    x = jnp.linspace(0.0, 1.0, 7)
+    fn = jax.jit(lambda v: jnp.cos(v) ** 2 - v)
+    level1 = executable_store.compile_and_save(f"opt{os.getpid()}{tmp_path.name}"[:32], fn, (x,))
+    np.testing.assert_allclose(level1(x), jnp.cos(x) ** 2 - x, rtol=1e-15)
+
+
 def test_traced_event_is_set_before_xla_compiles_and_on_every_path(tmp_path, monkeypatch):
     """``executable(..., traced=event)`` sets the event once the trace exists and before XLA's compile runs (the
     continuous batch traces its tail batch's step meanwhile), on a hit in this process, and when the trace

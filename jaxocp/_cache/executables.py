@@ -35,6 +35,12 @@ from jaxocp._cache.stats import STATS
 import jax  # imported and configured by jaxocp._setup before this module
 from jax.experimental.serialize_executable import deserialize_and_load, serialize
 
+ACCELERATOR_OPTIONS = {"xla_backend_optimization_level": 1}
+"""XLA options for what jaxocp compiles for an accelerator: LLVM's optimisation level 1 instead of 3. On one H100
+(R3M1, 4096 random tasks in 1024 continuous slots, two fresh-cache runs each) a full round took 0.960 s against
+1.003 s, the compile 59.5 / 62.1 s against 62.3 / 62.9 s (level 0: 1.064 s a round). XLA:CPU keeps its default
+(level 1 ran the CPU's node functions up to 2.7x slower). An ``XLA_FLAGS`` that names the option wins."""
+
 _PREFETCH: dict[str, Future] = {}
 _USED: list[str] = []
 _LOCK = threading.Lock()
@@ -164,10 +170,19 @@ def compile_and_save(digest: str, fn, args):
     named.__name__ = named.__qualname__ = f"jaxocp_{digest[:16]}"
     _THREAD.cache_hit = False
     with _read_only_xla_cache(_path(digest) is not None):
-        compiled = jax.jit(named).lower(*args).compile()
+        compiled = jax.jit(named).lower(*args).compile(compiler_options=compiler_options(jax.default_backend()))
     if not _THREAD.cache_hit:
         _save(digest, compiled)
     return compiled
+
+
+def compiler_options(platform: str) -> dict | None:
+    """The XLA options jaxocp compiles with on ``platform`` (None: XLA's defaults): :data:`ACCELERATOR_OPTIONS`
+    on an accelerator, less those the user's ``XLA_FLAGS`` set."""
+    if platform == "cpu":
+        return None
+    flags = os.environ.get("XLA_FLAGS", "")
+    return {k: v for k, v in ACCELERATOR_OPTIONS.items() if f"--{k}=" not in flags} or None
 
 
 def _save(digest: str, compiled) -> None:
