@@ -151,8 +151,9 @@ def test_accelerator_compiles_take_llvm_level_1_unless_xla_flags_name_it(tmp_pat
     assert executable_store.compiler_options("gpu") is None
     monkeypatch.delenv("XLA_FLAGS")
     monkeypatch.setattr(executable_store, "_path", lambda digest: None)
-    monkeypatch.setattr(executable_store.jax, "default_backend", lambda: "gpu")
     x = jnp.linspace(0.0, 1.0, 7)
+    assert executable_store._platform((x, 2.0)) == "cpu"  # where the arguments live decides
+    monkeypatch.setattr(executable_store, "_platform", lambda args: "gpu")
     fn = jax.jit(lambda v: jnp.cos(v) ** 2 - v)
     level1 = executable_store.compile_and_save(f"opt{os.getpid()}{tmp_path.name}"[:32], fn, (x,))
     np.testing.assert_allclose(level1(x), jnp.cos(x) ** 2 - x, rtol=1e-15)

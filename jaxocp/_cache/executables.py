@@ -170,10 +170,18 @@ def compile_and_save(digest: str, fn, args):
     named.__name__ = named.__qualname__ = f"jaxocp_{digest[:16]}"
     _THREAD.cache_hit = False
     with _read_only_xla_cache(_path(digest) is not None):
-        compiled = jax.jit(named).lower(*args).compile(compiler_options=compiler_options(jax.default_backend()))
+        compiled = jax.jit(named).lower(*args).compile(compiler_options=compiler_options(_platform(args)))
     if not _THREAD.cache_hit:
         _save(digest, compiled)
     return compiled
+
+
+def _platform(args) -> str:
+    """The platform the arguments live on (their first array's device), else the default backend's."""
+    for x in jax.tree.leaves(args):
+        if isinstance(x, jax.Array) and not isinstance(x, jax.core.Tracer):
+            return next(iter(x.devices())).platform
+    return jax.default_backend()
 
 
 def compiler_options(platform: str) -> dict | None:
