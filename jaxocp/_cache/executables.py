@@ -179,7 +179,7 @@ def compile_and_save(digest: str, fn, args):
 def _platform(args) -> str:
     """The platform the arguments live on (their first array's device), else the default backend's."""
     for x in jax.tree.leaves(args):
-        if isinstance(x, jax.Array) and not isinstance(x, jax.core.Tracer):
+        if isinstance(x, jax.Array):  # concrete here: a traced call never compiles through the store
             return next(iter(x.devices())).platform
     return jax.default_backend()
 

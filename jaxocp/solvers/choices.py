@@ -74,8 +74,8 @@ class Solver(abc.ABC):
             raise JaxocpInputError(
                 f"IPMOptions.refine_steps must be an integer in [0, 20], got {self.options.refine_steps!r}"
             )
-        tol = self.options.refine_tol if ipm else 0.0
-        if not (isinstance(tol, (int, float)) and not isinstance(tol, bool) and 0 <= tol < 1):
+        tol = self.options.refine_tol if ipm else None
+        if ipm and not (isinstance(tol, (int, float)) and not isinstance(tol, bool) and 0 <= tol < 1):
             raise JaxocpInputError(
                 f"IPMOptions.refine_tol must be a residual ratio in [0, 1) (0: always refine_steps steps), "
                 f"got {self.options.refine_tol!r}"
