@@ -6,9 +6,9 @@ Unlike ``bench_ipm_batch.py`` (the batched ipm call alone) this times what a use
 the host's judging of every member (verification at the nodes and between them), the IPOPT rescue of members that
 stalled, the effort phase where it runs, and the assembly of each Solution. Each ``--effort-phase`` entry is one
 run in this process; the first also compiles (or loads the executables from the cache). Per run: wall seconds,
-the progress lines with their times (the first and last three, and every one that is not a round's: the compile,
-the judging and the IPOPT rescue of each batch), status and solver counts, converged solves a
-minute, iterations, the largest defect and the first unconverged tasks.
+the progress lines with their times (the compile, each round, the judging and the IPOPT rescue of each batch),
+status and solver counts, converged solves a minute, iterations, the largest defect, the first unconverged tasks
+and the effort phase's outcome (which phase each solution is, phase 2's statuses and iteration quantiles).
 """
 
 from __future__ import annotations
@@ -25,6 +25,8 @@ from jaxocp.sweep import random_tasks
 import numpy as np
 from bench_common import device_header  # the script's folder is on sys.path
 
+ROUND_KEYS = ("rounds", "tail_rounds", "round_s", "round_live", "round_max_factorizations", "round_max_trials")
+
 
 def one_run(problems, effort_phase: str) -> dict:
     """One ``solve_batch`` of ``problems``: wall s, progress timeline, status/solver counts, converged a minute."""
@@ -38,6 +40,8 @@ def one_run(problems, effort_phase: str) -> dict:
     wall = time.perf_counter() - t0
     converged = sum(s.converged for s in sols)
     iters = np.array([s.iterations for s in sols])
+    phase2 = [s.effort_phase for s in sols if s.effort_phase and "status_phase2" in s.effort_phase]
+    it2 = np.array([e["iterations_phase2"] for e in phase2]) if phase2 else np.zeros(1)
     return {
         "effort_phase": effort_phase,
         "wall_s": wall,
@@ -53,7 +57,23 @@ def one_run(problems, effort_phase: str) -> dict:
         "max_defect": float(max(s.max_defect for s in sols)),
         "tf_sum_s": float(sum(s.tf for s in sols)),
         "unconverged": [i for i, s in enumerate(sols) if not s.converged][:32],
-        "progress": [x for i, x in enumerate(lines) if i < 3 or i >= len(lines) - 3 or not x[1].startswith("round")],
+        # the effort phase: which phase each solution is, phase 2's statuses and iterations
+        "used": dict(Counter(s.effort_phase["used"] for s in sols if s.effort_phase)),
+        "status_phase2": dict(Counter(e["status_phase2"] for e in phase2)),
+        "iterations_phase2_quantiles": dict(
+            zip(("50", "90", "99", "max"), np.percentile(it2, [50, 90, 99, 100]).tolist(), strict=True)
+        ),
+        # each batch's rounds (wall s, tasks running, the most Cholesky attempts and trials of a slot): phase 1's
+        # from a solution that is phase 1's, phase 2's from one that is phase 2's
+        "rounds": {
+            key: {k: s.timings.get(k) for k in ROUND_KEYS}
+            for key, s in (
+                ("phase1", next((s for s in sols if not s.effort_phase or s.effort_phase["used"] != "phase 2"), None)),
+                ("phase2", next((s for s in sols if s.effort_phase and s.effort_phase["used"] == "phase 2"), None)),
+            )
+            if s is not None
+        },
+        "progress": lines,
         "progress_lines": len(lines),
     }
 

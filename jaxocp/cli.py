@@ -1028,7 +1028,7 @@ def _add_sweep_parser(sub, presets: dict, solvers: dict) -> None:
         default="auto",
         choices=("auto", "vmap", "map", "continuous"),
         help="vmap, lax.map per device, or continuous batching (--slots tasks in flight); auto: lax.map on a CPU, "
-        "on one GPU continuous for more than 1024 tasks, else vmap",
+        "continuous on one GPU, vmap over several",
     )
     w.add_argument(
         "--slots",

@@ -19,7 +19,7 @@ from jaxocp.errors import JaxocpInputError
 from jaxocp.lgl import interpolate
 from jaxocp.problem import TF_BOUNDS, TimeOptimalProblem
 from jaxocp.solution import Solution, assemble, assemble_many
-from jaxocp.solvers import phases
+from jaxocp.solvers import batching, phases
 from jaxocp.solvers.choices import IPM, SOLVERS, Solver, as_solver
 from jaxocp.solvers.ipm_batch import run_ipm_members
 from jaxocp.solvers.phases import EFFORT_PHASES, judged, judged_many
@@ -323,7 +323,10 @@ def solve_batch(
                 pinned = share_pairs(pinned)
             z0 = np.stack([firsts[i].z for i in go])
             lam0 = np.stack([firsts[i].multipliers for i in go])
-            seconds = rescued(run_ipm_members(pinned, z0=z0, lam0=lam0, **members))
+            # a continuous batch of fewer members runs on phase 1's slots: its executables, no second compile
+            first_slots = min(len(problems), slots or batching.default_slots(batching.resolve_devices(devices)))
+            second = members | {"slots": first_slots, "pad_slots": True}
+            seconds = rescued(run_ipm_members(pinned, z0=z0, lam0=lam0, **second))
             for i, second in zip(go, seconds, strict=True):
                 reports[i] = phases.phase2_report(reports[i], second)
                 out[i] = second if second.converged else firsts[i]

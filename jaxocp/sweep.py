@@ -83,8 +83,8 @@ def sweep(
     Args:
       devices: None (the default device), "all" (every local device), a count, or a list of devices: the
         batch is sharded over them with ``jax.shard_map``.
-      batch_mode: "auto" (lax.map on CPUs; on one accelerator continuous batching for more than 1024 tasks,
-        else vmap), "vmap", "map" or "continuous" (see :mod:`jaxocp.solvers.batching`).
+      batch_mode: "auto" (lax.map on CPUs, continuous batching on one accelerator, vmap sharded over
+        several), "vmap", "map" or "continuous" (see :mod:`jaxocp.solvers.batching`).
       effort_phase: "auto" (on for six or more joints), "on" or "off": see :func:`jaxocp.solve`.
     """
     problems = sweep_problems(problem, loads=loads, q0=q0, qf=qf)

@@ -143,3 +143,43 @@ def test_the_tail_batch_runs_without_the_per_call_budgets(queue):
     full, small = info["round_max_trials"][:-tail], info["round_max_trials"][-tail:]
     # a trial and its second-order correction per call at most in the full batch; a whole search in the tail
     assert max(full) <= 2 * ROUND_ITERS < max(small)
+
+
+def test_a_smaller_batch_on_padded_slots_reuses_the_executables_and_keeps_each_tasks_solve(queue):
+    # a second phase of fewer members runs on the first batch's slots (the extra ones idle): no new executable
+    from jaxocp._cache.solves import _EXECUTABLES
+    from jaxocp.solvers.ipm_batch import run_ipm_batch
+    from jaxocp.transcription import build, tasks_of
+
+    import jax.numpy as jnp
+
+    tr = build(queue[0])
+
+    def batch(members, **kw):
+        tasks = tasks_of(members)
+        z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in members]))
+        return run_ipm_batch(tr, tasks, z0, batch_mode="continuous", **kw)
+
+    batch(queue, slots=8)  # 7 tasks on 7 slots
+    before = len(_EXECUTABLES)
+    few = [queue[4], queue[2], queue[0]]
+    res, _, _, info = batch(few, slots=7, pad_slots=True)
+    assert len(_EXECUTABLES) == before and info["slots"] == 7
+    solo = jaxocp.solve_batch(few, batch_mode="map", effort_phase="off")
+    assert [int(c) for c in res.code] == [{"converged": 0, "infeasible": 5}[s.status] for s in solo]
+    assert [int(i) for i in res.iterations] == [s.iterations for s in solo]
+    np.testing.assert_allclose(np.asarray(res.z[:, 0]) * tr.tf_scale, [s.tf for s in solo], rtol=1e-12, atol=0)
+    _, _, _, unpadded = batch(few, slots=7)  # without padding the batch is as large as its tasks: a compile
+    assert unpadded["slots"] == 3 and len(_EXECUTABLES) > before
+
+
+def test_the_effort_phase_of_a_continuous_batch_reuses_the_first_phases_executables(queue):
+    # the infeasible member skips phase 2, so phase 2 has fewer members than phase 1's 7 slots
+    from jaxocp._cache.solves import _EXECUTABLES
+
+    jaxocp.solve_batch(queue, batch_mode="continuous", slots=8, effort_phase="off")
+    before = len(_EXECUTABLES)
+    sols = jaxocp.solve_batch(queue, batch_mode="continuous", slots=8, effort_phase="on")
+    ran = [s for s in sols if "status_phase2" in s.effort_phase]
+    assert len(ran) == len(queue) - 1 and all(s.effort_phase["status_phase2"] == "converged" for s in ran)
+    assert len(_EXECUTABLES) == before

@@ -84,21 +84,20 @@ def test_bad_batch_mode():
         jaxocp.sweep(p, loads=[0.0], batch_mode="pmap")
 
 
-def test_auto_mode_is_map_on_cpu_and_vmap_elsewhere():
+def test_auto_mode_is_map_on_cpu_and_continuous_on_one_accelerator():
     cpu = jax.local_devices()[0]
-    assert batching.resolve_mode("auto", [cpu]) == ("map" if cpu.platform == "cpu" else "vmap")
+    assert batching.resolve_mode("auto", [cpu]) == ("map" if cpu.platform == "cpu" else "continuous")
     assert batching.resolve_mode("vmap", [cpu]) == "vmap"
 
 
-def test_auto_mode_queues_large_batches_on_one_accelerator():
+def test_auto_mode_queues_batches_on_one_accelerator():
     class Accelerator:  # what resolve_mode and default_slots read of a device
         platform = "gpu"
 
     gpu, cpu = Accelerator(), jax.devices("cpu")[0]
-    slots = batching.CONTINUOUS_SLOTS
-    assert batching.resolve_mode("auto", [gpu], slots) == "vmap"
-    assert batching.resolve_mode("auto", [gpu], slots + 1) == "continuous"
-    assert batching.resolve_mode("auto", [gpu, gpu], 8 * slots) == "vmap"  # continuous runs on one device
-    assert batching.resolve_mode("auto", [cpu], 8 * slots) == "map"
-    assert batching.resolve_mode("vmap", [gpu], 8 * slots) == "vmap"  # a mode given is kept
+    assert batching.resolve_mode("auto", [gpu]) == "continuous"
+    assert batching.resolve_mode("auto", [gpu, gpu]) == "vmap"  # continuous runs on one device
+    assert batching.resolve_mode("auto", [cpu]) == "map"
+    assert batching.resolve_mode("vmap", [gpu]) == "vmap"  # a mode given is kept
+    assert batching.resolve_mode("map", [gpu]) == "map"
     assert (batching.default_slots([gpu]), batching.default_slots([cpu])) == (1024, 64)

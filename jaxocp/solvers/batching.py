@@ -10,8 +10,8 @@
 * ``"continuous"``: a fixed number of vmapped slots, each running one task; a slot whose task stops takes the
   next one from the queue between rounds of a few iterations (:mod:`jaxocp.solvers.continuous`), so the
   batch never waits for its slowest member. One device.
-* ``"auto"``: ``"map"`` on CPUs; on accelerators ``"continuous"`` (:data:`CONTINUOUS_SLOTS` slots) for a batch
-  larger than that on one device, else ``"vmap"``.
+* ``"auto"``: ``"map"`` on CPUs; ``"continuous"`` (:data:`CONTINUOUS_SLOTS` slots) on one accelerator, whatever
+  the batch size; ``"vmap"`` sharded over several.
 
 ``devices`` shards the batch axis over a 1-D mesh with ``jax.shard_map``: each device runs the batched solve
 on its slice; the batch is padded to a multiple of the device count (by repeating its last member) and the
@@ -31,10 +31,11 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 BATCH_MODES = ("auto", "vmap", "map", "continuous")
 BATCH_AXIS = "batch"
 CONTINUOUS_SLOTS = 1024
-"""Slots of a continuous batch on an accelerator unless given, and the batch size above which ``"auto"`` takes
-that mode there. On one H100, 8192 random R3M1 tasks (effort weight 1e-3 s): 10,728 verified solves a minute
-with 1024 slots, 9,714 with 2048 (each round twice as long); a lock-step vmap of 1024 R3M2 tasks gave 6,723,
-a continuous batch of 8192 on 1024 slots 48,482."""
+"""Slots of a continuous batch on an accelerator unless given. On one H100, 8192 random R3M1 tasks (effort weight
+1e-3 s): 10,728 verified solves a minute with 1024 slots, 9,714 with 2048 (each round twice as long). A batch of
+at most this many tasks runs on as many slots, its last running tasks moved to a tail batch: 1024 R3M1 tasks on
+one H100 compiled in 35.1 s and ran in 8.0 s that way, against 44.0 s and 19.7 s as one lock-step vmap (which
+runs until its slowest member stops)."""
 CPU_SLOTS = 64
 """Slots of a continuous batch on a CPU unless given."""
 
@@ -58,14 +59,14 @@ def resolve_devices(devices: str | int | Sequence | None) -> list:
     return out
 
 
-def resolve_mode(mode: str, devices: Sequence, size: int = 1) -> str:
-    """The concrete batch mode ("vmap", "map" or "continuous") for ``mode`` on ``devices`` and ``size`` tasks."""
+def resolve_mode(mode: str, devices: Sequence) -> str:
+    """The concrete batch mode ("vmap", "map" or "continuous") for ``mode`` on ``devices``."""
     if mode not in BATCH_MODES:
         raise JaxocpInputError(f"batch_mode must be one of {list(BATCH_MODES)}, got {mode!r}")
     if mode == "auto":
         if devices[0].platform == "cpu":
             return "map"
-        return "continuous" if len(devices) == 1 and size > CONTINUOUS_SLOTS else "vmap"
+        return "continuous" if len(devices) == 1 else "vmap"
     return mode
 
 

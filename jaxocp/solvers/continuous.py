@@ -207,9 +207,12 @@ def run_continuous(
     device=None,
     progress: Callable[[str], None] | None = None,
     split_step: bool | None = None,
+    pad_slots: bool = False,
 ) -> tuple[IPMResult, float, float, dict]:
     """Solve N queued tasks (leading axis N of ``tasks``, ``z0`` (N, nz), ``lam0`` (N, ncon), ``mu0`` (N,))
-    with ``slots`` members in flight.
+    with ``slots`` members in flight (``min(slots, N)``, or all ``slots`` with ``pad_slots``: the slots past N
+    idle, so a smaller batch, such as a second phase of fewer members, reuses the executables of an earlier
+    batch of ``slots`` tasks instead of compiling its own).
 
     ``split_step``: each step as two executables (the model's pass and the rest, compiled side by side), or a
     round in one; None: split on an accelerator, whole on a CPU (see :func:`_pieces`).
@@ -223,7 +226,7 @@ def run_continuous(
     """
     host = jax.device_get((tasks, z0, lam0, mu0))
     n = int(host[1].shape[0])
-    b = min(slots, n)
+    b = slots if pad_slots else min(slots, n)
     tail = default_tail_slots(b) if tail_slots is None else min(tail_slots, b)
     k = int(round_iters)
 
@@ -236,7 +239,8 @@ def run_continuous(
     t0 = time.perf_counter()
     platform = (device if device is not None else jax.devices()[0]).platform
     split = platform != "cpu" if split_step is None else bool(split_step)
-    main, small = _compile(tr, options, upload(np.arange(b)), tail, split)
+    first = np.minimum(np.arange(b), n - 1)  # idle slots (past N) repeat the last task, stopped from the start
+    main, small = _compile(tr, options, upload(first), tail, split)
     compile_s = time.perf_counter() - t0
     if progress is not None:
         progress(f"continuous: {n} tasks, {b} slots (tail {tail}), compiled in {compile_s:.1f} s")
@@ -253,10 +257,12 @@ def run_continuous(
     }
     t0 = time.perf_counter()
     batch = main
-    slot_task = np.arange(b)  # the task each slot runs; -1: idle
+    slot_task = np.where(np.arange(b) < n, np.arange(b), -1)  # the task each slot runs; -1: idle
     state = main.first_state  # its tasks: the first b, started while compiling
-    slot_tasks = put(_rows(host[0], slot_task))
-    next_task, rounds, tail_rounds = b, 0, 0
+    if b > n:
+        state = state._replace(code=jnp.where(put(slot_task < 0), 0, state.code))
+    slot_tasks = put(_rows(host[0], first))
+    next_task, rounds, tail_rounds = min(b, n), 0, 0
     profile = {"round_s": [], "round_live": [], "round_max_factorizations": [], "round_max_trials": []}
     while np.any(slot_task >= 0):
         t_round = time.perf_counter()

@@ -83,6 +83,7 @@ def run_ipm_batch(
     tail_slots: int | None = None,
     progress: Callable[[str], None] | None = None,
     split_step: bool | None = None,
+    pad_slots: bool = False,
 ) -> tuple[IPMResult, float, float, dict]:
     """Run the compiled batched ipm on stacked ``tasks`` (leading axis B) from ``z0`` (B, nz): cold starts, or
     warm starts with multipliers ``lam0`` (B, ncon) (barrier from ``options.warm_mu``).
@@ -92,13 +93,14 @@ def run_ipm_batch(
     64 on a CPU, the last ``tail_slots`` running ones moved to a smaller batch; see
     :mod:`jaxocp.solvers.continuous`) is how each device runs its slice
     (see :mod:`jaxocp.solvers.batching`). ``progress`` (continuous only) gets a line of text per round;
-    ``split_step`` (continuous only) as :func:`~jaxocp.solvers.continuous.run_continuous` takes it.
+    ``split_step`` and ``pad_slots`` (continuous only) as :func:`~jaxocp.solvers.continuous.run_continuous`
+    takes them.
     Returns (result with the padding dropped, compile s, wall s, {"devices", "batch_mode", "jacobian"}), the
     last the Jacobian mode taken (:func:`jaxocp.solvers.ipm.chosen_jacobian`).
     """
     devs = batching.resolve_devices(devices)
     size = z0.shape[0]
-    mode = batching.resolve_mode(batch_mode, devs, size)
+    mode = batching.resolve_mode(batch_mode, devs)
     options = chosen_jacobian(per_call_budgets(options or IPMOptions(), lockstep=mode != "map"), devs[0].platform)
     slots = batching.default_slots(devs) if slots is None else slots
     if lam0 is None:
@@ -113,7 +115,15 @@ def run_ipm_batch(
         if tail_slots is not None and (not isinstance(tail_slots, int) or not 0 <= tail_slots < slots):
             raise JaxocpInputError(f"tail_slots must be an integer in [0, slots), got {tail_slots!r}")
         res, compile_s, wall_s, info = run_continuous(
-            tr, *args, options, slots, tail_slots, device=devs[0], progress=progress, split_step=split_step
+            tr,
+            *args,
+            options,
+            slots,
+            tail_slots,
+            device=devs[0],
+            progress=progress,
+            split_step=split_step,
+            pad_slots=pad_slots,
         )
         return res, compile_s, wall_s, {"devices": 1, "batch_mode": mode, "jacobian": options.jacobian, **info}
     args, size = pad_to_multiple(args, len(devs))
@@ -135,12 +145,13 @@ def run_ipm_members(
     lam0: np.ndarray | None = None,
     slots: int | None = None,
     progress: Callable[[str], None] | None = None,
+    pad_slots: bool = False,
 ) -> list[RawResult]:
     """Solve tasks of one structure (start, goal, load, t_f bounds and effort weight may differ) in one
     compiled, batched call; one raw result per task, in input order.
 
-    ``devices``/``batch_mode``/``lam0``/``slots``/``progress`` as in :func:`run_ipm_batch`. ``wall_s`` of each
-    result is the wall time of the whole batch; ``compile_s`` likewise.
+    ``devices``/``batch_mode``/``lam0``/``slots``/``progress``/``pad_slots`` as in :func:`run_ipm_batch`.
+    ``wall_s`` of each result is the wall time of the whole batch; ``compile_s`` likewise.
     """
     if not problems:
         raise JaxocpInputError("problems must be a non-empty list")
@@ -155,7 +166,16 @@ def run_ipm_members(
     tr, tasks = member_tasks(build(first, jacobian="values"), problems)  # the ipm compiles no node Jacobians
     z0 = jnp.asarray(np.stack([tr.initial_guess(p) for p in problems]) if z0 is None else z0)
     res, compile_s, wall_s, how = run_ipm_batch(
-        tr, tasks, z0, options, devices, batch_mode, lam0, slots, progress=progress
+        tr,
+        tasks,
+        z0,
+        options,
+        devices,
+        batch_mode,
+        lam0,
+        slots,
+        progress=progress,
+        pad_slots=pad_slots,
     )
     res = jax.device_get(res)
     counters = {"batch_size": len(problems), **how}
