@@ -297,6 +297,23 @@ def test_failed_line_searches_in_a_row_end_a_stalled_run():
     assert eager[0][1] == "infeasible" or (eager[1][1] == on[1][1] and eager[3][1] == on[3][1]), (eager, on)
 
 
+def test_failed_line_searches_at_a_feasible_point_end_the_run_as_the_cap_would():
+    """From a feasible point (a warm start at the optimum of another objective) with no backtracking allowed,
+    every line search fails: after ``stall_searches`` of them in a row the run ends "failed: line search" instead
+    of repeating them to the iteration cap (R3M1's effort phase on a GPU: two members did 300 such iterations)."""
+    p = preset("r3m2", nodes=10, dynamics="ref")
+    first = solve(p, solver="ipm", open_loop=False)
+    pinned = p.replace(effort_weight=1.0, tf_bounds=(first.tf, first.tf * (1 + 1e-4)))
+    kw = dict(warm_start=first, open_loop=False, effort_phase="off")
+    stuck = solve(pinned, solver=IPM(IPMOptions(max_backtracks=0, stall_searches=3)), **kw)
+    assert stuck.status == "failed: line search" and stuck.iterations == 3 and not stuck.converged
+    assert stuck.max_defect < 1e-4  # near feasible throughout (the rule: max |c| within stall_theta)
+    capped = solve(pinned, solver=IPM(IPMOptions(max_backtracks=0, stall_searches=0, max_iter=8)), **kw)
+    assert capped.status == "max_iterations" and capped.iterations == 8  # without the rule: to the cap
+    free = solve(pinned, solver=IPM(IPMOptions(stall_searches=3)), **kw)
+    assert free.converged and free.iterations > 3  # searches that succeed are untouched
+
+
 def test_minimal_step_follows_ipopt():
     """IPOPT's smallest step size of a line search (alpha_min_frac times gamma_theta; with a descent direction
     also gamma_phi theta / -dphi; in the switching region also theta^s_theta / (-dphi)^s_phi)."""

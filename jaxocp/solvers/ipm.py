@@ -56,14 +56,25 @@ STATUS_CODES = {
     3: "failed: non-finite",
     4: "acceptable",
     5: "infeasible",
+    6: "failed: line search",
 }
 """The ipm's result codes (-1 while running). 4: the best iterate met ``acceptable_tol`` (IPOPT's "solved to
 acceptable level"), either when the iteration cap was reached or after ``acceptable_iter`` iterations in a row at
 the acceptable level without converging: that iterate is returned, optimal and feasible to the acceptable
 tolerance, not to ``tol``. 5: the constraint violation stalled above ``stall_theta`` (``stall_iter`` iterations
 without progress, or ``stall_searches`` failed line searches in a row); with no restoration phase this does not
-prove the task infeasible (``solve`` and ``solve_batch`` then try IPOPT from the initial guess)."""
-_STATUS = {0: Status.SOLVED, 1: Status.MAX_ITERATIONS, 3: Status.FAILED, 4: Status.ACCEPTABLE, 5: Status.INFEASIBLE}
+prove the task infeasible (``solve`` and ``solve_batch`` then try IPOPT from the initial guess). 6: the same number
+of failed line searches in a row at a feasible point (the smallest max |c| seen within ``stall_theta``): the run
+would repeat them to the iteration cap, so it ends as it would there ("acceptable" if its best iterate met
+``acceptable_tol``), else with this code."""
+_STATUS = {
+    0: Status.SOLVED,
+    1: Status.MAX_ITERATIONS,
+    3: Status.FAILED,
+    4: Status.ACCEPTABLE,
+    5: Status.INFEASIBLE,
+    6: Status.FAILED,
+}
 
 
 def raw_result(tr: Transcription, res, i: int | None, wall_s: float, compile_s: float, counters: dict) -> RawResult:
@@ -80,7 +91,7 @@ def raw_result(tr: Transcription, res, i: int | None, wall_s: float, compile_s: 
         multipliers=lam[: tr.ncon],
         row_multipliers=lam if lam.size > tr.ncon else None,
         status=_STATUS[code],
-        message="non-finite",
+        message=STATUS_CODES[code].removeprefix("failed: ") if code in (3, 6) else "",
         iterations=int(pick(res.iterations)),
         wall_s=wall_s,
         compile_s=compile_s,
@@ -141,10 +152,12 @@ class IPMOptions(NamedTuple):
     stall_theta: float = 1e-4  # ... while the smallest max |c| seen stays above this
     # line searches in a row that found no acceptable trial (within max_backtracks, above the minimal step; the
     # step taken is then the smallest trial, IPOPT would enter restoration) that also end a run "infeasible"
-    # while the smallest max |c| seen stays above stall_theta; 0: off. Such a member repeats its failed search at
-    # every iteration, and under vmap its batch pays for them (R3M2 on an H200, 1024 slots: one stalled task made
-    # ten rounds 4.7x slower). Of 4096 random R3M2 tasks one converged after 7 failed searches in a row (5 would
-    # have ended it)
+    # while the smallest max |c| seen stays above stall_theta, and end it as the iteration cap would below it
+    # (code 6 unless acceptable); 0: off. Such a member repeats its failed search at every iteration, and under
+    # vmap its batch pays for them (R3M2 on an H200, 1024 slots: one stalled task made ten rounds 4.7x slower;
+    # R3M1's effort phase on an H200, 1024 slots: two feasible members searched in vain to the 300-iteration cap,
+    # 22 trials an iteration, 35 s of the phase's 36 s). Of 4096 random R3M2 tasks one converged after 7 failed
+    # searches in a row (5 would have ended it)
     stall_searches: int = 15
     # work per call of ``step`` (0: no limit): an iteration that needs more Cholesky attempts or line-search
     # trials goes on at the next call. Under vmap every member pays for the busiest member's inner loops; with
@@ -874,11 +887,12 @@ def accept(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task, s: _Search
     failed_searches = jnp.where(it.accepted, 0, state.failed_searches + 1)
     no_step = (o.stall_searches > 0) & (failed_searches >= o.stall_searches)
     stalled = ((state.it - state.it_best > o.stall_iter) | no_step) & (state.theta_best > o.stall_theta)
+    stuck = no_step & ~(state.theta_best > o.stall_theta)  # feasible, yet no step: end as at the cap, code 6
     acc_count = jnp.where(it.err0 <= o.acceptable_tol, state.acc_count + 1, 0)
     settled = (o.acceptable_iter > 0) & (acc_count >= o.acceptable_iter)  # stuck at the acceptable level
     code = jnp.where(finite, jnp.where(stalled, 5, jnp.where(settled, 4, -1)), 3)
     # a run that stops (this code, or the iteration cap) has one more call, which evaluates its last point
-    ending = jnp.where(code >= 0, code, jnp.where(state.it + 1 >= o.max_iter, 1, -1))
+    ending = jnp.where(code >= 0, code, jnp.where(state.it + 1 >= o.max_iter, 1, jnp.where(stuck, 6, -1)))
     work = {"factorizations": state.factorizations + it.factorizations, "trials": state.trials + it.trials}
     new = state._replace(
         z=jnp.where(finite, z_new, z),
@@ -915,10 +929,11 @@ def accept(nlp: SlackNLP, o: IPMOptions, state: IPMState, task: Task, s: _Search
     }
     pending = state._replace(**resume, **work)
     # a converged point stays as it is, and so does the last point of a run that ends: only the status changes
-    # (converged, else the ending's code; at the iteration cap "acceptable" if the best iterate met
-    # acceptable_tol, else max_iterations)
-    capped = jnp.where(jnp.minimum(it.err0, state.best_err) <= o.acceptable_tol, 4, 1)
-    final = jnp.where(it.done, 0, jnp.where(state.ending == 1, capped, state.ending))
+    # (converged, else the ending's code; at the iteration cap, or after failed searches at a feasible point,
+    # "acceptable" if the best iterate met acceptable_tol)
+    capped = (state.ending == 1) | (state.ending == 6)
+    acceptable = jnp.minimum(it.err0, state.best_err) <= o.acceptable_tol
+    final = jnp.where(it.done, 0, jnp.where(capped & acceptable, 4, state.ending))
     kept = state._replace(code=final, err=it.err0)
     stays = it.done | it.closing
     return jax.tree.map(lambda x, y, w: jnp.where(stays, x, jnp.where(it.complete, y, w)), kept, new, pending)
