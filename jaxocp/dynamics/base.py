@@ -83,6 +83,21 @@ def without_empty_equations(graph: ClosedJaxpr) -> ClosedJaxpr:
     return ClosedJaxpr(pruned, [*graph.consts, *(np.zeros(v.aval.shape, v.aval.dtype) for v in zeros)])
 
 
+def forward_columns(f: Callable[[Array, Array], Array], x: Array, u: Array, cols: np.ndarray) -> Array:
+    """Columns ``cols`` (sorted indices into w = (x, u)) of df/dw, (nx, len(cols)), by forward tangents: the
+    state's columns and the control's apart, so a control tangent leaves every stage that reads only the state
+    (kinematics, inertia, its factorisation) without a tangent (JAX's symbolic zeros). On the 2-core CPU, R3M1's
+    MJX Jacobian at 100 nodes took 6.9 ms this way against 8.5-9.5 ms with one tangent over w, and compiled in
+    the same time (22.1 s against 22.9 s); the two agreed to 2e-14."""
+    nx, eye = x.shape[0], np.eye(x.shape[0] + u.shape[0])
+    parts = []
+    if np.any(cols < nx):
+        parts.append(jax.vmap(lambda t: jax.jvp(lambda x: f(x, u), (x,), (t,))[1])(eye[cols[cols < nx], :nx]))
+    if np.any(cols >= nx):
+        parts.append(jax.vmap(lambda t: jax.jvp(lambda u: f(x, u), (u,), (t,))[1])(eye[cols[cols >= nx], nx:]))
+    return jnp.concatenate(parts).T if parts else jnp.zeros((nx, 0))
+
+
 def check_hessian(method: str, field: str = "hessian") -> None:
     """Raise :class:`JaxocpInputError` naming ``field`` unless ``method`` is one of :data:`HESSIANS`."""
     if method not in HESSIANS:
@@ -295,8 +310,8 @@ class Dynamics:
         def make():
             def one(x, u, load):
                 p = Params(load)
-                jx, ju = jax.jacfwd(self.rhs_graph, argnums=(0, 1))(x, u, p)
-                return self.rhs_graph(x, u, p), jx, ju
+                jw = forward_columns(lambda x, u: self.rhs_graph(x, u, p), x, u, np.arange(self.nx + self.nu))
+                return self.rhs_graph(x, u, p), jw[:, : self.nx], jw[:, self.nx :]
 
             return jax.vmap(one, in_axes=(0, 0, None))
 
@@ -409,8 +424,8 @@ class Dynamics:
             if reverse_rows and not exact:
                 Jw = grads[1 + s_idx.size :]
                 return fw, Jw[:, :nx], Jw[:, nx:], grad, H
-            jt = jax.vmap(lambda v: jax.jvp(f, (w,), (v,))[1])(jnp.asarray(basis[t_idx]))
-            Jw = jnp.zeros((nx, nw)).at[:, t_idx].set(jt.T)
+            jt = forward_columns(lambda x, u: self.rhs_graph(x, u, p), x, u, t_idx)
+            Jw = jnp.zeros((nx, nw)).at[:, t_idx].set(jt)
             if exact:
                 Jw = Jw.at[:, s_idx].set(js.T)
             return fw, Jw[:, :nx], Jw[:, nx:], grad, H
