@@ -63,10 +63,10 @@ acceptable level"), either when the iteration cap was reached or after ``accepta
 the acceptable level without converging: that iterate is returned, optimal and feasible to the acceptable
 tolerance, not to ``tol``. 5: the constraint violation stalled above ``stall_theta`` (``stall_iter`` iterations
 without progress, or ``stall_searches`` failed line searches in a row); with no restoration phase this does not
-prove the task infeasible (``solve`` and ``solve_batch`` then try IPOPT from the initial guess). 6: the same number
-of failed line searches in a row at a feasible point (the smallest max |c| seen within ``stall_theta``): the run
-would repeat them to the iteration cap, so it ends as it would there ("acceptable" if its best iterate met
-``acceptable_tol``), else with this code."""
+prove the task infeasible (``solve`` and ``solve_batch`` then try IPOPT from the initial guess). 6:
+``stall_searches`` failed line searches in a row at a feasible point (the smallest max |c| seen within
+``stall_theta``): the run would repeat them to the iteration cap, so it ends as it would there ("acceptable" if its
+best iterate met ``acceptable_tol``), else with this code."""
 _STATUS = {
     0: Status.SOLVED,
     1: Status.MAX_ITERATIONS,
