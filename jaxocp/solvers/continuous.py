@@ -190,6 +190,15 @@ def _compile(tr: Transcription, options: IPMOptions, first: tuple, tail: int, sp
     return main, (batches[1] if len(batches) > 1 else None)
 
 
+def _to_tail(state: IPMState, slot_task: np.ndarray, live: np.ndarray, tail: int, put: Callable):
+    """The state and slot tasks of the ``tail`` slots the ``live`` slots move to once the queue is empty: idle
+    rows repeat a live one, stopped (code 0) so that they do nothing and are never read."""
+    keep = np.concatenate([live, np.full(tail - live.size, live[0])])
+    idle = np.arange(tail) >= live.size
+    state = _rows(state, put(keep))
+    return state._replace(code=jnp.where(put(idle), 0, state.code)), np.where(idle, -1, slot_task[keep])
+
+
 def _rows(tree, idx: np.ndarray):
     return jax.tree.map(lambda a: a[idx], tree)
 
@@ -293,13 +302,7 @@ def run_continuous(
                 slot_tasks = put(_rows(host[0], idx))
         live = np.nonzero(slot_task >= 0)[0]
         if small is not None and batch is main and next_task >= n and 0 < live.size <= tail:
-            # the queue is empty and few tasks run: go on in the small batch (idle rows repeat a live one, as
-            # stopped members they do nothing and are never read)
-            keep = np.concatenate([live, np.full(tail - live.size, live[0])])
-            state = _rows(state, put(keep))
-            idle = np.arange(tail) >= live.size
-            state = state._replace(code=jnp.where(put(idle), 0, state.code))
-            slot_task = np.where(idle, -1, slot_task[keep])
+            state, slot_task = _to_tail(state, slot_task, live, tail, put)
             slot_tasks = put(_rows(host[0], np.maximum(slot_task, 0)))
             batch = small
         profile["round_s"].append(time.perf_counter() - t_round)
